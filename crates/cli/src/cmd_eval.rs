@@ -1,0 +1,76 @@
+//! `ringaug eval`: NDS* (mAP, mATE, mASE, mAOE) of predictions against ground truth, both in the
+//! nuScenes detection results format with boxes in each sample's vehicle frame, computed exactly
+//! as the nuScenes devkit computes its terms, overall and per distance band.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use anyhow::Context as _;
+
+/// Options of `ringaug eval`.
+#[derive(clap::Args, Debug)]
+pub struct EvalArgs {
+    /// Ground-truth results file (`{"meta":..., "results": {token: [box, ...]}}`).
+    #[arg(long, value_name = "GT.json")]
+    pub gt: PathBuf,
+
+    /// Prediction results file; every sample in it must be in the ground truth.
+    #[arg(long, value_name = "PRED.json")]
+    pub pred: PathBuf,
+
+    /// Class range in metres on the ego distance sqrt(x²+y²): one number for all classes, or
+    /// `vehicle=75,pedestrian=50,cyclist=50`. Boxes at or beyond it are dropped.
+    #[arg(long, value_name = "R", default_value = "75")]
+    pub range: String,
+
+    /// Drop GT whose known `num_pts` is below this (0 keeps all; GT without `num_pts` are kept).
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub min_num_pts: i64,
+
+    /// Camera rig JSON `{"cameras":[{"name":"FRONT","yaw_deg":0.2,"hfov_deg":50.3}, ...]}`: GT whose
+    /// centre no camera sees (by azimuth) is not scored.
+    #[arg(long, value_name = "RIG.json")]
+    pub rig: Option<PathBuf>,
+
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+
+    /// Also write `metrics.json` and precision-recall / TP-error PNG plots into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+}
+
+/// Runs `ringaug eval`.
+pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
+    let range = ringaug_eval::ClassRange::parse(&args.range)?;
+    let visibility: Option<Arc<dyn ringaug_eval::Visibility>> = match &args.rig {
+        Some(path) => Some(Arc::new(ringaug_eval::AzimuthFov::load(path)?)),
+        None => None,
+    };
+    let cfg = ringaug_eval::EvalConfig {
+        range,
+        min_num_pts: (args.min_num_pts > 0).then_some(args.min_num_pts),
+        visibility,
+        keep_curves: args.out.is_some(),
+        ..ringaug_eval::EvalConfig::default()
+    };
+    let gt = ringaug_eval::load_gt(&args.gt)?;
+    let pred = ringaug_eval::load_pred(&args.pred)?;
+    let report = ringaug_eval::evaluate(&gt, &pred, &cfg)?;
+    if args.json {
+        println!("{}", report.to_json());
+    } else {
+        print!("{}", report.to_table());
+    }
+    if let Some(dir) = &args.out {
+        let written = ringaug_eval::write_plots(&report, dir)
+            .with_context(|| format!("writing plots to {}", dir.display()))?;
+        if !args.json {
+            for f in written {
+                println!("wrote {}", f.display());
+            }
+        }
+    }
+    Ok(())
+}

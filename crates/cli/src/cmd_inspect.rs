@@ -1,0 +1,90 @@
+//! `ringaug inspect`: per-frame summaries, JSON, and PNG montages.
+
+use crate::settings::Settings;
+use anyhow::Context as _;
+use ringaug_decode::{FrameReader, FrameSummary, ReaderOptions, point_cloud};
+use ringaug_viz::{BevView, MontageOptions, bird_eye_view, camera_montage, write_png};
+use std::path::{Path, PathBuf};
+
+/// Options of `ringaug inspect`.
+#[derive(clap::Args, Debug)]
+pub struct InspectArgs {
+    /// Waymo v1 segment files (`.tfrecord`).
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+    /// Print one JSON object `{"frames": [...]}` instead of text.
+    #[arg(long)]
+    pub json: bool,
+    /// Write per frame a camera montage with projected boxes and a bird's-eye view here.
+    #[arg(long, value_name = "DIR")]
+    pub png: Option<PathBuf>,
+    /// Report corrupt records and continue (overrides `decode.skip_corrupt`).
+    #[arg(long)]
+    pub skip_corrupt: bool,
+}
+
+fn write_pngs(dir: &Path, frame: &ringaug_decode::RingFrame, s: &Settings) -> anyhow::Result<()> {
+    let i = &s.inspect;
+    let stem = format!("{}_{}", frame.segment, frame.timestamp_micros);
+    let opts =
+        MontageOptions { scale: i.montage_scale, line_width: i.line_width_px, edge_samples: i.edge_samples };
+    let montage = camera_montage(frame, &opts).with_context(|| format!("montage of {stem}"))?;
+    let path = dir.join(format!("{stem}_cameras.png"));
+    write_png(&path, &montage).with_context(|| format!("writing {}", path.display()))?;
+    let points = point_cloud(frame).with_context(|| format!("LiDAR of {stem}"))?;
+    let view = BevView { half_extent_m: i.bev_half_extent_m, px_per_m: i.bev_px_per_m };
+    let path = dir.join(format!("{stem}_bev.png"));
+    write_png(&path, &bird_eye_view(frame, &points, &view))
+        .with_context(|| format!("writing {}", path.display()))?;
+    Ok(())
+}
+
+/// Run `ringaug inspect`. Returns the number of errors reported (files or records).
+pub fn run(args: &InspectArgs, settings: &Settings) -> anyhow::Result<usize> {
+    let options = ReaderOptions {
+        max_record_bytes: settings.decode.max_record_mib << 20,
+        skip_corrupt: args.skip_corrupt || settings.decode.skip_corrupt,
+    };
+    if let Some(dir) = &args.png {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    }
+    let mut summaries = Vec::new();
+    let mut errors = 0usize;
+    for file in &args.files {
+        let reader = match FrameReader::open(file, options) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("error: {e}");
+                errors += 1;
+                continue;
+            }
+        };
+        for frame in reader {
+            let frame = match frame {
+                Ok(f) => f,
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    errors += 1;
+                    continue;
+                }
+            };
+            let summary = FrameSummary::of(&frame)
+                .with_context(|| format!("{}: frame {}", file.display(), frame.timestamp_micros))?;
+            if !args.json {
+                print!("{}", summary.to_text());
+            }
+            if let Some(dir) = &args.png {
+                write_pngs(dir, &frame, settings)?;
+            }
+            summaries.push(summary);
+        }
+    }
+    if args.json {
+        #[derive(serde::Serialize)]
+        struct Output<'a> {
+            frames: &'a [FrameSummary],
+        }
+        println!("{}", serde_json::to_string_pretty(&Output { frames: &summaries })?);
+    }
+    Ok(errors)
+}

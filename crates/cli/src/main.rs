@@ -1,0 +1,54 @@
+//! The `ringaug` command line. Thin: parse arguments, resolve settings once, call a stage crate,
+//! map the outcome to an exit code (0 success, 1 some inputs failed, 2 the command failed).
+
+mod cmd_eval;
+mod cmd_inspect;
+mod settings;
+
+use clap::{Parser, Subcommand};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+/// ringaug: object-scene-camera decomposition and recomposition for Waymo's five-camera ring.
+#[derive(Parser, Debug)]
+#[command(name = "ringaug", version, about)]
+struct Cli {
+    /// Settings file (TOML) overriding `configs/default.toml`.
+    #[arg(long, global = true, value_name = "FILE")]
+    config: Option<PathBuf>,
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Summarise Waymo v1 segments; optionally draw camera montages and bird's-eye views.
+    Inspect(cmd_inspect::InspectArgs),
+    /// NDS* of predictions against ground truth (nuScenes detection results format).
+    Eval(cmd_eval::EvalArgs),
+}
+
+fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
+    let settings = settings::Settings::resolve(cli.config.as_deref())?;
+    match &cli.command {
+        Command::Inspect(args) => {
+            let errors = cmd_inspect::run(args, &settings)?;
+            Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Eval(args) => {
+            cmd_eval::run(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match run(&cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("error: {e:#}");
+            ExitCode::from(2)
+        }
+    }
+}

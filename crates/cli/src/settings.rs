@@ -1,0 +1,99 @@
+//! Settings: `configs/default.toml` merged with the user's `--config` file, resolved once and
+//! validated before any command runs.
+
+use anyhow::{Context as _, bail};
+use serde::Deserialize;
+use std::path::Path;
+
+/// The defaults, compiled in so the binary works from any directory.
+const DEFAULTS: &str = include_str!("../../../configs/default.toml");
+
+/// `[decode]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DecodeSettings {
+    /// Largest record payload (MiB).
+    pub max_record_mib: u64,
+    /// Skip corrupt records.
+    pub skip_corrupt: bool,
+}
+
+/// `[inspect]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InspectSettings {
+    /// Montage scale.
+    pub montage_scale: f64,
+    /// Box line width (px).
+    pub line_width_px: u32,
+    /// Samples per box edge.
+    pub edge_samples: usize,
+    /// BEV half extent (m).
+    pub bev_half_extent_m: f64,
+    /// BEV resolution (px/m).
+    pub bev_px_per_m: f64,
+}
+
+/// All settings.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Settings {
+    /// Decoding.
+    pub decode: DecodeSettings,
+    /// `ringaug inspect`.
+    pub inspect: InspectSettings,
+}
+
+fn merge(base: &mut toml::Table, over: toml::Table) {
+    for (k, v) in over {
+        match (base.get_mut(&k), v) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
+            (_, v) => {
+                base.insert(k, v);
+            }
+        }
+    }
+}
+
+impl Settings {
+    /// The defaults, overridden by `path` if given.
+    pub fn resolve(path: Option<&Path>) -> anyhow::Result<Self> {
+        let mut table: toml::Table = DEFAULTS.parse().context("built-in configs/default.toml")?;
+        if let Some(path) = path {
+            let text = std::fs::read_to_string(path)
+                .with_context(|| format!("reading config {}", path.display()))?;
+            let over: toml::Table =
+                text.parse().with_context(|| format!("parsing config {}", path.display()))?;
+            merge(&mut table, over);
+        }
+        let settings: Settings = table.try_into().with_context(|| {
+            format!("config {}", path.map_or("(defaults)".into(), |p| p.display().to_string()))
+        })?;
+        settings.validate()?;
+        Ok(settings)
+    }
+
+    fn validate(&self) -> anyhow::Result<()> {
+        let i = &self.inspect;
+        if self.decode.max_record_mib == 0 || self.decode.max_record_mib > 4096 {
+            bail!("decode.max_record_mib must be in 1..=4096, got {}", self.decode.max_record_mib);
+        }
+        if !(i.montage_scale > 0.0 && i.montage_scale <= 1.0) {
+            bail!("inspect.montage_scale must be in (0, 1], got {}", i.montage_scale);
+        }
+        if !(1..=16).contains(&i.line_width_px) {
+            bail!("inspect.line_width_px must be in 1..=16, got {}", i.line_width_px);
+        }
+        if !(1..=1000).contains(&i.edge_samples) {
+            bail!("inspect.edge_samples must be in 1..=1000, got {}", i.edge_samples);
+        }
+        if !(i.bev_half_extent_m > 0.0
+            && i.bev_half_extent_m <= 500.0
+            && i.bev_px_per_m > 0.0
+            && i.bev_px_per_m <= 50.0)
+        {
+            bail!("inspect.bev_half_extent_m must be in (0, 500] and bev_px_per_m in (0, 50]");
+        }
+        Ok(())
+    }
+}

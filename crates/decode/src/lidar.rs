@@ -1,0 +1,364 @@
+//! LiDAR: calibrations, range images, and their conversion to vehicle-frame points.
+//!
+//! A range image is a zlib-compressed `MatrixFloat` [H, W, 4] (range, intensity, elongation,
+//! is-in-no-label-zone). Row 0 is the highest beam: TOP uses its `beam_inclinations` (stored
+//! ascending) reversed; the short-range LiDARs use H uniform inclinations between min and max,
+//! reversed. Column c looks at sensor azimuth `(2(W − c − 0.5)/W − 1)π − yaw(extrinsic)`, so the
+//! centre column points along vehicle +x. A pixel becomes `r·(cos i cos a, cos i sin a, sin i)` in
+//! the sensor frame, then the extrinsic takes it to the vehicle frame. TOP also carries a
+//! per-pixel pose image [H, W, 6] (roll, pitch, yaw, x, y, z = the vehicle pose when that pixel
+//! fired); its points go to the global frame with that pose and back with `Frame.pose⁻¹`, which
+//! removes the rolling motion of the sweep. Pixels with range ≤ 0 are no return.
+
+use crate::frame::FrameError;
+use crate::names::{CameraName, LaserName};
+use crate::proto;
+use flate2::Compression;
+use flate2::read::ZlibDecoder;
+use flate2::write::ZlibEncoder;
+use prost::Message;
+use ringaug_geometry::{DMat3, DVec3, Global, LidarSensor, Point3, Rigid3, Vehicle};
+use std::collections::BTreeMap;
+use std::f64::consts::PI;
+use std::io::{Read, Write};
+
+/// Calibration of one LiDAR.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LidarCalibration {
+    /// Which LiDAR.
+    pub name: LaserName,
+    /// Sensor pose in the vehicle frame.
+    pub vehicle_from_sensor: Rigid3<Vehicle, LidarSensor>,
+    /// Per-beam inclinations (rad), ascending (lowest beam first); empty when uniform.
+    pub beam_inclinations: Vec<f64>,
+    /// Lowest inclination (rad).
+    pub beam_inclination_min: f64,
+    /// Highest inclination (rad).
+    pub beam_inclination_max: f64,
+}
+
+impl LidarCalibration {
+    /// Inclination of each range-image row (row 0 = highest beam).
+    pub fn row_inclinations(&self, height: usize) -> Result<Vec<f64>, String> {
+        let mut incl: Vec<f64> = if self.beam_inclinations.is_empty() {
+            let (lo, hi) = (self.beam_inclination_min, self.beam_inclination_max);
+            (0..height).map(|i| lo + (i as f64 + 0.5) / height as f64 * (hi - lo)).collect()
+        } else if self.beam_inclinations.len() == height {
+            self.beam_inclinations.clone()
+        } else {
+            return Err(format!(
+                "{} beam inclinations for a range image of {height} rows",
+                self.beam_inclinations.len()
+            ));
+        };
+        incl.reverse();
+        Ok(incl)
+    }
+
+    /// Sensor-frame azimuth of each range-image column.
+    pub fn column_azimuths(&self, width: usize) -> Vec<f64> {
+        let yaw = self.vehicle_from_sensor.yaw();
+        (0..width).map(|c| (2.0 * (width as f64 - c as f64 - 0.5) / width as f64 - 1.0) * PI - yaw).collect()
+    }
+}
+
+/// The raw (still compressed) returns of one LiDAR.
+#[derive(Clone, Debug, PartialEq)]
+pub struct LidarScan {
+    /// Which LiDAR.
+    pub name: LaserName,
+    /// First and second return; `None` where absent.
+    pub returns: [Option<proto::RangeImage>; 2],
+}
+
+/// A decoded row-major matrix with its shape.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Matrix<T> {
+    /// Dimensions, outermost first, e.g. [H, W, C].
+    pub dims: Vec<usize>,
+    /// Values, row-major.
+    pub data: Vec<T>,
+}
+
+impl<T: Copy> Matrix<T> {
+    /// Value at (row, col, channel) of an [H, W, C] matrix.
+    pub fn at(&self, row: usize, col: usize, channel: usize) -> T {
+        let (w, c) = (self.dims[1], self.dims[2]);
+        self.data[(row * w + col) * c + channel]
+    }
+}
+
+fn shape_dims(shape: Option<&proto::MatrixShape>, len: usize, channels: usize) -> Result<Vec<usize>, String> {
+    let dims: Vec<usize> = shape
+        .map(|s| s.dims.iter().map(|d| usize::try_from(*d).unwrap_or(usize::MAX)).collect())
+        .unwrap_or_default();
+    if dims.len() != 3 || dims[2] != channels {
+        return Err(format!("expected shape [H, W, {channels}], got {dims:?}"));
+    }
+    let expected = dims.iter().try_fold(1usize, |acc, d| acc.checked_mul(*d));
+    if expected != Some(len) {
+        return Err(format!("shape {dims:?} does not match {len} values"));
+    }
+    Ok(dims)
+}
+
+/// Upper bound on an inflated matrix: 64 MiB, far above a TOP range image (2.7 MB).
+const MAX_INFLATED_BYTES: u64 = 64 << 20;
+
+fn inflate(bytes: &[u8]) -> Result<Vec<u8>, String> {
+    let mut out = Vec::with_capacity(bytes.len() * 3);
+    ZlibDecoder::new(bytes)
+        .take(MAX_INFLATED_BYTES + 1)
+        .read_to_end(&mut out)
+        .map_err(|e| format!("zlib: {e}"))?;
+    if out.len() as u64 > MAX_INFLATED_BYTES {
+        return Err(format!("inflates to more than {MAX_INFLATED_BYTES} bytes"));
+    }
+    Ok(out)
+}
+
+fn deflate(bytes: &[u8]) -> Vec<u8> {
+    let mut enc = ZlibEncoder::new(Vec::with_capacity(bytes.len() / 2), Compression::default());
+    // Writing into a Vec cannot fail.
+    let _ = enc.write_all(bytes);
+    enc.finish().unwrap_or_default()
+}
+
+/// Inflate and parse a zlib-compressed `MatrixFloat` with `channels` channels.
+pub fn decompress_matrix_float(bytes: &[u8], channels: usize) -> Result<Matrix<f32>, String> {
+    let m =
+        proto::MatrixFloat::decode(inflate(bytes)?.as_slice()).map_err(|e| format!("MatrixFloat: {e}"))?;
+    let dims = shape_dims(m.shape.as_ref(), m.data.len(), channels)?;
+    Ok(Matrix { dims, data: m.data })
+}
+
+/// Inflate and parse a zlib-compressed `MatrixInt32` with `channels` channels.
+pub fn decompress_matrix_i32(bytes: &[u8], channels: usize) -> Result<Matrix<i32>, String> {
+    let m =
+        proto::MatrixInt32::decode(inflate(bytes)?.as_slice()).map_err(|e| format!("MatrixInt32: {e}"))?;
+    let dims = shape_dims(m.shape.as_ref(), m.data.len(), channels)?;
+    Ok(Matrix { dims, data: m.data })
+}
+
+fn proto_shape(dims: &[usize]) -> Option<proto::MatrixShape> {
+    Some(proto::MatrixShape { dims: dims.iter().map(|d| i32::try_from(*d).unwrap_or(i32::MAX)).collect() })
+}
+
+/// Serialize and zlib-compress a `MatrixFloat`, as Waymo stores range and pose images.
+pub fn compress_matrix_float(m: &Matrix<f32>) -> Vec<u8> {
+    let msg = proto::MatrixFloat { data: m.data.clone(), shape: proto_shape(&m.dims) };
+    deflate(&msg.encode_to_vec())
+}
+
+/// Serialize and zlib-compress a `MatrixInt32`, as Waymo stores camera projections.
+pub fn compress_matrix_i32(m: &Matrix<i32>) -> Vec<u8> {
+    let msg = proto::MatrixInt32 { data: m.data.clone(), shape: proto_shape(&m.dims) };
+    deflate(&msg.encode_to_vec())
+}
+
+/// Where a LiDAR point lands in a camera image (Waymo's camera-projection channels).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CameraProjection {
+    /// The camera.
+    pub camera: CameraName,
+    /// Column (px).
+    pub x: i32,
+    /// Row (px).
+    pub y: i32,
+}
+
+/// One LiDAR return in the vehicle frame of the frame pose.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LidarPoint {
+    /// Position (m).
+    pub position: Point3<Vehicle>,
+    /// Measured range from the sensor (m).
+    pub range: f32,
+    /// Raw intensity.
+    pub intensity: f32,
+    /// Raw elongation.
+    pub elongation: f32,
+    /// Inside a no-label zone (channel 3 == 1.0).
+    pub in_no_label_zone: bool,
+    /// Which LiDAR.
+    pub laser: LaserName,
+    /// 0 for the first return, 1 for the second.
+    pub return_index: u8,
+    /// Range-image row.
+    pub row: u16,
+    /// Range-image column.
+    pub col: u16,
+    /// Up to two camera projections.
+    pub camera_projections: [Option<CameraProjection>; 2],
+}
+
+/// Why a LiDAR could not be decoded.
+#[derive(Debug, thiserror::Error)]
+#[error("LiDAR {laser} return {return_number}: {message}")]
+pub struct LidarError {
+    /// Which LiDAR.
+    pub laser: LaserName,
+    /// 1 or 2.
+    pub return_number: u8,
+    /// What is wrong.
+    pub message: String,
+}
+
+pub(crate) fn calibrations(
+    cals: &[proto::LaserCalibration],
+) -> Result<BTreeMap<LaserName, LidarCalibration>, FrameError> {
+    let mut out = BTreeMap::new();
+    for cal in cals {
+        let raw = cal.name.unwrap_or(0);
+        let name = LaserName::from_proto(raw)
+            .ok_or_else(|| FrameError::Invalid(format!("laser calibration with unknown name {raw}")))?;
+        let t = cal
+            .extrinsic
+            .as_ref()
+            .ok_or_else(|| FrameError::Invalid(format!("laser {name}: no extrinsic")))?;
+        let vehicle_from_sensor = Rigid3::try_from_row_major(&t.transform)
+            .map_err(|source| FrameError::Transform { what: format!("extrinsic of laser {name}"), source })?;
+        let c = LidarCalibration {
+            name,
+            vehicle_from_sensor,
+            beam_inclinations: cal.beam_inclinations.clone(),
+            beam_inclination_min: cal.beam_inclination_min.unwrap_or(0.0),
+            beam_inclination_max: cal.beam_inclination_max.unwrap_or(0.0),
+        };
+        if out.insert(name, c).is_some() {
+            return Err(FrameError::Duplicate(format!("calibration of laser {name}")));
+        }
+    }
+    Ok(out)
+}
+
+pub(crate) fn scans(lasers: Vec<proto::Laser>) -> Result<BTreeMap<LaserName, LidarScan>, FrameError> {
+    let mut out = BTreeMap::new();
+    for laser in lasers {
+        // Camera-only releases keep empty Laser entries (no name, no returns): skip them.
+        if laser.name.is_none() && laser.ri_return1.is_none() && laser.ri_return2.is_none() {
+            continue;
+        }
+        let raw = laser.name.unwrap_or(0);
+        let name = LaserName::from_proto(raw)
+            .ok_or_else(|| FrameError::Invalid(format!("laser entry with unknown name {raw}")))?;
+        let scan = LidarScan { name, returns: [laser.ri_return1, laser.ri_return2] };
+        if out.insert(name, scan).is_some() {
+            return Err(FrameError::Duplicate(format!("laser {name}")));
+        }
+    }
+    Ok(out)
+}
+
+/// Vehicle pose of a TOP pixel from the pose image: R = Rz(yaw)·Ry(pitch)·Rx(roll).
+fn pixel_pose(pose: &Matrix<f32>, row: usize, col: usize) -> Rigid3<Global, Vehicle> {
+    let v = |c| f64::from(pose.at(row, col, c));
+    let rotation = DMat3::from_rotation_z(v(2)) * DMat3::from_rotation_y(v(1)) * DMat3::from_rotation_x(v(0));
+    Rigid3::from_parts(rotation, DVec3::new(v(3), v(4), v(5)))
+}
+
+fn projection(cp: Option<&Matrix<i32>>, row: usize, col: usize, slot: usize) -> Option<CameraProjection> {
+    let cp = cp?;
+    let camera = CameraName::from_proto(cp.at(row, col, 3 * slot))?;
+    Some(CameraProjection { camera, x: cp.at(row, col, 3 * slot + 1), y: cp.at(row, col, 3 * slot + 2) })
+}
+
+/// Decode one return of one LiDAR into vehicle-frame points, appending to `out`.
+pub fn decode_return(
+    calibration: &LidarCalibration,
+    range_image: &proto::RangeImage,
+    pose_image: Option<&Matrix<f32>>,
+    frame_vehicle_from_global: &Rigid3<Vehicle, Global>,
+    return_index: u8,
+    out: &mut Vec<LidarPoint>,
+) -> Result<(), LidarError> {
+    let err =
+        |message: String| LidarError { laser: calibration.name, return_number: return_index + 1, message };
+    let ri = match (&range_image.range_image_compressed, &range_image.range_image) {
+        (Some(bytes), _) => decompress_matrix_float(bytes, 4).map_err(err)?,
+        (None, Some(m)) => {
+            Matrix { dims: shape_dims(m.shape.as_ref(), m.data.len(), 4).map_err(err)?, data: m.data.clone() }
+        }
+        (None, None) => return Ok(()),
+    };
+    let (h, w) = (ri.dims[0], ri.dims[1]);
+    if h > usize::from(u16::MAX) || w > usize::from(u16::MAX) {
+        return Err(err(format!("range image {h}x{w} is too large")));
+    }
+    let cp = match &range_image.camera_projection_compressed {
+        Some(bytes) => Some(decompress_matrix_i32(bytes, 6).map_err(err)?),
+        None => None,
+    };
+    if let Some(cp) = &cp
+        && (cp.dims[0], cp.dims[1]) != (h, w)
+    {
+        return Err(err(format!("camera projection {:?} does not match range image {h}x{w}", cp.dims)));
+    }
+    if let Some(p) = pose_image
+        && (p.dims[0], p.dims[1]) != (h, w)
+    {
+        return Err(err(format!("pose image {:?} does not match range image {h}x{w}", p.dims)));
+    }
+    let inclinations = calibration.row_inclinations(h).map_err(err)?;
+    let azimuths = calibration.column_azimuths(w);
+    let az_trig: Vec<(f64, f64)> = azimuths.iter().map(|a| a.sin_cos()).collect();
+    let vehicle_from_sensor = calibration.vehicle_from_sensor;
+    for (row, incl) in inclinations.iter().enumerate() {
+        let (sin_i, cos_i) = incl.sin_cos();
+        for (col, (sin_a, cos_a)) in az_trig.iter().enumerate() {
+            let range = ri.at(row, col, 0);
+            if range <= 0.0 || !range.is_finite() {
+                continue;
+            }
+            let r = f64::from(range);
+            let p_sensor = Point3::<LidarSensor>::new(r * cos_i * cos_a, r * cos_i * sin_a, r * sin_i);
+            let p_vehicle = vehicle_from_sensor * p_sensor;
+            let position = match pose_image {
+                Some(pose) => *frame_vehicle_from_global * (pixel_pose(pose, row, col) * p_vehicle),
+                None => p_vehicle,
+            };
+            out.push(LidarPoint {
+                position,
+                range,
+                intensity: ri.at(row, col, 1),
+                elongation: ri.at(row, col, 2),
+                in_no_label_zone: ri.at(row, col, 3) == 1.0,
+                laser: calibration.name,
+                return_index,
+                row: row as u16,
+                col: col as u16,
+                camera_projections: [
+                    projection(cp.as_ref(), row, col, 0),
+                    projection(cp.as_ref(), row, col, 1),
+                ],
+            });
+        }
+    }
+    Ok(())
+}
+
+/// All points of a frame: every LiDAR (TOP first), both returns, row-major within each.
+pub fn point_cloud(frame: &crate::RingFrame) -> Result<Vec<LidarPoint>, LidarError> {
+    let mut out = Vec::new();
+    let vehicle_from_global = frame.global_from_vehicle.inverse();
+    for (name, scan) in &frame.lidar_scans {
+        let Some(calibration) = frame.lidar_calibrations.get(name) else {
+            return Err(LidarError { laser: *name, return_number: 1, message: "no calibration".into() });
+        };
+        // The pose image lives on the first return only; the second reuses it.
+        let pose_image = match scan.returns[0].as_ref().and_then(|r| r.range_image_pose_compressed.as_ref()) {
+            Some(bytes) => Some(decompress_matrix_float(bytes, 6).map_err(|message| LidarError {
+                laser: *name,
+                return_number: 1,
+                message: format!("pose image: {message}"),
+            })?),
+            None => None,
+        };
+        for (i, ri) in scan.returns.iter().enumerate() {
+            if let Some(ri) = ri {
+                decode_return(calibration, ri, pose_image.as_ref(), &vehicle_from_global, i as u8, &mut out)?;
+            }
+        }
+    }
+    Ok(out)
+}

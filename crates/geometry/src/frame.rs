@@ -1,0 +1,49 @@
+//! Frame tags: zero-sized types that name the coordinate frame a value lives in.
+
+use std::fmt::Debug;
+
+/// A coordinate frame. Implemented only by the zero-sized tags of this module.
+pub trait Frame: Copy + Debug + Default + PartialEq + Send + Sync + 'static {
+    /// Human-readable name, used in `Debug` output and error messages.
+    const NAME: &'static str;
+}
+
+macro_rules! frame {
+    ($(#[$doc:meta])* $name:ident) => {
+        $(#[$doc])*
+        #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+        pub struct $name;
+        impl Frame for $name {
+            const NAME: &'static str = stringify!($name);
+        }
+    };
+}
+
+frame!(
+    /// The Waymo vehicle frame of `Frame.pose`: x forward, y left, z up, origin near the rear
+    /// axle, z = 0 about road level. Labels, LiDAR points, ground plane and freespace live here.
+    Vehicle
+);
+frame!(
+    /// Waymo's global (ENU-style) world frame. `Frame.pose` is `global_from_vehicle`.
+    Global
+);
+frame!(
+    /// Waymo's camera frame: x along the optical axis (out of the lens), y left, z up.
+    WaymoCamera
+);
+frame!(
+    /// The OpenCV camera frame: x right, y down, z along the optical axis. Pinhole intrinsics
+    /// (`cam2img`) act on this frame.
+    OpenCvCamera
+);
+frame!(
+    /// A LiDAR sensor frame: x forward, y left, z up relative to the sensor. Azimuth is about +z
+    /// from +x, counter-clockwise; inclination is the elevation above the sensor's xy plane.
+    LidarSensor
+);
+frame!(
+    /// An object's box frame: origin at the box centre, x along its length (heading), y along its
+    /// width (left), z up.
+    BoxFrame
+);

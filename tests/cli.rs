@@ -1,0 +1,105 @@
+//! End-to-end tests of the `ringaug` binary on the real sample frame.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::path::PathBuf;
+use std::process::{Command, Output};
+
+fn sample() -> PathBuf {
+    std::env::var("RINGAUG_SAMPLE").map(PathBuf::from).unwrap_or_else(|_| {
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/pvps_data_one_frame.tfrecord")
+    })
+}
+
+fn ringaug(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ringaug")).args(args).output().unwrap()
+}
+
+#[test]
+fn inspect_json_reports_the_sample() {
+    let s = sample();
+    let out = ringaug(&["inspect", "--json", s.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let frames = v["frames"].as_array().unwrap();
+    assert_eq!(frames.len(), 1);
+    let f = &frames[0];
+    assert_eq!(f["segment"], "1024360143612057520_3580_000_3600_000");
+    assert_eq!(f["timestamp_micros"], 1_553_735_853_462_203_i64);
+    assert_eq!(f["laser_labels"], 75);
+    let cams: Vec<(String, u64, u64)> = f["cameras"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|c| {
+            (
+                c["name"].as_str().unwrap().to_string(),
+                c["width"].as_u64().unwrap(),
+                c["height"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    let expected = [
+        ("FRONT", 1920, 1280),
+        ("FRONT_LEFT", 1920, 1280),
+        ("FRONT_RIGHT", 1920, 1280),
+        ("SIDE_LEFT", 1920, 886),
+        ("SIDE_RIGHT", 1920, 886),
+    ]
+    .map(|(n, w, h)| (n.to_string(), w, h));
+    assert_eq!(cams, expected);
+    let by_class = f["labels_by_class"].as_object().unwrap();
+    let total: u64 =
+        ["vehicle", "pedestrian", "cyclist", "sign"].iter().map(|k| by_class[*k].as_u64().unwrap()).sum();
+    assert_eq!(total, 75);
+    assert_eq!(f["lidar_points"], 0);
+}
+
+#[test]
+fn inspect_png_writes_montage_and_bev() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = sample();
+    let out = ringaug(&["inspect", s.to_str().unwrap(), "--png", dir.path().to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let stem = "1024360143612057520_3580_000_3600_000_1553735853462203";
+    let montage = image::open(dir.path().join(format!("{stem}_cameras.png"))).unwrap();
+    // Five 480-px panels with 4-px gaps; 320-px front panels under a 24-px caption.
+    assert_eq!((montage.width(), montage.height()), (5 * 480 + 4 * 4, 320 + 24));
+    let bev = image::open(dir.path().join(format!("{stem}_bev.png"))).unwrap();
+    assert_eq!(bev.width(), bev.height());
+    // No temporary files are left behind.
+    let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
+    assert_eq!(names.len(), 2, "{names:?}");
+}
+
+#[test]
+fn corrupt_input_is_reported_not_panicked() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut bytes = std::fs::read(sample()).unwrap();
+    bytes[100_000] ^= 0xff;
+    let bad = dir.path().join("bad.tfrecord");
+    std::fs::write(&bad, &bytes).unwrap();
+    let out = ringaug(&["inspect", bad.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("bad.tfrecord") && err.contains("byte offset 0") && err.contains("CRC"), "{err}");
+    assert!(!err.contains("panicked"));
+}
+
+#[test]
+fn bad_config_is_a_clear_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = dir.path().join("bad.toml");
+    std::fs::write(&cfg, "[inspect]\nmontage_scale = 3.0\n").unwrap();
+    let s = sample();
+    let out = ringaug(&["--config", cfg.to_str().unwrap(), "inspect", s.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("inspect.montage_scale"));
+    std::fs::write(&cfg, "[inspect]\nmontage_scal = 0.5\n").unwrap();
+    let out = ringaug(&["--config", cfg.to_str().unwrap(), "inspect", s.to_str().unwrap()]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("montage_scal"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
