@@ -103,3 +103,33 @@ fn bad_config_is_a_clear_error() {
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+#[test]
+fn synth_then_inspect_round_trips() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = ringaug(&[
+        "synth",
+        "--out",
+        dir.path().to_str().unwrap(),
+        "--frames",
+        "1",
+        "--scale",
+        "0.1",
+        "--no-truth",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let file = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "tfrecord"))
+        .unwrap();
+    let out = ringaug(&["inspect", "--json", file.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let f = &v["frames"][0];
+    assert_eq!(f["cameras"].as_array().unwrap().len(), 5);
+    assert_eq!(f["cameras"][0]["width"], 192);
+    assert!(f["lidar_points"].as_u64().unwrap() > 100_000);
+    assert!(f["laser_labels"].as_u64().unwrap() > 10);
+    assert_eq!(f["labels_by_class"]["sign"], 0);
+}

@@ -11,7 +11,7 @@ them as results JSON, then times in the same run:
 
 Prints both times and the ratio, and checks that the overall terms agree within 1e-9.
 
-    python3 tools/nds_bench.py [--frames 2000] [--repeat 3]
+    python3 tools/nds_bench.py [--frames 2000] [--repeat 3] [--min-ratio 50]
 """
 
 from __future__ import annotations
@@ -26,7 +26,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import nds_devkit  # noqa: E402
+import nds_check  # noqa: E402  (the devkit helpers live there)
 
 
 def quat(yaw: float) -> list[float]:
@@ -66,15 +66,16 @@ def main() -> int:
     ap.add_argument("--frames", type=int, default=2000)
     ap.add_argument("--repeat", type=int, default=3, help="runs of ours (best is kept)")
     ap.add_argument("--seed", type=int, default=3)
+    ap.add_argument("--min-ratio", type=float, default=0.0, help="fail when the speed-up is below this (e.g. 50)")
     args = ap.parse_args()
 
-    dk = nds_devkit.import_devkit()
-    cmd = nds_devkit.evaluator_command()
+    dk = nds_check.import_devkit()
+    cmd = nds_check.evaluator_command()
     gt, pred = generate(args.frames, args.seed)
     n_gt = sum(map(len, gt["results"].values()))
     n_pred = sum(map(len, pred["results"].values()))
     print(f"{args.frames} frames, {n_gt} GT, {n_pred} predictions; devkit import: {dk.mode}")
-    class_range = {c: 75.0 for c in nds_devkit.CLASSES}
+    class_range = {c: 75.0 for c in nds_check.CLASSES}
     with tempfile.TemporaryDirectory() as tmp:
         gp, pp = Path(tmp) / "gt.json", Path(tmp) / "pred.json"
         gp.write_text(json.dumps(gt))
@@ -83,7 +84,7 @@ def main() -> int:
         ours = None
         for _ in range(max(1, args.repeat)):
             t0 = time.perf_counter()
-            ours = nds_devkit.run_ours(cmd, gp, pp, [])
+            ours = nds_check.run_ours(cmd, gp, pp, [])
             times.append(time.perf_counter() - t0)
         t_ours = min(times)
 
@@ -101,12 +102,12 @@ def main() -> int:
 
     dk.accumulate, dk.calc_ap, dk.calc_tp = timed(dk.accumulate), timed(dk.calc_ap), timed(dk.calc_tp)
     t0 = time.perf_counter()
-    ref = nds_devkit.devkit_terms(dk, gt, pred, class_range, 1, None, None)
+    ref = nds_check.devkit_terms(dk, gt, pred, class_range, 1, None, None)
     t_total = time.perf_counter() - t0
     t_dev = spent["t"]
 
     diffs = [abs(ours[k] - ref[k]) for k in ("map", "mate", "mase", "maoe", "nds_star")]
-    for c in nds_devkit.CLASSES:
+    for c in nds_check.CLASSES:
         diffs += [abs(ours["per_class"][c][k] - ref["per_class"][c][k]) for k in ("ap", "ate", "ase", "aoe")]
     agree = max(diffs) <= 1e-9
     print(f"NDS* ours {ours['nds_star']:.6f}  devkit {ref['nds_star']:.6f}  max |diff| {max(diffs):.2g}")
@@ -116,6 +117,9 @@ def main() -> int:
     print(f"speed-up: {t_dev / t_ours:.0f}x")
     if not agree:
         print("terms disagree")
+        return 1
+    if t_dev / t_ours < args.min_ratio:
+        print(f"speed-up below the required {args.min_ratio:.0f}x")
         return 1
     return 0
 

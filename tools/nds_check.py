@@ -8,12 +8,13 @@ beyond the range, GT with zero points, a camera rig), writes GT/prediction JSON 
 folder, runs our evaluator on it, runs the devkit's own `accumulate`, `calc_ap` and `calc_tp` on
 the same boxes built as `DetectionBox` / `EvalBoxes`, and compares every term (overall and per
 distance band: mAP, mATE, mASE, mAOE, NDS*, and per class AP, AP at each threshold, ATE, ASE, AOE,
-plus the GT/prediction counts exactly) within 1e-9.
+plus the GT/prediction counts exactly) within 1e-9. It also reports how many terms are
+bit-identical (all but some AOE terms, usually: numpy's arctan2 is its own SIMD code).
 
 Exit status 0 when all agree. The last line is `N passed, M failed` with N + M the number of
 compared terms.
 
-    pip install -r tools/requirements-eval.txt     # see that file for the minimal set
+    pip install -r tools/requirements-eval.txt && pip install --no-deps nuscenes-devkit==1.2.0
     python3 tools/nds_check.py [--cases 300] [--seed 1]
 
 Our evaluator: `RINGAUG_BIN=/path/to/ringaug` (runs `ringaug eval`), or `NDS_EVAL_BIN=/path/to/
@@ -23,15 +24,212 @@ nds_eval`, or by default the eval crate's `nds_eval` example built with cargo.
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import math
+import os
 import random
+import subprocess
 import sys
 import tempfile
+import types
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import nds_devkit  # noqa: E402
+# ---- The devkit side and our evaluator (also used by tools/nds_bench.py) ----
+
+REPO = Path(__file__).resolve().parent.parent
+
+# Our class names -> the devkit's (its DetectionBox only accepts its ten classes).
+DEVKIT_NAME = {"vehicle": "car", "pedestrian": "pedestrian", "cyclist": "bicycle"}
+CLASSES = ["vehicle", "pedestrian", "cyclist"]
+DIST_THS = [0.5, 1.0, 2.0, 4.0]
+DIST_TH_TP = 2.0
+MIN_RECALL = 0.1
+MIN_PRECISION = 0.1
+BANDS = [("0-30", 0.0, 30.0), ("30-50", 30.0, 50.0), ("50-inf", 50.0, math.inf)]
+
+
+def import_devkit():
+    """Returns the devkit module objects used here, and how they were imported.
+
+    With the full dependency set installed (`pip install nuscenes-devkit==1.2.0`) the normal import
+    works. With the minimal set (`--no-deps nuscenes-devkit` plus numpy and pyquaternion) the
+    package `__init__` (which imports cv2, matplotlib, sklearn, ... for the dataset browser) and
+    `nuscenes.utils.data_classes` (imported by `eval.common.utils` only for a type used by
+    `boxes_to_sensor`) cannot be imported; they are replaced by empty stand-ins. The detection
+    files themselves (`eval/detection/algo.py`, `eval/detection/data_classes.py`,
+    `eval/common/utils.py`, `eval/common/data_classes.py`) are the devkit's, unchanged.
+    """
+    mode = "full"
+    try:
+        import nuscenes.eval.detection.algo  # noqa: F401
+    except ImportError:
+        mode = "minimal (package __init__ and nuscenes.utils.data_classes stubbed)"
+        for name in list(sys.modules):
+            if name == "nuscenes" or name.startswith("nuscenes."):
+                del sys.modules[name]
+        spec = importlib.util.find_spec("nuscenes")
+        if spec is None or not spec.submodule_search_locations:
+            raise SystemExit(
+                "nuscenes-devkit is not installed: "
+                "pip install -r tools/requirements-eval.txt && pip install --no-deps nuscenes-devkit==1.2.0"
+            )
+        pkg = types.ModuleType("nuscenes")
+        pkg.__path__ = list(spec.submodule_search_locations)
+        sys.modules["nuscenes"] = pkg
+        import nuscenes.utils  # noqa: F401  (an empty package __init__)
+
+        stub = types.ModuleType("nuscenes.utils.data_classes")
+        stub.Box = object
+        sys.modules["nuscenes.utils.data_classes"] = stub
+    try:
+        from nuscenes.eval.common.data_classes import EvalBoxes
+        from nuscenes.eval.common.utils import center_distance
+        from nuscenes.eval.detection.algo import accumulate, calc_ap, calc_tp
+        from nuscenes.eval.detection.data_classes import DetectionBox
+    except ImportError as e:
+        raise SystemExit(
+            f"cannot import the devkit's detection functions ({e}); install them with\n"
+            "    pip install -r tools/requirements-eval.txt && pip install --no-deps nuscenes-devkit==1.2.0"
+        ) from e
+
+    return types.SimpleNamespace(
+        accumulate=accumulate,
+        calc_ap=calc_ap,
+        calc_tp=calc_tp,
+        DetectionBox=DetectionBox,
+        EvalBoxes=EvalBoxes,
+        center_distance=center_distance,
+        mode=mode,
+    )
+
+
+def evaluator_command() -> list[str]:
+    """The command that runs ringaug's evaluator (arguments of `ringaug eval` follow it).
+
+    `RINGAUG_BIN`: path of the `ringaug` binary (runs `ringaug eval`). `NDS_EVAL_BIN`: path of the
+    eval crate's `nds_eval` example binary. Otherwise the example is built with
+    `cargo build --release -p ringaug-eval --example nds_eval` and its path taken from cargo.
+    """
+    if os.environ.get("RINGAUG_BIN"):
+        return [os.environ["RINGAUG_BIN"], "eval"]
+    if os.environ.get("NDS_EVAL_BIN"):
+        return [os.environ["NDS_EVAL_BIN"]]
+    out = subprocess.run(
+        ["cargo", "build", "--release", "-p", "ringaug-eval", "--example", "nds_eval", "--message-format=json"],
+        cwd=REPO,
+        check=True,
+        stdout=subprocess.PIPE,
+    ).stdout.decode()
+    for line in out.splitlines():
+        try:
+            msg = json.loads(line)
+        except ValueError:
+            continue
+        if msg.get("reason") == "compiler-artifact" and msg.get("target", {}).get("name") == "nds_eval":
+            if msg.get("executable"):
+                return [msg["executable"]]
+    raise SystemExit("could not find the nds_eval example binary in cargo's output")
+
+
+def run_ours(cmd: list[str], gt_path: Path, pred_path: Path, extra: list[str]) -> dict:
+    res = subprocess.run(
+        cmd + ["--gt", str(gt_path), "--pred", str(pred_path), "--json"] + extra,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    if res.returncode != 0:
+        raise RuntimeError(f"evaluator failed ({res.returncode}): {res.stderr.decode()}")
+    return json.loads(res.stdout)
+
+
+def azimuth_sees(cameras, t) -> bool:
+    """Same rule as ringaug_eval::AzimuthFov (floored modulo, borders included)."""
+    az = math.atan2(t[1], t[0])
+    for cam in cameras:
+        d = (az - math.radians(cam["yaw_deg"]) + math.pi) % (2 * math.pi) - math.pi
+        if abs(d) <= math.radians(cam["hfov_deg"] / 2.0):
+            return True
+    return False
+
+
+def devkit_terms(dk, gt: dict, pred: dict, class_range: dict, min_num_pts: int, cameras, band) -> dict:
+    """Every NDS* term, computed with the devkit's functions on boxes built in memory.
+
+    `gt` / `pred` are results-format dicts (samples in file order). Filtering replicates the
+    devkit's `filter_eval_boxes` (range on ego_dist, strict; GT with num_pts 0 dropped) plus our
+    points threshold, camera filter on GT centres and the band.
+    """
+    import numpy as np
+
+    lo, hi = (band[1], band[2]) if band else (0.0, math.inf)
+
+    def make(token, b, is_gt):
+        return dk.DetectionBox(
+            sample_token=token,
+            translation=tuple(b["translation"]),
+            size=tuple(b["size"]),
+            rotation=tuple(b["rotation"]),
+            velocity=(0.0, 0.0),
+            ego_translation=tuple(b["translation"]),
+            num_pts=int(b["num_pts"]) if (is_gt and b.get("num_pts") is not None) else -1,
+            detection_name=DEVKIT_NAME[b["detection_name"]],
+            detection_score=-1.0 if is_gt else float(b["detection_score"]),
+            attribute_name="",
+        )
+
+    def keep(box, name, is_gt):
+        d = box.ego_dist
+        if not d < class_range[name]:
+            return False
+        if not (lo <= d < hi):
+            return False
+        if is_gt:
+            if min_num_pts > 0 and box.num_pts != -1 and box.num_pts < min_num_pts:
+                return False
+            if cameras is not None and not azimuth_sees(cameras, box.translation):
+                return False
+        return True
+
+    gt_eb, pred_eb = dk.EvalBoxes(), dk.EvalBoxes()
+    for token, boxes in gt["results"].items():
+        made = [(make(token, b, True), b["detection_name"]) for b in boxes]
+        gt_eb.add_boxes(token, [bx for bx, n in made if keep(bx, n, True)])
+    for token, boxes in pred["results"].items():
+        made = [(make(token, b, False), b["detection_name"]) for b in boxes]
+        pred_eb.add_boxes(token, [bx for bx, n in made if keep(bx, n, False)])
+
+    per_class = {}
+    for c in CLASSES:
+        name = DEVKIT_NAME[c]
+        mds = {th: dk.accumulate(gt_eb, pred_eb, name, dk.center_distance, th) for th in DIST_THS}
+        aps = [dk.calc_ap(mds[th], MIN_RECALL, MIN_PRECISION) for th in DIST_THS]
+        md = mds[DIST_TH_TP]
+        per_class[c] = {
+            "ap": float(np.mean(aps)),
+            "ap_by_threshold": {f"{th:.1f}": ap for th, ap in zip(DIST_THS, aps)},
+            "ate": dk.calc_tp(md, MIN_RECALL, "trans_err"),
+            "ase": dk.calc_tp(md, MIN_RECALL, "scale_err"),
+            "aoe": dk.calc_tp(md, MIN_RECALL, "orient_err"),
+            "num_gt": len([b for b in gt_eb.all if b.detection_name == name]),
+            "num_pred": len([b for b in pred_eb.all if b.detection_name == name]),
+        }
+    # The devkit's DetectionMetrics combination, with NDS*'s weights (3 for mAP, three TP terms).
+    mean_ap = float(np.mean([per_class[c]["ap"] for c in CLASSES]))
+    tp = {k: float(np.nanmean([per_class[c][k] for c in CLASSES])) for k in ("ate", "ase", "aoe")}
+    tp_scores = [max(0.0, 1.0 - tp[k]) for k in ("ate", "ase", "aoe")]
+    nds_star = (3 * mean_ap + np.sum(tp_scores)) / 6.0
+    return {
+        "map": mean_ap,
+        "mate": tp["ate"],
+        "mase": tp["ase"],
+        "maoe": tp["aoe"],
+        "nds_star": float(nds_star),
+        "per_class": per_class,
+    }
+
+
+# ---- The generated cases ----
 
 TOL = 1e-9
 
@@ -57,7 +255,7 @@ def gen_case(rng: random.Random, idx: int) -> dict:
     kind = rng.choice(["random", "random", "random", "grid", "ties", "dense"])
     n_samples = rng.choice([0, 1, 2, 3, 5, 8, 12, 20]) if idx > 0 else 0
     # Per class: normal, no GT, no predictions, or nothing at all.
-    mode = {c: rng.choices(["normal", "no_gt", "no_pred", "none"], [6, 1, 1, 0.5])[0] for c in nds_devkit.CLASSES}
+    mode = {c: rng.choices(["normal", "no_gt", "no_pred", "none"], [6, 1, 1, 0.5])[0] for c in CLASSES}
     p_detect = rng.uniform(0.3, 1.0)
     sigma = rng.choice([0.05, 0.2, 0.5, 1.0, 2.0])
     p_dup = rng.choice([0.0, 0.1, 0.3])
@@ -84,7 +282,7 @@ def gen_case(rng: random.Random, idx: int) -> dict:
         token = f"case{idx}_s{s:03d}"
         g, p = [], []
         empty = rng.random() < 0.15
-        for c in nds_devkit.CLASSES:
+        for c in CLASSES:
             if empty or mode[c] == "none":
                 continue
             n = rng.randint(0, 6 if kind != "dense" else 15)
@@ -129,7 +327,7 @@ def gen_case(rng: random.Random, idx: int) -> dict:
                           "detection_name": c, "detection_score": score()})
         if not empty:
             for _ in range(rng.randint(0, n_fp)):
-                c = rng.choice(nds_devkit.CLASSES)
+                c = rng.choice(CLASSES)
                 if mode[c] in ("no_pred", "none"):
                     continue
                 x, y = rand_xy()
@@ -146,13 +344,13 @@ def gen_case(rng: random.Random, idx: int) -> dict:
     pred_res = dict(items)
 
     range_spec = rng.choice(["75", "75", "vehicle=50,pedestrian=40,cyclist=40", "35", "vehicle=90,pedestrian=60"])
-    class_range = {c: 75.0 for c in nds_devkit.CLASSES}
+    class_range = {c: 75.0 for c in CLASSES}
     if "=" in range_spec:
         for part in range_spec.split(","):
             k, v = part.split("=")
             class_range[k] = float(v)
     else:
-        class_range = {c: float(range_spec) for c in nds_devkit.CLASSES}
+        class_range = {c: float(range_spec) for c in CLASSES}
     min_num_pts = rng.choice([1, 1, 0, 20])
     use_rig = rng.random() < 0.25
     return {
@@ -169,7 +367,7 @@ def compare(prefix: str, ours: dict, ref: dict, report: list) -> None:
     keys = ["map", "mate", "mase", "maoe", "nds_star"]
     for k in keys:
         report.append((f"{prefix}{k}", ours[k], ref[k]))
-    for c in nds_devkit.CLASSES:
+    for c in CLASSES:
         o, r = ours["per_class"][c], ref["per_class"][c]
         for k in ("ap", "ate", "ase", "aoe", "num_gt", "num_pred"):
             report.append((f"{prefix}{c}.{k}", o[k], r[k]))
@@ -184,8 +382,8 @@ def main() -> int:
     ap.add_argument("--verbose", action="store_true")
     args = ap.parse_args()
 
-    dk = nds_devkit.import_devkit()
-    cmd = nds_devkit.evaluator_command()
+    dk = import_devkit()
+    cmd = evaluator_command()
     print(f"devkit import: {dk.mode}; evaluator: {' '.join(cmd)}")
     rng = random.Random(args.seed)
     passed = failed = 0
@@ -205,14 +403,14 @@ def main() -> int:
                 extra += ["--rig", str(rig_path)]
             n_boxes += sum(len(v) for v in case["gt"]["results"].values())
             n_boxes += sum(len(v) for v in case["pred"]["results"].values())
-            ours = nds_devkit.run_ours(cmd, gt_path, pred_path, extra)
+            ours = run_ours(cmd, gt_path, pred_path, extra)
             cams = case["rig"]["cameras"] if case["rig"] else None
             rows: list = []
-            ref = nds_devkit.devkit_terms(dk, case["gt"], case["pred"], case["class_range"], case["min_num_pts"],
+            ref = devkit_terms(dk, case["gt"], case["pred"], case["class_range"], case["min_num_pts"],
                                           cams, None)
             compare("", ours, ref, rows)
-            for band in nds_devkit.BANDS:
-                ref_b = nds_devkit.devkit_terms(dk, case["gt"], case["pred"], case["class_range"],
+            for band in BANDS:
+                ref_b = devkit_terms(dk, case["gt"], case["pred"], case["class_range"],
                                                 case["min_num_pts"], cams, band)
                 compare(f"band {band[0]}: ", ours["distance_bands"][band[0]], ref_b, rows)
             bad = []

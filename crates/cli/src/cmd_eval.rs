@@ -55,22 +55,29 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         keep_curves: args.out.is_some(),
         ..ringaug_eval::EvalConfig::default()
     };
-    let gt = ringaug_eval::load_gt(&args.gt)?;
-    let pred = ringaug_eval::load_pred(&args.pred)?;
+    let (gt, pred) = ringaug_eval::load_gt_pred(&args.gt, &args.pred)?;
     let report = ringaug_eval::evaluate(&gt, &pred, &cfg)?;
-    if args.json {
-        println!("{}", report.to_json());
-    } else {
-        print!("{}", report.to_table());
-    }
+    let mut text = if args.json { report.to_json() + "\n" } else { report.to_table() };
     if let Some(dir) = &args.out {
         let written = ringaug_eval::write_plots(&report, dir)
             .with_context(|| format!("writing plots to {}", dir.display()))?;
         if !args.json {
             for f in written {
-                println!("wrote {}", f.display());
+                text.push_str(&format!("wrote {}\n", f.display()));
             }
         }
     }
-    Ok(())
+    print_stdout(&text)
+}
+
+/// Prints without panicking when stdout is closed early (`ringaug eval ... | head`).
+fn print_stdout(text: &str) -> anyhow::Result<()> {
+    use std::io::Write as _;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+        Err(e) if e.kind() != std::io::ErrorKind::BrokenPipe => {
+            Err(anyhow::Error::new(e).context("writing to stdout"))
+        }
+        _ => Ok(()),
+    }
 }

@@ -1,8 +1,10 @@
 //! The `ringaug` command line. Thin: parse arguments, resolve settings once, call a stage crate,
 //! map the outcome to an exit code (0 success, 1 some inputs failed, 2 the command failed).
 
+mod cmd_demo;
 mod cmd_eval;
 mod cmd_inspect;
+mod cmd_synth;
 mod settings;
 
 use clap::{Parser, Subcommand};
@@ -22,8 +24,12 @@ struct Cli {
 
 #[derive(Subcommand, Debug)]
 enum Command {
+    /// The main job on the built-in default: generate a synthetic segment and inspect it.
+    Demo(cmd_demo::DemoArgs),
     /// Summarise Waymo v1 segments; optionally draw camera montages and bird's-eye views.
     Inspect(cmd_inspect::InspectArgs),
+    /// Write a synthetic Waymo-format segment (TFRecord) and its ground truth.
+    Synth(cmd_synth::SynthArgs),
     /// NDS* of predictions against ground truth (nuScenes detection results format).
     Eval(cmd_eval::EvalArgs),
 }
@@ -34,6 +40,14 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
         Command::Inspect(args) => {
             let errors = cmd_inspect::run(args, &settings)?;
             Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Demo(args) => {
+            let errors = cmd_demo::run(args, &settings)?;
+            Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Synth(args) => {
+            cmd_synth::run(args)?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Eval(args) => {
             cmd_eval::run(args)?;

@@ -39,21 +39,11 @@ fn data(frames: usize) -> (BoxSet, BoxSet) {
         let (mut g, mut p) = (Vec::new(), Vec::new());
         for k in 0..25 {
             let class = DetectionClass::ALL[k % 3];
-            let (x, y, yaw) = (
-                rng.next() * 140.0 - 70.0,
-                rng.next() * 140.0 - 70.0,
-                rng.next() * 6.0,
-            );
+            let (x, y, yaw) = (rng.next() * 140.0 - 70.0, rng.next() * 140.0 - 70.0, rng.next() * 6.0);
             g.push(boxed(class, x, y, yaw, None));
             if rng.next() < 0.8 {
                 let s = rng.next();
-                p.push(boxed(
-                    class,
-                    x + rng.next() * 2.0 - 1.0,
-                    y + rng.next() * 2.0 - 1.0,
-                    yaw,
-                    Some(s),
-                ));
+                p.push(boxed(class, x + rng.next() * 2.0 - 1.0, y + rng.next() * 2.0 - 1.0, yaw, Some(s)));
             }
         }
         while p.len() < 30 {
@@ -66,28 +56,17 @@ fn data(frames: usize) -> (BoxSet, BoxSet) {
                 Some(rng.next() * 0.5),
             ));
         }
-        gs.push(Sample {
-            token: token.clone(),
-            boxes: g,
-        });
+        gs.push(Sample { token: token.clone(), boxes: g });
         ps.push(Sample { token, boxes: p });
     }
-    let set = |kind, samples| BoxSet {
-        file: "bench".into(),
-        kind,
-        meta: None,
-        samples,
-    };
+    let set = |kind, samples| BoxSet { file: "bench".into(), kind, meta: None, samples };
     (set(BoxKind::GroundTruth, gs), set(BoxKind::Prediction, ps))
 }
 
 #[divan::bench(sample_count = 10)]
 fn evaluate_2000_frames(bencher: divan::Bencher) {
     let (gt, pred) = data(2000);
-    let cfg = EvalConfig {
-        keep_curves: false,
-        ..EvalConfig::default()
-    };
+    let cfg = EvalConfig { keep_curves: false, ..EvalConfig::default() };
     bencher.bench(|| evaluate(&gt, &pred, &cfg).map(|r| r.overall.nds_star));
 }
 
@@ -112,7 +91,5 @@ fn parse_2000_frames(bencher: divan::Bencher) {
         text.push(']');
     }
     text.push_str("}}");
-    bencher.bench(|| {
-        ringaug_eval::parse_str(&text, "bench", BoxKind::Prediction).map(|s| s.num_boxes())
-    });
+    bencher.bench(|| ringaug_eval::parse_str(&text, "bench", BoxKind::Prediction).map(|s| s.num_boxes()));
 }

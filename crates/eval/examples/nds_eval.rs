@@ -12,10 +12,7 @@ use clap::Parser;
 
 /// `ringaug eval`, standalone.
 #[derive(Parser, Debug)]
-#[command(
-    name = "nds_eval",
-    about = "NDS* exactly as the nuScenes devkit computes its terms"
-)]
+#[command(name = "nds_eval", about = "NDS* exactly as the nuScenes devkit computes its terms")]
 struct Cli {
     #[command(flatten)]
     args: cmd_eval::EvalArgs,

@@ -155,11 +155,7 @@ impl MetricData {
     pub fn tp_error(&self, curve: &[f64]) -> f64 {
         let first = first_index();
         let last = self.max_recall_index();
-        if last < first {
-            1.0
-        } else {
-            np_mean(&curve[first..=last])
-        }
+        if last < first { 1.0 } else { np_mean(&curve[first..=last]) }
     }
 }
 
@@ -190,6 +186,15 @@ pub struct ClassData {
     pub pred_yaw: Vec<f64>,
     /// Prediction score, in processing order (non-increasing).
     pub pred_score: Vec<f64>,
+    /// Match candidates of prediction `p` are `cand_start[p]..cand_start[p + 1]` (filled by
+    /// [`ClassData::build_candidates`]).
+    pub cand_start: Vec<usize>,
+    /// Candidate GT index (into the GT arrays), in GT list order.
+    pub cand_gt: Vec<usize>,
+    /// Candidate BEV distance, metres.
+    pub cand_dist_m: Vec<f64>,
+    /// The `max_dist_th_m` the candidates were built for (0 when not built).
+    pub cand_max_dist_m: f64,
 }
 
 impl ClassData {
@@ -201,6 +206,34 @@ impl ClassData {
     /// Number of predictions.
     pub fn num_pred(&self) -> usize {
         self.pred_xy.len()
+    }
+
+    /// Lists, for every prediction, the GT of its sample closer than `max_dist_th_m` (the largest
+    /// matching threshold), with their distances, in GT list order.
+    ///
+    /// Matching at a threshold d ≤ `max_dist_th_m` then only looks at candidates closer than d:
+    /// the devkit takes the nearest free GT and accepts it only when it is closer than d, so a GT
+    /// at d or farther can never be the match, and the order of the candidates keeps the devkit's
+    /// "first in the GT list wins" among equal distances. Distances are computed once per pair
+    /// instead of once per pair and threshold.
+    pub fn build_candidates(&mut self, max_dist_th_m: f64) {
+        self.cand_max_dist_m = max_dist_th_m;
+        self.cand_start.clear();
+        self.cand_gt.clear();
+        self.cand_dist_m.clear();
+        self.cand_start.push(0);
+        for p in 0..self.num_pred() {
+            let s = self.pred_sample[p] as usize;
+            let pxy = self.pred_xy[p];
+            for j in self.gt_start[s]..self.gt_start[s + 1] {
+                let d = bev_dist(self.gt_xy[j], pxy);
+                if d < max_dist_th_m {
+                    self.cand_gt.push(j);
+                    self.cand_dist_m.push(d);
+                }
+            }
+            self.cand_start.push(self.cand_gt.len());
+        }
     }
 }
 
@@ -239,26 +272,21 @@ fn bev_dist(a: [f64; 2], b: [f64; 2]) -> f64 {
     dy.mul_add(dy, dx * dx).sqrt()
 }
 
-/// Greedy matching at one threshold. Returns the TP flag of every prediction in processing order
+/// Greedy matching at one threshold (at most the one given to
+/// [`ClassData::build_candidates`]). Returns the TP flag of every prediction in processing order
 /// and, when `with_errors`, the per-match errors.
 fn greedy_match(cd: &ClassData, dist_th_m: f64, with_errors: bool) -> (Vec<bool>, MatchErrors) {
     let mut taken = vec![false; cd.npos()];
     let mut is_tp = Vec::with_capacity(cd.num_pred());
     let mut errs = MatchErrors::default();
     for p in 0..cd.num_pred() {
-        let s = cd.pred_sample[p] as usize;
-        let (a, b) = (cd.gt_start[s], cd.gt_start[s + 1]);
-        let pxy = cd.pred_xy[p];
+        let (a, b) = (cd.cand_start[p], cd.cand_start[p + 1]);
         let mut best = f64::INFINITY;
         let mut best_j = usize::MAX;
-        for (j, (&t, &gxy)) in taken[a..b].iter().zip(&cd.gt_xy[a..b]).enumerate() {
-            if t {
-                continue;
-            }
-            let d = bev_dist(gxy, pxy);
-            if d < best {
+        for (&j, &d) in cd.cand_gt[a..b].iter().zip(&cd.cand_dist_m[a..b]) {
+            if d < best && d < dist_th_m && !taken[j] {
                 best = d;
-                best_j = a + j;
+                best_j = j;
             }
         }
         let hit = best < dist_th_m;
@@ -268,10 +296,8 @@ fn greedy_match(cd: &ClassData, dist_th_m: f64, with_errors: bool) -> (Vec<bool>
             if with_errors {
                 errs.score.push(cd.pred_score[p]);
                 errs.trans.push(best);
-                errs.scale
-                    .push(scale_err(&cd.gt_size[best_j], &cd.pred_size[p]));
-                errs.orient
-                    .push(angle_diff(cd.gt_yaw[best_j], cd.pred_yaw[p], 2.0 * PI).abs());
+                errs.scale.push(scale_err(&cd.gt_size[best_j], &cd.pred_size[p]));
+                errs.orient.push(angle_diff(cd.gt_yaw[best_j], cd.pred_yaw[p], 2.0 * PI).abs());
             }
         }
     }
@@ -296,11 +322,8 @@ fn resample_errors(match_conf_asc: &[f64], errors: &[f64], conf: &[f64]) -> Vec<
     cm.reverse();
     let left = cm[0];
     let right = cm[cm.len() - 1];
-    let mut out: Vec<f64> = conf
-        .iter()
-        .rev()
-        .map(|&c| np_interp(c, match_conf_asc, &cm, left, right))
-        .collect();
+    let mut out: Vec<f64> =
+        conf.iter().rev().map(|&c| np_interp(c, match_conf_asc, &cm, left, right)).collect();
     out.reverse();
     out
 }
@@ -311,6 +334,11 @@ pub fn accumulate(cd: &ClassData, dist_th_m: f64, with_errors: bool) -> MetricDa
     let npos = cd.npos();
     if npos == 0 {
         return MetricData::no_predictions();
+    }
+    if cd.cand_start.len() != cd.num_pred() + 1 || dist_th_m > cd.cand_max_dist_m {
+        let mut built = cd.clone();
+        built.build_candidates(dist_th_m);
+        return accumulate(&built, dist_th_m, with_errors);
     }
     let (is_tp, errs) = greedy_match(cd, dist_th_m, with_errors);
     if !is_tp.iter().any(|&t| t) {
@@ -330,14 +358,9 @@ pub fn accumulate(cd: &ClassData, dist_th_m: f64, with_errors: bool) -> MetricDa
         rec.push(tp / npos as f64);
     }
     let grid = recall_grid();
-    let precision: Vec<f64> = grid
-        .iter()
-        .map(|&r| np_interp(r, &rec, &prec, prec[0], 0.0))
-        .collect();
-    let confidence: Vec<f64> = grid
-        .iter()
-        .map(|&r| np_interp(r, &rec, &cd.pred_score, cd.pred_score[0], 0.0))
-        .collect();
+    let precision: Vec<f64> = grid.iter().map(|&r| np_interp(r, &rec, &prec, prec[0], 0.0)).collect();
+    let confidence: Vec<f64> =
+        grid.iter().map(|&r| np_interp(r, &rec, &cd.pred_score, cd.pred_score[0], 0.0)).collect();
     let mut md = MetricData {
         precision,
         confidence,
@@ -353,4 +376,35 @@ pub fn accumulate(cd: &ClassData, dist_th_m: f64, with_errors: bool) -> MetricDa
         md.orient_err = resample_errors(&conf_asc, &errs.orient, &md.confidence);
     }
     md
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angle_difference_uses_a_floored_modulo() {
+        // From yaw 3.0 to yaw -3.0 is 0.283 rad across ±π, not 6 rad.
+        let d = angle_diff(-3.0, 3.0, 2.0 * PI);
+        assert!((d - (2.0 * PI - 6.0)).abs() < 1e-12, "{d}");
+        assert!((angle_diff(3.0, -3.0, 2.0 * PI) + (2.0 * PI - 6.0)).abs() < 1e-12);
+        // A flip costs π.
+        assert!((angle_diff(0.5, 0.5 + PI, 2.0 * PI).abs() - PI).abs() < 1e-12);
+    }
+
+    #[test]
+    fn scale_error_compares_axes_elementwise() {
+        // Spec probe 11: 2x4 against 4x2 footprints give IoU 1/3.
+        let e = scale_err(&[2.0, 4.0, 1.0], &[4.0, 2.0, 1.0]);
+        assert!((e - 2.0 / 3.0).abs() < 1e-15, "{e}");
+        assert_eq!(scale_err(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]), 0.0);
+    }
+
+    #[test]
+    fn pairwise_sum_matches_a_plain_sum_on_exact_values() {
+        let v: Vec<f64> = (0..300).map(f64::from).collect();
+        assert_eq!(pairwise_sum(&v), 44850.0);
+        assert_eq!(np_mean(&[1.0, 2.0, 3.0]), 2.0);
+        assert!(np_mean(&[]).is_nan());
+    }
 }

@@ -1,5 +1,6 @@
 //! Boxes, samples and the nuScenes detection results format, parsed in file order.
 
+use std::borrow::Cow;
 use std::cell::RefCell;
 use std::collections::HashSet;
 use std::fmt;
@@ -147,11 +148,24 @@ pub fn load_pred(path: impl AsRef<Path>) -> Result<BoxSet, EvalError> {
     load(path.as_ref(), BoxKind::Prediction)
 }
 
+/// Reads the ground truth and the predictions at once, on two threads (parsing dominates the
+/// run time of an evaluation).
+pub fn load_gt_pred(
+    gt_path: impl AsRef<Path>,
+    pred_path: impl AsRef<Path>,
+) -> Result<(BoxSet, BoxSet), EvalError> {
+    let (gt_path, pred_path) = (gt_path.as_ref(), pred_path.as_ref());
+    std::thread::scope(|scope| {
+        let pred = scope.spawn(|| load(pred_path, BoxKind::Prediction));
+        let gt = load(gt_path, BoxKind::GroundTruth)?;
+        let pred = pred.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic))?;
+        Ok((gt, pred))
+    })
+}
+
 fn load(path: &Path, kind: BoxKind) -> Result<BoxSet, EvalError> {
-    let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
-        file: path.to_path_buf(),
-        source,
-    })?;
+    let text =
+        std::fs::read_to_string(path).map_err(|source| EvalError::Io { file: path.to_path_buf(), source })?;
     parse_str(&text, path, kind)
 }
 
@@ -160,25 +174,15 @@ pub fn parse_str(text: &str, file: impl AsRef<Path>, kind: BoxKind) -> Result<Bo
     let file = file.as_ref().to_path_buf();
     let location: RefCell<Option<(String, usize)>> = RefCell::new(None);
     let mut de = serde_json::Deserializer::from_str(text);
-    let parsed = FileSeed {
-        location: &location,
-    }
-    .deserialize(&mut de)
-    .and_then(|v| de.end().map(|()| v));
+    let parsed = FileSeed { location: &location }.deserialize(&mut de).and_then(|v| de.end().map(|()| v));
     let (meta, raw) = match parsed {
         Ok(v) => v,
         Err(e) => {
             return Err(match location.into_inner() {
-                Some((sample, index)) => EvalError::BadBox {
-                    file,
-                    sample,
-                    index,
-                    problem: BoxProblem::Malformed(e.to_string()),
-                },
-                None => EvalError::Json {
-                    file,
-                    message: e.to_string(),
-                },
+                Some((sample, index)) => {
+                    EvalError::BadBox { file, sample, index, problem: BoxProblem::Malformed(e.to_string()) }
+                }
+                None => EvalError::Json { file, message: e.to_string() },
             });
         }
     };
@@ -186,10 +190,7 @@ pub fn parse_str(text: &str, file: impl AsRef<Path>, kind: BoxKind) -> Result<Bo
     let mut samples = Vec::with_capacity(raw.len());
     for (token, boxes) in raw {
         if !seen.insert(token.clone()) {
-            return Err(EvalError::DuplicateSample {
-                file,
-                sample: token,
-            });
+            return Err(EvalError::DuplicateSample { file, sample: token });
         }
         if kind == BoxKind::Prediction && boxes.len() > MAX_BOXES_PER_SAMPLE {
             return Err(EvalError::TooManyBoxes {
@@ -204,45 +205,32 @@ pub fn parse_str(text: &str, file: impl AsRef<Path>, kind: BoxKind) -> Result<Bo
             match validate(b, &token, kind) {
                 Ok(b) => out.push(b),
                 Err(problem) => {
-                    return Err(EvalError::BadBox {
-                        file,
-                        sample: token,
-                        index,
-                        problem,
-                    });
+                    return Err(EvalError::BadBox { file, sample: token, index, problem });
                 }
             }
         }
         samples.push(Sample { token, boxes: out });
     }
-    Ok(BoxSet {
-        file,
-        kind,
-        meta,
-        samples,
-    })
+    Ok(BoxSet { file, kind, meta, samples })
 }
 
 fn check_finite(values: &[f64], name: &str) -> Result<(), BoxProblem> {
     for (i, &v) in values.iter().enumerate() {
         if !v.is_finite() {
-            return Err(BoxProblem::NonFinite {
-                field: format!("{name}[{i}]"),
-                value: v,
-            });
+            return Err(BoxProblem::NonFinite { field: format!("{name}[{i}]"), value: v });
         }
     }
     Ok(())
 }
 
-fn validate(b: RawBox, token: &str, kind: BoxKind) -> Result<DetBox, BoxProblem> {
+fn validate(b: RawBox<'_>, token: &str, kind: BoxKind) -> Result<DetBox, BoxProblem> {
     if let Some(t) = &b.sample_token
-        && t != token
+        && t.as_ref() != token
     {
-        return Err(BoxProblem::SampleTokenMismatch(t.clone()));
+        return Err(BoxProblem::SampleTokenMismatch(t.to_string()));
     }
     let class = DetectionClass::from_name(&b.detection_name)
-        .ok_or_else(|| BoxProblem::UnknownClass(b.detection_name.clone()))?;
+        .ok_or_else(|| BoxProblem::UnknownClass(b.detection_name.to_string()))?;
     check_finite(&b.translation, "translation")?;
     check_finite(&b.size, "size")?;
     check_finite(&b.rotation, "rotation")?;
@@ -260,10 +248,7 @@ fn validate(b: RawBox, token: &str, kind: BoxKind) -> Result<DetBox, BoxProblem>
         BoxKind::Prediction => {
             let s = b.detection_score.ok_or(BoxProblem::MissingScore)?;
             if !s.is_finite() {
-                return Err(BoxProblem::NonFinite {
-                    field: "detection_score".into(),
-                    value: s,
-                });
+                return Err(BoxProblem::NonFinite { field: "detection_score".into(), value: s });
             }
             if s < 0.0 {
                 return Err(BoxProblem::NegativeScore(s));
@@ -285,21 +270,23 @@ fn validate(b: RawBox, token: &str, kind: BoxKind) -> Result<DetBox, BoxProblem>
 }
 
 /// A box as written; unknown fields (velocity, attribute_name, ego_translation) are ignored.
+/// Strings borrow from the text unless they contain escapes.
 #[derive(Deserialize)]
-struct RawBox {
-    #[serde(default)]
-    sample_token: Option<String>,
+struct RawBox<'a> {
+    #[serde(default, borrow)]
+    sample_token: Option<Cow<'a, str>>,
     translation: [f64; 3],
     size: [f64; 3],
     rotation: [f64; 4],
-    detection_name: String,
+    #[serde(borrow)]
+    detection_name: Cow<'a, str>,
     #[serde(default)]
     detection_score: Option<f64>,
     #[serde(default)]
     num_pts: Option<i64>,
 }
 
-type RawSamples = Vec<(String, Vec<RawBox>)>;
+type RawSamples<'a> = Vec<(String, Vec<RawBox<'a>>)>;
 
 /// Top-level object: `meta` kept, `results` parsed in order, anything else skipped.
 struct FileSeed<'a> {
@@ -307,14 +294,14 @@ struct FileSeed<'a> {
 }
 
 impl<'de> DeserializeSeed<'de> for FileSeed<'_> {
-    type Value = (Option<serde_json::Value>, RawSamples);
+    type Value = (Option<serde_json::Value>, RawSamples<'de>);
     fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         d.deserialize_map(self)
     }
 }
 
 impl<'de> Visitor<'de> for FileSeed<'_> {
-    type Value = (Option<serde_json::Value>, RawSamples);
+    type Value = (Option<serde_json::Value>, RawSamples<'de>);
     fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(r#"an object {"meta": {...}, "results": {sample_token: [box, ...]}}"#)
     }
@@ -328,9 +315,7 @@ impl<'de> Visitor<'de> for FileSeed<'_> {
                     if results.is_some() {
                         return Err(de::Error::duplicate_field("results"));
                     }
-                    results = Some(map.next_value_seed(ResultsSeed {
-                        location: self.location,
-                    })?);
+                    results = Some(map.next_value_seed(ResultsSeed { location: self.location })?);
                 }
                 _ => {
                     map.next_value::<IgnoredAny>()?;
@@ -347,24 +332,21 @@ struct ResultsSeed<'a> {
 }
 
 impl<'de> DeserializeSeed<'de> for ResultsSeed<'_> {
-    type Value = RawSamples;
+    type Value = RawSamples<'de>;
     fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         d.deserialize_map(self)
     }
 }
 
 impl<'de> Visitor<'de> for ResultsSeed<'_> {
-    type Value = RawSamples;
+    type Value = RawSamples<'de>;
     fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str("an object mapping sample tokens to lists of boxes")
     }
     fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Self::Value, A::Error> {
         let mut out = Vec::with_capacity(map.size_hint().unwrap_or(0));
         while let Some(token) = map.next_key::<String>()? {
-            let boxes = map.next_value_seed(BoxListSeed {
-                token: &token,
-                location: self.location,
-            })?;
+            let boxes = map.next_value_seed(BoxListSeed { token: &token, location: self.location })?;
             out.push((token, boxes));
         }
         Ok(out)
@@ -377,21 +359,21 @@ struct BoxListSeed<'a> {
 }
 
 impl<'de> DeserializeSeed<'de> for BoxListSeed<'_> {
-    type Value = Vec<RawBox>;
+    type Value = Vec<RawBox<'de>>;
     fn deserialize<D: Deserializer<'de>>(self, d: D) -> Result<Self::Value, D::Error> {
         d.deserialize_seq(self)
     }
 }
 
 impl<'de> Visitor<'de> for BoxListSeed<'_> {
-    type Value = Vec<RawBox>;
+    type Value = Vec<RawBox<'de>>;
     fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "a list of boxes for sample {:?}", self.token)
     }
     fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Self::Value, A::Error> {
         let mut out = Vec::with_capacity(seq.size_hint().unwrap_or(0));
         loop {
-            match seq.next_element::<RawBox>() {
+            match seq.next_element::<RawBox<'de>>() {
                 Ok(Some(b)) => out.push(b),
                 Ok(None) => return Ok(out),
                 Err(e) => {

@@ -27,9 +27,7 @@ pub struct ClassRange {
 
 impl Default for ClassRange {
     fn default() -> Self {
-        Self {
-            range_m: [DEFAULT_RANGE_M; 3],
-        }
+        Self { range_m: [DEFAULT_RANGE_M; 3] }
     }
 }
 
@@ -44,10 +42,7 @@ impl ClassRange {
     pub fn parse(spec: &str) -> Result<Self, EvalError> {
         let bad = |why: String| EvalError::Config(format!("--range {spec:?}: {why}"));
         let positive = |s: &str| -> Result<f64, EvalError> {
-            let v: f64 = s
-                .trim()
-                .parse()
-                .map_err(|_| bad(format!("{s:?} is not a number")))?;
+            let v: f64 = s.trim().parse().map_err(|_| bad(format!("{s:?} is not a number")))?;
             if v.is_nan() || v <= 0.0 {
                 return Err(bad(format!("{s:?} must be positive")));
             }
@@ -55,20 +50,14 @@ impl ClassRange {
         };
         let spec_t = spec.trim();
         if !spec_t.contains('=') {
-            return Ok(Self {
-                range_m: [positive(spec_t)?; 3],
-            });
+            return Ok(Self { range_m: [positive(spec_t)?; 3] });
         }
         let mut out = Self::default();
         for part in spec_t.split(',').filter(|p| !p.trim().is_empty()) {
-            let (name, value) = part
-                .split_once('=')
-                .ok_or_else(|| bad(format!("{part:?} is not class=metres")))?;
+            let (name, value) =
+                part.split_once('=').ok_or_else(|| bad(format!("{part:?} is not class=metres")))?;
             let class = DetectionClass::from_name(name.trim()).ok_or_else(|| {
-                bad(format!(
-                    "unknown class {:?} (vehicle, pedestrian, cyclist)",
-                    name.trim()
-                ))
+                bad(format!("unknown class {:?} (vehicle, pedestrian, cyclist)", name.trim()))
             })?;
             out.range_m[class.index()] = positive(value)?;
         }
@@ -111,18 +100,9 @@ impl DistanceBand {
 /// The paper's Waymo bands: 0–30, 30–50 and 50+ m.
 pub fn default_bands() -> Vec<DistanceBand> {
     vec![
-        DistanceBand {
-            min_m: 0.0,
-            max_m: 30.0,
-        },
-        DistanceBand {
-            min_m: 30.0,
-            max_m: 50.0,
-        },
-        DistanceBand {
-            min_m: 50.0,
-            max_m: f64::INFINITY,
-        },
+        DistanceBand { min_m: 0.0, max_m: 30.0 },
+        DistanceBand { min_m: 30.0, max_m: 50.0 },
+        DistanceBand { min_m: 50.0, max_m: f64::INFINITY },
     ]
 }
 
@@ -160,10 +140,7 @@ impl fmt::Debug for EvalConfig {
         f.debug_struct("EvalConfig")
             .field("range", &self.range)
             .field("min_num_pts", &self.min_num_pts)
-            .field(
-                "visibility",
-                &self.visibility.as_ref().map(|_| "<dyn Visibility>"),
-            )
+            .field("visibility", &self.visibility.as_ref().map(|_| "<dyn Visibility>"))
             .field("bands", &self.bands)
             .field("keep_curves", &self.keep_curves)
             .finish()

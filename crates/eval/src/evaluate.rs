@@ -39,12 +39,8 @@ struct Prepared {
 }
 
 fn prepare(gt: &BoxSet, pred: &BoxSet, cfg: &EvalConfig) -> Result<Prepared, EvalError> {
-    let index: HashMap<&str, usize> = gt
-        .samples
-        .iter()
-        .enumerate()
-        .map(|(i, s)| (s.token.as_str(), i))
-        .collect();
+    let index: HashMap<&str, usize> =
+        gt.samples.iter().enumerate().map(|(i, s)| (s.token.as_str(), i)).collect();
     let n_samples = gt.samples.len();
     let mut g: Vec<Vec<Vec<Slim>>> = (0..3).map(|_| vec![Vec::new(); n_samples]).collect();
     for (si, s) in gt.samples.iter().enumerate() {
@@ -90,10 +86,7 @@ fn prepare(gt: &BoxSet, pred: &BoxSet, cfg: &EvalConfig) -> Result<Prepared, Eva
 fn class_data(prep: &Prepared, class: usize, band: Option<DistanceBand>) -> ClassData {
     let keep = |d: f64| band.is_none_or(|b| b.contains(d));
     let gts = &prep.gt[class];
-    let mut cd = ClassData {
-        gt_start: Vec::with_capacity(gts.len() + 1),
-        ..ClassData::default()
-    };
+    let mut cd = ClassData { gt_start: Vec::with_capacity(gts.len() + 1), ..ClassData::default() };
     cd.gt_start.push(0);
     for sample in gts {
         for b in sample.iter().filter(|b| keep(b.dist_m)) {
@@ -103,29 +96,30 @@ fn class_data(prep: &Prepared, class: usize, band: Option<DistanceBand>) -> Clas
         }
         cd.gt_start.push(cd.gt_xy.len());
     }
-    let preds: Vec<&(u32, Slim)> = prep.pred[class]
-        .iter()
-        .filter(|(_, b)| keep(b.dist_m))
-        .collect();
+    let preds: Vec<&(u32, Slim)> = prep.pred[class].iter().filter(|(_, b)| keep(b.dist_m)).collect();
     // The devkit sorts (score, index) pairs ascending and walks them backwards: highest score
-    // first, and among equal scores the later prediction first.
-    let mut order: Vec<usize> = (0..preds.len()).collect();
-    order.sort_unstable_by(|&a, &b| {
-        preds[b]
-            .1
-            .score
-            .partial_cmp(&preds[a].1.score)
-            .unwrap_or(std::cmp::Ordering::Equal)
-            .then(b.cmp(&a))
-    });
-    for i in order {
-        let (s, b) = preds[i];
+    // first, and among equal scores the later prediction first. Scores are finite (validated).
+    let mut order: Vec<(f64, u32)> = preds
+        .iter()
+        .enumerate()
+        .map(|(i, (_, b))| (b.score + 0.0, i as u32)) // -0 sorts as 0, as in Python
+        .collect();
+    order.sort_unstable_by(|a, b| b.0.total_cmp(&a.0).then(b.1.cmp(&a.1)));
+    let n = order.len();
+    cd.pred_sample.reserve(n);
+    cd.pred_xy.reserve(n);
+    cd.pred_size.reserve(n);
+    cd.pred_yaw.reserve(n);
+    cd.pred_score.reserve(n);
+    for (_, i) in order {
+        let (s, b) = preds[i as usize];
         cd.pred_sample.push(*s);
         cd.pred_xy.push(b.xy);
         cd.pred_size.push(b.size);
         cd.pred_yaw.push(b.yaw);
         cd.pred_score.push(b.score);
     }
+    cd.build_candidates(DIST_THRESHOLDS_M.iter().copied().fold(0.0, f64::max));
     cd
 }
 
@@ -187,9 +181,7 @@ pub fn evaluate(gt: &BoxSet, pred: &BoxSet, cfg: &EvalConfig) -> Result<EvalRepo
     let mut jobs: Vec<Option<DistanceBand>> = vec![None];
     jobs.extend(cfg.bands.iter().copied().map(Some));
     let mut results = map_tasks(jobs, |band| score_one(&prep, band, cfg.keep_curves)).into_iter();
-    let overall = results
-        .next()
-        .unwrap_or_else(|| Scores::combine(Vec::new()));
+    let overall = results.next().unwrap_or_else(|| Scores::combine(Vec::new()));
     let bands = cfg.bands.iter().copied().zip(results).collect();
     Ok(EvalReport {
         overall,

@@ -39,7 +39,12 @@
 //! origin at the rear axle), so a box's ego distance is simply `sqrt(x² + y²)` of its centre.
 //! Yaw is the heading of the box's +x axis turned by the quaternion.
 //!
-//! Samples and boxes are kept in file order, since the devkit's tie order depends on it.
+//! Samples and boxes are kept in file order, since the devkit's tie order depends on it. Numbers
+//! are parsed correctly rounded (serde_json `float_roundtrip`), as Python parses them: serde_json's
+//! default fast path is off by an ulp now and then, enough to change a match at an exact threshold.
+//! The BEV distance is rounded as numpy's `norm` rounds it on x86-64 (`fma(dy, dy, dx·dx)`), and
+//! means use numpy's pairwise summation, so on the agreement check every term but AOE (numpy's
+//! `arctan2` is its own SIMD code) is usually bit-identical to the devkit's.
 //!
 //! # Defaults and options ([`EvalConfig`])
 //!
@@ -87,12 +92,12 @@ mod report;
 mod visibility;
 
 pub use boxes::{
-    BoxKind, BoxSet, DetBox, DetectionClass, MAX_BOXES_PER_SAMPLE, QUATERNION_NORM_TOLERANCE,
-    Sample, load_gt, load_pred, parse_str,
+    BoxKind, BoxSet, DetBox, DetectionClass, MAX_BOXES_PER_SAMPLE, QUATERNION_NORM_TOLERANCE, Sample,
+    load_gt, load_gt_pred, load_pred, parse_str,
 };
 pub use config::{
-    ClassRange, DEFAULT_RANGE_M, DIST_THRESHOLDS_M, DistanceBand, EvalConfig, MIN_PRECISION,
-    MIN_RECALL, TP_THRESHOLD_INDEX, default_bands,
+    ClassRange, DEFAULT_RANGE_M, DIST_THRESHOLDS_M, DistanceBand, EvalConfig, MIN_PRECISION, MIN_RECALL,
+    TP_THRESHOLD_INDEX, default_bands,
 };
 pub use error::{BoxProblem, EvalError};
 pub use evaluate::evaluate;

@@ -21,12 +21,8 @@ const WHITE: Rgb<u8> = Rgb([255, 255, 255]);
 const BLACK: Rgb<u8> = Rgb([20, 20, 20]);
 const GRID: Rgb<u8> = Rgb([225, 225, 225]);
 const SHADE: Rgb<u8> = Rgb([242, 242, 242]);
-const COLOURS: [Rgb<u8>; 4] = [
-    Rgb([31, 119, 180]),
-    Rgb([255, 127, 14]),
-    Rgb([44, 160, 44]),
-    Rgb([214, 39, 40]),
-];
+const COLOURS: [Rgb<u8>; 4] =
+    [Rgb([31, 119, 180]), Rgb([255, 127, 14]), Rgb([44, 160, 44]), Rgb([214, 39, 40])];
 
 /// 5×7 glyphs, one byte per row, bit 4 = leftmost column.
 fn glyph(c: char) -> [u8; 7] {
@@ -88,9 +84,7 @@ struct Canvas {
 
 impl Canvas {
     fn new() -> Self {
-        Self {
-            img: RgbImage::from_pixel(W, H, WHITE),
-        }
+        Self { img: RgbImage::from_pixel(W, H, WHITE) }
     }
 
     fn put(&mut self, x: i64, y: i64, c: Rgb<u8>) {
@@ -150,10 +144,7 @@ impl Axes {
     fn px(&self, x: f64, y: f64) -> (f64, f64) {
         let w = (i64::from(W) - LEFT - RIGHT) as f64;
         let h = (i64::from(H) - TOP - BOTTOM) as f64;
-        (
-            LEFT as f64 + x.clamp(0.0, 1.0) * w,
-            TOP as f64 + h - (y / self.y_max).clamp(0.0, 1.0) * h,
-        )
+        (LEFT as f64 + x.clamp(0.0, 1.0) * w, TOP as f64 + h - (y / self.y_max).clamp(0.0, 1.0) * h)
     }
 
     fn frame(&self, cv: &mut Canvas, title: &str, y_label: &str, y_step: f64) {
@@ -169,25 +160,13 @@ impl Axes {
             let (_, gy) = self.px(0.0, i as f64 * y_step);
             cv.line((x0, gy), (x1, gy), GRID, 1);
             let label = format_tick(i as f64 * y_step);
-            cv.text(
-                x0 as i64 - 8 - Canvas::text_width(&label, 2),
-                gy as i64 - 7,
-                2,
-                &label,
-                BLACK,
-            );
+            cv.text(x0 as i64 - 8 - Canvas::text_width(&label, 2), gy as i64 - 7, 2, &label, BLACK);
         }
         for i in 0..=5 {
             let v = i as f64 / 5.0;
             let (gx, _) = self.px(v, 0.0);
             let label = format_tick(v);
-            cv.text(
-                gx as i64 - Canvas::text_width(&label, 2) / 2,
-                y0 as i64 + 8,
-                2,
-                &label,
-                BLACK,
-            );
+            cv.text(gx as i64 - Canvas::text_width(&label, 2) / 2, y0 as i64 + 8, 2, &label, BLACK);
         }
         // Box.
         cv.line((x0, y0), (x1, y0), BLACK, 2);
@@ -196,13 +175,7 @@ impl Axes {
         cv.line((x1, y0), (x1, y1), BLACK, 2);
         cv.text(LEFT, 8, 2, title, BLACK);
         let xl = "RECALL";
-        cv.text(
-            (x0 + x1) as i64 / 2 - Canvas::text_width(xl, 2) / 2,
-            i64::from(H) - 24,
-            2,
-            xl,
-            BLACK,
-        );
+        cv.text((x0 + x1) as i64 / 2 - Canvas::text_width(xl, 2) / 2, i64::from(H) - 24, 2, xl, BLACK);
         cv.text(8, TOP - 24, 2, y_label, BLACK);
     }
 
@@ -220,11 +193,7 @@ fn format_tick(v: f64) -> String {
 }
 
 fn legend(cv: &mut Canvas, entries: &[(String, Rgb<u8>)]) {
-    let text_w = entries
-        .iter()
-        .map(|(t, _)| Canvas::text_width(t, 2))
-        .max()
-        .unwrap_or(0);
+    let text_w = entries.iter().map(|(t, _)| Canvas::text_width(t, 2)).max().unwrap_or(0);
     let x = i64::from(W) - RIGHT - 50 - text_w;
     let mut y = TOP + 12;
     let box_h = entries.len() as i64 * 22 + 6;
@@ -247,21 +216,13 @@ fn pr_plot(c: &ClassResult, curves: &ClassCurves) -> RgbImage {
     let (_, py) = ax.px(0.0, MIN_PRECISION);
     let (ex, _) = ax.px(1.0, 0.0);
     cv.rect(sx0 as i64, py as i64, ex as i64, sy0 as i64, SHADE);
-    ax.frame(
-        &mut cv,
-        &format!("{} precision-recall  AP {:.4}", c.class.name(), c.ap),
-        "PRECISION",
-        0.1,
-    );
+    ax.frame(&mut cv, &format!("{} precision-recall  AP {:.4}", c.class.name(), c.ap), "PRECISION", 0.1);
     let grid = recall_grid();
     let mut entries = Vec::new();
     for (t, prec) in curves.precision.iter().enumerate() {
         let colour = COLOURS[t % COLOURS.len()];
         ax.curve(&mut cv, &grid, prec, colour);
-        entries.push((
-            format!("{} m  AP {:.4}", DIST_THRESHOLDS_M[t], c.ap_by_threshold[t]),
-            colour,
-        ));
+        entries.push((format!("{} m  AP {:.4}", DIST_THRESHOLDS_M[t], c.ap_by_threshold[t]), colour));
     }
     legend(&mut cv, &entries);
     cv.img
@@ -277,10 +238,8 @@ fn tp_plot(c: &ClassResult, curves: &ClassCurves) -> RgbImage {
         (&curves.scale_err, format!("ASE {:.4}", c.ase)),
         (&curves.orient_err, format!("AOE {:.4} RAD", c.aoe)),
     ];
-    let peak = series
-        .iter()
-        .flat_map(|(v, _)| v[..=last.min(NELEM - 1)].iter().copied())
-        .fold(1.0f64, f64::max);
+    let peak =
+        series.iter().flat_map(|(v, _)| v[..=last.min(NELEM - 1)].iter().copied()).fold(1.0f64, f64::max);
     let y_max = ((peak * 2.0).ceil() / 2.0).clamp(1.0, 4.0);
     let ax = Axes { y_max };
     let (sx0, sy0) = ax.px(0.0, 0.0);
@@ -309,10 +268,7 @@ fn tp_plot(c: &ClassResult, curves: &ClassCurves) -> RgbImage {
 
 fn save(img: &RgbImage, path: &Path) -> Result<PathBuf, EvalError> {
     img.save_with_format(path, image::ImageFormat::Png)
-        .map_err(|e| EvalError::Write {
-            file: path.to_path_buf(),
-            message: e.to_string(),
-        })?;
+        .map_err(|e| EvalError::Write { file: path.to_path_buf(), message: e.to_string() })?;
     Ok(path.to_path_buf())
 }
 
@@ -322,29 +278,19 @@ fn save(img: &RgbImage, path: &Path) -> Result<PathBuf, EvalError> {
 /// `keep_curves`. Returns the files written.
 pub fn write_plots(report: &EvalReport, dir: impl AsRef<Path>) -> Result<Vec<PathBuf>, EvalError> {
     let dir = dir.as_ref();
-    std::fs::create_dir_all(dir).map_err(|e| EvalError::Write {
-        file: dir.to_path_buf(),
-        message: e.to_string(),
-    })?;
+    std::fs::create_dir_all(dir)
+        .map_err(|e| EvalError::Write { file: dir.to_path_buf(), message: e.to_string() })?;
     let mut written = Vec::new();
     let json_path = dir.join("metrics.json");
-    std::fs::write(&json_path, report.to_json()).map_err(|e| EvalError::Write {
-        file: json_path.clone(),
-        message: e.to_string(),
-    })?;
+    std::fs::write(&json_path, report.to_json())
+        .map_err(|e| EvalError::Write { file: json_path.clone(), message: e.to_string() })?;
     written.push(json_path);
     for c in &report.overall.classes {
         let Some(curves) = &c.curves else {
             continue;
         };
-        written.push(save(
-            &pr_plot(c, curves),
-            &dir.join(format!("pr_{}.png", c.class.name())),
-        )?);
-        written.push(save(
-            &tp_plot(c, curves),
-            &dir.join(format!("tp_{}.png", c.class.name())),
-        )?);
+        written.push(save(&pr_plot(c, curves), &dir.join(format!("pr_{}.png", c.class.name())))?);
+        written.push(save(&tp_plot(c, curves), &dir.join(format!("tp_{}.png", c.class.name())))?);
     }
     Ok(written)
 }

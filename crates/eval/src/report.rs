@@ -79,14 +79,7 @@ impl Scores {
         let maoe = mean_of(|c| c.aoe);
         let tp_score = |m: f64| (1.0 - m).max(0.0);
         let nds_star = (3.0 * map + (tp_score(mate) + tp_score(mase) + tp_score(maoe))) / 6.0;
-        Self {
-            map,
-            mate,
-            mase,
-            maoe,
-            nds_star,
-            classes,
-        }
+        Self { map, mate, mase, maoe, nds_star, classes }
     }
 
     /// The result of one class.
@@ -205,12 +198,7 @@ fn per_class_json(s: &Scores) -> Ordered<ClassJson> {
                     c.class.name().to_owned(),
                     ClassJson {
                         ap: c.ap,
-                        ap_by_threshold: ApByThreshold {
-                            t0_5: a,
-                            t1_0: b,
-                            t2_0: d,
-                            t4_0: e,
-                        },
+                        ap_by_threshold: ApByThreshold { t0_5: a, t1_0: b, t2_0: d, t4_0: e },
                         ate: c.ate,
                         ase: c.ase,
                         aoe: c.aoe,
@@ -226,10 +214,7 @@ fn per_class_json(s: &Scores) -> Ordered<ClassJson> {
 impl EvalReport {
     /// The result of one band, by label (`0-30`, `30-50`, `50-inf`).
     pub fn band(&self, label: &str) -> Option<&Scores> {
-        self.bands
-            .iter()
-            .find(|(b, _)| b.label() == label)
-            .map(|(_, s)| s)
+        self.bands.iter().find(|(b, _)| b.label() == label).map(|(_, s)| s)
     }
 
     fn json_view(&self) -> ReportJson {
@@ -241,21 +226,13 @@ impl EvalReport {
             maoe: o.maoe,
             nds_star: o.nds_star,
             per_class: per_class_json(o),
-            distance_bands: Ordered(
-                self.bands
-                    .iter()
-                    .map(|(b, s)| (b.label(), scores_json(s)))
-                    .collect(),
-            ),
+            distance_bands: Ordered(self.bands.iter().map(|(b, s)| (b.label(), scores_json(s))).collect()),
             num_samples: self.num_samples,
             num_gt_boxes: self.num_gt_boxes,
             num_pred_boxes: self.num_pred_boxes,
             config: ConfigJson {
                 range_m: Ordered(
-                    DetectionClass::ALL
-                        .iter()
-                        .map(|c| (c.name().to_owned(), self.range.get(*c)))
-                        .collect(),
+                    DetectionClass::ALL.iter().map(|c| (c.name().to_owned(), self.range.get(*c))).collect(),
                 ),
                 min_num_pts: self.min_num_pts,
                 visibility_filter: self.visibility_filter,
@@ -277,8 +254,7 @@ impl EvalReport {
 
     /// [`EvalReport::to_json_value`] as pretty-printed text, keys in a stable order.
     pub fn to_json(&self) -> String {
-        serde_json::to_string_pretty(&self.json_view())
-            .unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
+        serde_json::to_string_pretty(&self.json_view()).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"))
     }
 
     /// A readable table: the per-class terms, the totals, then the distance bands.
@@ -291,8 +267,7 @@ impl EvalReport {
             self.num_gt_boxes,
             self.num_pred_boxes,
             self.range,
-            self.min_num_pts
-                .map_or_else(|| "off".to_owned(), |n| n.to_string()),
+            self.min_num_pts.map_or_else(|| "off".to_owned(), |n| n.to_string()),
             if self.visibility_filter { "on" } else { "off" },
         );
         let _ = writeln!(t);
@@ -320,11 +295,8 @@ impl EvalReport {
             );
         }
         let _ = writeln!(t);
-        let _ = writeln!(
-            t,
-            "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7}",
-            "", "mAP", "mATE", "mASE", "mAOE", "NDS*"
-        );
+        let _ =
+            writeln!(t, "{:<11} {:>7} {:>7} {:>7} {:>7} {:>7}", "", "mAP", "mATE", "mASE", "mAOE", "NDS*");
         let row = |t: &mut String, name: &str, s: &Scores| {
             let _ = writeln!(
                 t,

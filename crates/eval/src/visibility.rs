@@ -57,13 +57,10 @@ struct RigCamera {
 
 impl AzimuthFov {
     /// Builds from `(name, yaw_deg, hfov_deg)` triples; the full HFOV, not the half.
-    pub fn from_degrees<'a>(
-        cameras: impl IntoIterator<Item = (&'a str, f64, f64)>,
-    ) -> Result<Self, String> {
+    pub fn from_degrees<'a>(cameras: impl IntoIterator<Item = (&'a str, f64, f64)>) -> Result<Self, String> {
         let mut out = Vec::new();
         for (name, yaw_deg, hfov_deg) in cameras {
-            if !yaw_deg.is_finite() || !hfov_deg.is_finite() || hfov_deg <= 0.0 || hfov_deg > 360.0
-            {
+            if !yaw_deg.is_finite() || !hfov_deg.is_finite() || hfov_deg <= 0.0 || hfov_deg > 360.0 {
                 return Err(format!(
                     "camera {name:?}: yaw_deg {yaw_deg} / hfov_deg {hfov_deg} invalid (hfov must be in (0, 360])"
                 ));
@@ -83,24 +80,15 @@ impl AzimuthFov {
     /// Parses `{"cameras": [{"name": "FRONT", "yaw_deg": 0.2, "hfov_deg": 50.3}, ...]}`.
     pub fn from_json_str(text: &str) -> Result<Self, String> {
         let rig: RigFile = serde_json::from_str(text).map_err(|e| e.to_string())?;
-        Self::from_degrees(
-            rig.cameras
-                .iter()
-                .map(|c| (c.name.as_str(), c.yaw_deg, c.hfov_deg)),
-        )
+        Self::from_degrees(rig.cameras.iter().map(|c| (c.name.as_str(), c.yaw_deg, c.hfov_deg)))
     }
 
     /// Reads a rig JSON file (see [`AzimuthFov::from_json_str`]).
     pub fn load(path: impl AsRef<Path>) -> Result<Self, EvalError> {
         let path = path.as_ref();
-        let text = std::fs::read_to_string(path).map_err(|source| EvalError::Io {
-            file: path.to_path_buf(),
-            source,
-        })?;
-        Self::from_json_str(&text).map_err(|message| EvalError::Rig {
-            file: path.to_path_buf(),
-            message,
-        })
+        let text = std::fs::read_to_string(path)
+            .map_err(|source| EvalError::Io { file: path.to_path_buf(), source })?;
+        Self::from_json_str(&text).map_err(|message| EvalError::Rig { file: path.to_path_buf(), message })
     }
 }
 

@@ -3,8 +3,7 @@
 mod common;
 
 use ringaug_eval::{
-    BoxKind, BoxProblem, EvalConfig, EvalError, evaluate, load_gt, load_pred, parse_str,
-    write_plots,
+    BoxKind, BoxProblem, EvalConfig, EvalError, evaluate, load_gt, load_pred, parse_str, write_plots,
 };
 
 const GOOD: &str = r#"{"translation": [10.0, 1.0, 0.5], "size": [2.0, 4.0, 1.5], "rotation": [1.0, 0.0, 0.0, 0.0], "detection_name": "vehicle", "detection_score": 0.5}"#;
@@ -22,21 +21,13 @@ fn bad_box(box_text: &str) -> EvalError {
     let text = file_with("bad", &[GOOD, box_text]);
     let err = parse_str(&text, "pred.json", BoxKind::Prediction).expect_err("must fail");
     let msg = err.to_string();
-    assert!(
-        msg.contains("\"bad\"") && msg.contains("box 1") && msg.contains("pred.json"),
-        "{msg}"
-    );
+    assert!(msg.contains("\"bad\"") && msg.contains("box 1") && msg.contains("pred.json"), "{msg}");
     err
 }
 
 fn problem(err: EvalError) -> BoxProblem {
     match err {
-        EvalError::BadBox {
-            sample,
-            index,
-            problem,
-            ..
-        } => {
+        EvalError::BadBox { sample, index, problem, .. } => {
             assert_eq!((sample.as_str(), index), ("bad", 1));
             problem
         }
@@ -46,14 +37,7 @@ fn problem(err: EvalError) -> BoxProblem {
 
 #[test]
 fn malformed_json_is_an_error() {
-    for text in [
-        "{",
-        "[]",
-        r#"{"meta": {}}"#,
-        r#"{"results": []}"#,
-        "",
-        r#"{"results": {"a": [1, 2]}}"#,
-    ] {
+    for text in ["{", "[]", r#"{"meta": {}}"#, r#"{"results": []}"#, "", r#"{"results": {"a": [1, 2]}}"#] {
         let err = parse_str(text, "gt.json", BoxKind::GroundTruth).expect_err(text);
         assert!(err.to_string().contains("gt.json"), "{err}");
     }
@@ -83,26 +67,15 @@ fn nan_and_infinite_values() {
     let p = problem(bad_box(&GOOD.replace("10.0", "Infinity")));
     assert!(matches!(p, BoxProblem::Malformed(_)), "{p:?}");
     let p = problem(bad_box(&GOOD.replace("10.0", "1e999")));
-    assert!(
-        matches!(p, BoxProblem::Malformed(_) | BoxProblem::NonFinite { .. }),
-        "{p:?}"
-    );
+    assert!(matches!(p, BoxProblem::Malformed(_) | BoxProblem::NonFinite { .. }), "{p:?}");
 }
 
 #[test]
 fn non_unit_quaternion_size_and_score() {
-    let p = problem(bad_box(
-        &GOOD.replace("[1.0, 0.0, 0.0, 0.0]", "[0.0, 0.0, 0.0, 1.3]"),
-    ));
+    let p = problem(bad_box(&GOOD.replace("[1.0, 0.0, 0.0, 0.0]", "[0.0, 0.0, 0.0, 1.3]")));
     assert!(matches!(p, BoxProblem::NonUnitQuaternion { .. }), "{p:?}");
     let p = problem(bad_box(&GOOD.replace("[2.0, 4.0, 1.5]", "[2.0, 0.0, 1.5]")));
-    assert_eq!(
-        p,
-        BoxProblem::NonPositiveSize {
-            axis: 1,
-            value: 0.0
-        }
-    );
+    assert_eq!(p, BoxProblem::NonPositiveSize { axis: 1, value: 0.0 });
     let p = problem(bad_box(&GOOD.replace(", \"detection_score\": 0.5", "")));
     assert_eq!(p, BoxProblem::MissingScore);
     let p = problem(bad_box(&GOOD.replace("0.5}", "-0.5}")));
@@ -117,10 +90,7 @@ fn too_many_predictions_in_a_sample() {
     let boxes = vec![GOOD; 501];
     let text = file_with("crowded", &boxes);
     let err = parse_str(&text, "pred.json", BoxKind::Prediction).expect_err("501 > 500");
-    assert!(
-        matches!(err, EvalError::TooManyBoxes { count: 501, .. }),
-        "{err:?}"
-    );
+    assert!(matches!(err, EvalError::TooManyBoxes { count: 501, .. }), "{err:?}");
     assert!(err.to_string().contains("\"crowded\"") && err.to_string().contains("box 500"));
     let ok = vec![GOOD; 500];
     assert!(parse_str(&file_with("full", &ok), "pred.json", BoxKind::Prediction).is_ok());
@@ -142,9 +112,7 @@ fn prediction_sample_absent_from_gt() {
     let err = evaluate(&gt, &pred, &EvalConfig::default()).expect_err("unknown sample");
     let msg = err.to_string();
     assert!(
-        matches!(err, EvalError::UnknownSample { .. })
-            && msg.contains("\"t\"")
-            && msg.contains("box 0"),
+        matches!(err, EvalError::UnknownSample { .. }) && msg.contains("\"t\"") && msg.contains("box 0"),
         "{msg}"
     );
 }
@@ -178,6 +146,9 @@ fn files_and_plots() {
         serde_json::from_str(&std::fs::read_to_string(out.join("metrics.json")).expect("read"))
             .expect("json");
     assert!(json["nds_star"].is_number());
+    let (gt2, pred2) = ringaug_eval::load_gt_pred(dir.path().join("gt.json"), dir.path().join("pred.json"))
+        .expect("both load");
+    assert_eq!((gt2, pred2), (gt, pred));
     let missing = load_gt(dir.path().join("nope.json")).expect_err("missing file");
     assert!(matches!(missing, EvalError::Io { .. }));
 }

@@ -6,9 +6,7 @@ use std::sync::Arc;
 
 use common::{close, gt, pred, quat, set};
 use ringaug_eval::algo::{np_interp, recall_grid};
-use ringaug_eval::{
-    AzimuthFov, BoxKind, ClassRange, DetectionClass::*, EvalConfig, Visibility, evaluate,
-};
+use ringaug_eval::{AzimuthFov, BoxKind, ClassRange, DetectionClass::*, EvalConfig, Visibility, evaluate};
 
 const TOL: f64 = 1e-12;
 
@@ -60,13 +58,8 @@ fn perfect_predictions_score_one() {
 #[test]
 fn known_offsets_give_known_errors() {
     // Every prediction 0.3 m off in x, yaw off by 0.2 rad, height halved.
-    let g = set(
-        BoxKind::GroundTruth,
-        vec![(
-            "s",
-            (0..5).map(|i| gt(Vehicle, 10.0 * i as f64, 1.0)).collect(),
-        )],
-    );
+    let g =
+        set(BoxKind::GroundTruth, vec![("s", (0..5).map(|i| gt(Vehicle, 10.0 * i as f64, 1.0)).collect())]);
     let p = set(
         BoxKind::Prediction,
         vec![(
@@ -99,14 +92,8 @@ fn known_offsets_give_known_errors() {
 #[test]
 fn threshold_is_strict() {
     // Offset exactly 0.5 m: no match at 0.5 m, a match at 1, 2 and 4 m.
-    let g = set(
-        BoxKind::GroundTruth,
-        vec![("s", vec![gt(Pedestrian, 10.0, 0.0)])],
-    );
-    let p = set(
-        BoxKind::Prediction,
-        vec![("s", vec![pred(Pedestrian, 10.5, 0.0, 0.8)])],
-    );
+    let g = set(BoxKind::GroundTruth, vec![("s", vec![gt(Pedestrian, 10.0, 0.0)])]);
+    let p = set(BoxKind::Prediction, vec![("s", vec![pred(Pedestrian, 10.5, 0.0, 0.8)])]);
     let r = evaluate(&g, &p, &EvalConfig::default()).expect("evaluates");
     let c = r.overall.class(Pedestrian).expect("pedestrian");
     assert_eq!(c.ap_by_threshold[0], 0.0);
@@ -117,51 +104,31 @@ fn threshold_is_strict() {
 #[test]
 fn equal_scores_later_prediction_goes_first() {
     // A (first in file) is closer, B (later) has the same score: B is matched, A is a duplicate.
-    let g = set(
-        BoxKind::GroundTruth,
-        vec![("s", vec![gt(Cyclist, 10.0, 0.0)])],
-    );
+    let g = set(BoxKind::GroundTruth, vec![("s", vec![gt(Cyclist, 10.0, 0.0)])]);
     let p = set(
         BoxKind::Prediction,
-        vec![(
-            "s",
-            vec![pred(Cyclist, 10.1, 0.0, 0.7), pred(Cyclist, 10.3, 0.0, 0.7)],
-        )],
+        vec![("s", vec![pred(Cyclist, 10.1, 0.0, 0.7), pred(Cyclist, 10.3, 0.0, 0.7)])],
     );
     let r = evaluate(&g, &p, &EvalConfig::default()).expect("evaluates");
     let c = r.overall.class(Cyclist).expect("cyclist");
     assert!(close(c.ate, 0.3, 1e-12), "ate {}", c.ate);
     // Precision 1 up to recall 1, where the FP's 0.5 is taken (numpy's equal-x rule).
     let expect = (89.0 * 0.9 + 0.4) / 90.0 / 0.9;
-    assert!(
-        close(c.ap_by_threshold[2], expect, 1e-12),
-        "{}",
-        c.ap_by_threshold[2]
-    );
+    assert!(close(c.ap_by_threshold[2], expect, 1e-12), "{}", c.ap_by_threshold[2]);
 }
 
 #[test]
 fn tp_errors_weight_high_scores() {
     // Errors [1, 0, 0, 0] in score order: ATE ~0.568, not 0.25 (spec probe 12).
-    let g = set(
-        BoxKind::GroundTruth,
-        vec![(
-            "s",
-            (0..4).map(|i| gt(Vehicle, 10.0 * i as f64, 0.0)).collect(),
-        )],
-    );
+    let g =
+        set(BoxKind::GroundTruth, vec![("s", (0..4).map(|i| gt(Vehicle, 10.0 * i as f64, 0.0)).collect())]);
     let p = set(
         BoxKind::Prediction,
         vec![(
             "s",
             (0..4)
                 .map(|i| {
-                    pred(
-                        Vehicle,
-                        10.0 * i as f64 + if i == 0 { 1.0 } else { 0.0 },
-                        0.0,
-                        0.9 - 0.1 * i as f64,
-                    )
+                    pred(Vehicle, 10.0 * i as f64 + if i == 0 { 1.0 } else { 0.0 }, 0.0, 0.9 - 0.1 * i as f64)
                 })
                 .collect(),
         )],
@@ -174,17 +141,9 @@ fn tp_errors_weight_high_scores() {
 #[test]
 fn low_recall_gives_error_one() {
     // One of twenty GT found: recall 0.05 < 0.11, so TP errors are 1 and AP 0.
-    let g = set(
-        BoxKind::GroundTruth,
-        vec![(
-            "s",
-            (0..20).map(|i| gt(Vehicle, 3.0 * i as f64, 0.0)).collect(),
-        )],
-    );
-    let p = set(
-        BoxKind::Prediction,
-        vec![("s", vec![pred(Vehicle, 0.0, 0.0, 0.9)])],
-    );
+    let g =
+        set(BoxKind::GroundTruth, vec![("s", (0..20).map(|i| gt(Vehicle, 3.0 * i as f64, 0.0)).collect())]);
+    let p = set(BoxKind::Prediction, vec![("s", vec![pred(Vehicle, 0.0, 0.0, 0.9)])]);
     let r = evaluate(&g, &p, &EvalConfig::default()).expect("evaluates");
     let v = r.overall.class(Vehicle).expect("vehicle");
     assert_eq!((v.ap, v.ate), (0.0, 1.0));
@@ -198,25 +157,14 @@ fn range_points_and_camera_filters() {
     unknown.num_pts = None;
     let behind = gt(Vehicle, -20.0, 0.0);
     let far = gt(Vehicle, 80.0, 0.0);
-    let g = set(
-        BoxKind::GroundTruth,
-        vec![(
-            "s",
-            vec![gt(Vehicle, 10.0, 0.0), zero, unknown, behind, far],
-        )],
-    );
-    let p = set(
-        BoxKind::Prediction,
-        vec![("s", vec![pred(Vehicle, 80.0, 0.0, 0.9)])],
-    );
+    let g = set(BoxKind::GroundTruth, vec![("s", vec![gt(Vehicle, 10.0, 0.0), zero, unknown, behind, far])]);
+    let p = set(BoxKind::Prediction, vec![("s", vec![pred(Vehicle, 80.0, 0.0, 0.9)])]);
     let r = evaluate(&g, &p, &EvalConfig::default()).expect("evaluates");
     let v = r.overall.class(Vehicle).expect("vehicle");
     // Beyond 75 m: dropped (GT and prediction); zero points: dropped; unknown points: kept.
     assert_eq!((v.num_gt, v.num_pred), (3, 0));
     let rig = AzimuthFov::from_degrees([("FRONT", 0.0, 50.0), ("LEFT", 90.0, 50.0)]).expect("rig");
-    assert!(
-        rig.sees([10.0, 1.0, 0.0]) && !rig.sees([-20.0, 0.0, 0.0]) && rig.sees([0.0, 5.0, 0.0])
-    );
+    assert!(rig.sees([10.0, 1.0, 0.0]) && !rig.sees([-20.0, 0.0, 0.0]) && rig.sees([0.0, 5.0, 0.0]));
     let cfg = EvalConfig {
         visibility: Some(Arc::new(rig)),
         min_num_pts: None,
@@ -226,26 +174,17 @@ fn range_points_and_camera_filters() {
     let r = evaluate(&g, &p, &cfg).expect("evaluates");
     let v = r.overall.class(Vehicle).expect("vehicle");
     assert_eq!((v.num_gt, v.num_pred), (4, 1));
-    assert!(
-        r.overall
-            .class(Vehicle)
-            .is_some_and(|c| c.ap_by_threshold[0] > 0.0)
-    );
+    assert!(r.overall.class(Vehicle).is_some_and(|c| c.ap_by_threshold[0] > 0.0));
 }
 
 #[test]
 fn range_spec_parses() {
     assert_eq!(ClassRange::parse("50").expect("one").range_m, [50.0; 3]);
     assert_eq!(
-        ClassRange::parse("vehicle=75,pedestrian=50,cyclist=40")
-            .expect("per class")
-            .range_m,
+        ClassRange::parse("vehicle=75,pedestrian=50,cyclist=40").expect("per class").range_m,
         [75.0, 50.0, 40.0]
     );
-    assert_eq!(
-        ClassRange::parse("cyclist=30").expect("partial").range_m,
-        [75.0, 75.0, 30.0]
-    );
+    assert_eq!(ClassRange::parse("cyclist=30").expect("partial").range_m, [75.0, 75.0, 30.0]);
     assert!(ClassRange::parse("car=50").is_err());
     assert!(ClassRange::parse("-3").is_err());
     assert!(ClassRange::parse("far").is_err());
@@ -274,8 +213,31 @@ fn empty_data_scores_zero() {
     let g = set(BoxKind::GroundTruth, vec![("s", vec![])]);
     let p = set(BoxKind::Prediction, vec![]);
     let r = evaluate(&g, &p, &EvalConfig::default()).expect("evaluates");
-    assert_eq!(
-        (r.overall.map, r.overall.mate, r.overall.nds_star),
-        (0.0, 1.0, 0.0)
+    assert_eq!((r.overall.map, r.overall.mate, r.overall.nds_star), (0.0, 1.0, 0.0));
+}
+
+#[test]
+fn example_rig_loads() {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/data/waymo_five_cameras_example.json");
+    let rig = AzimuthFov::load(path).expect("rig loads");
+    assert_eq!(rig.cameras.len(), 5);
+    // ~230 degrees: ahead and beside are seen, behind is not.
+    assert!(rig.sees([30.0, 0.0, 1.0]) && rig.sees([0.0, -20.0, 1.0]) && rig.sees([-5.0, 20.0, 1.0]));
+    assert!(!rig.sees([-30.0, 0.0, 1.0]) && !rig.sees([-30.0, -20.0, 1.0]));
+    assert!(AzimuthFov::from_json_str(r#"{"cameras": []}"#).is_err());
+    assert!(
+        AzimuthFov::from_json_str(r#"{"cameras": [{"name": "A", "yaw_deg": 0, "hfov_deg": -3}]}"#).is_err()
     );
+}
+
+#[test]
+fn score_zero_counts_for_ap_not_for_tp_errors() {
+    // Spec probe 8: one perfect match with score 0 gives AP 1 but ATE 1 (confidence 0 is "no
+    // recall" for the TP range).
+    let g = set(BoxKind::GroundTruth, vec![("s", vec![gt(Vehicle, 10.0, 0.0)])]);
+    let p = set(BoxKind::Prediction, vec![("s", vec![pred(Vehicle, 10.0, 0.0, 0.0)])]);
+    let r = evaluate(&g, &p, &EvalConfig::default()).expect("evaluates");
+    let v = r.overall.class(Vehicle).expect("vehicle");
+    assert!(close(v.ap, 1.0, TOL));
+    assert_eq!((v.ate, v.ase, v.aoe), (1.0, 1.0, 1.0));
 }

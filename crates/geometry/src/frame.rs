@@ -29,6 +29,11 @@ frame!(
     Global
 );
 frame!(
+    /// A fixed local world frame of one scene (the synthetic generator's site: ground at z = 0,
+    /// road along +x). `global_from_world` places it in Waymo's global frame.
+    World
+);
+frame!(
     /// Waymo's camera frame: x along the optical axis (out of the lens), y left, z up.
     WaymoCamera
 );

@@ -19,11 +19,7 @@ pub fn gt(class: DetectionClass, x: f64, y: f64) -> DetBox {
 }
 
 pub fn pred(class: DetectionClass, x: f64, y: f64, score: f64) -> DetBox {
-    DetBox {
-        score: Some(score),
-        num_pts: None,
-        ..gt(class, x, y)
-    }
+    DetBox { score: Some(score), num_pts: None, ..gt(class, x, y) }
 }
 
 pub fn set(kind: BoxKind, samples: Vec<(&str, Vec<DetBox>)>) -> BoxSet {
@@ -36,10 +32,7 @@ pub fn set(kind: BoxKind, samples: Vec<(&str, Vec<DetBox>)>) -> BoxSet {
         meta: None,
         samples: samples
             .into_iter()
-            .map(|(token, boxes)| Sample {
-                token: token.to_owned(),
-                boxes,
-            })
+            .map(|(token, boxes)| Sample { token: token.to_owned(), boxes })
             .collect(),
     }
 }

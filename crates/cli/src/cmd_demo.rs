@@ -1,0 +1,43 @@
+//! `ringaug demo`: the main job on the built-in default. Generates a synthetic segment on the
+//! spot, then inspects it (summary, camera montages, bird's-eye views).
+
+use crate::cmd_inspect::{self, InspectArgs};
+use crate::cmd_synth::{self, SynthArgs};
+use crate::settings::Settings;
+use std::path::PathBuf;
+
+/// Options of `ringaug demo`.
+#[derive(clap::Args, Debug)]
+pub struct DemoArgs {
+    /// Output folder (segment, truth, and `inspect/` PNGs).
+    #[arg(long, value_name = "DIR", default_value = "out/demo")]
+    pub out: PathBuf,
+    /// Frames to generate.
+    #[arg(long, default_value_t = 10)]
+    pub frames: usize,
+    /// Seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Image scale.
+    #[arg(long, default_value_t = 0.5)]
+    pub scale: f64,
+}
+
+/// Run `ringaug demo`; returns the number of inputs that failed to inspect.
+pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
+    let synth = SynthArgs {
+        out: args.out.clone(),
+        frames: args.frames,
+        seed: args.seed,
+        scale: args.scale,
+        no_truth: false,
+    };
+    let tfrecord = cmd_synth::run(&synth)?;
+    let png = args.out.join("inspect");
+    let errors = cmd_inspect::run(
+        &InspectArgs { files: vec![tfrecord], json: false, png: Some(png.clone()), skip_corrupt: false },
+        settings,
+    )?;
+    eprintln!("montages and bird's-eye views in {}", png.display());
+    Ok(errors)
+}

@@ -1,0 +1,51 @@
+//! `ringaug synth`: write a synthetic Waymo-format segment and its truth.
+
+use anyhow::Context as _;
+use ringaug_synth::{SynthConfig, generate_segment};
+use std::path::PathBuf;
+
+/// Options of `ringaug synth`.
+#[derive(clap::Args, Debug)]
+pub struct SynthArgs {
+    /// Output folder: `<segment>.tfrecord` and `<segment>.truth/` go here.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Number of frames (10 Hz).
+    #[arg(long, default_value_t = 20)]
+    pub frames: usize,
+    /// Seed; the same seed gives the same bytes.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Image scale relative to the real cameras (1.0 = 1920 px wide).
+    #[arg(long, default_value_t = 0.5)]
+    pub scale: f64,
+    /// Skip the truth folder.
+    #[arg(long)]
+    pub no_truth: bool,
+}
+
+/// Run `ringaug synth`.
+pub fn run(args: &SynthArgs) -> anyhow::Result<PathBuf> {
+    let cfg = SynthConfig {
+        frames: args.frames,
+        seed: args.seed,
+        scale: args.scale,
+        write_truth: !args.no_truth,
+        ..SynthConfig::default()
+    };
+    let start = std::time::Instant::now();
+    let out = generate_segment(&args.out, &cfg)
+        .with_context(|| format!("generating into {}", args.out.display()))?;
+    eprintln!(
+        "wrote {} ({} frames, {} labels, {} LiDAR points) in {:.1} s",
+        out.tfrecord.display(),
+        out.frames,
+        out.labels,
+        out.lidar_points,
+        start.elapsed().as_secs_f64()
+    );
+    if let Some(t) = &out.truth_dir {
+        eprintln!("truth in {}", t.display());
+    }
+    Ok(out.tfrecord)
+}
