@@ -133,3 +133,36 @@ fn synth_then_inspect_round_trips() {
     assert!(f["laser_labels"].as_u64().unwrap() > 10);
     assert_eq!(f["labels_by_class"]["sign"], 0);
 }
+
+#[test]
+fn eval_rig_from_a_tfrecord_drops_unseen_ground_truth() {
+    let dir = tempfile::tempdir().unwrap();
+    let b = |x: f64, score: Option<f64>| {
+        let mut v = serde_json::json!({
+            "translation": [x, 0.0, 1.0], "size": [2.0, 4.5, 1.6], "rotation": [1.0, 0.0, 0.0, 0.0],
+            "detection_name": "vehicle", "num_pts": 50
+        });
+        if let Some(s) = score {
+            v["detection_score"] = serde_json::json!(s);
+        }
+        v
+    };
+    // One car ahead (seen by FRONT), one behind the ego (seen by no camera); only the first is predicted.
+    let gt = serde_json::json!({"meta": {}, "results": {"s0": [b(20.0, None), b(-20.0, None)]}});
+    let pred = serde_json::json!({"meta": {}, "results": {"s0": [b(20.0, Some(0.9))]}});
+    let (g, p) = (dir.path().join("gt.json"), dir.path().join("pred.json"));
+    std::fs::write(&g, gt.to_string()).unwrap();
+    std::fs::write(&p, pred.to_string()).unwrap();
+    let run = |extra: &[&str]| {
+        let mut args = vec!["eval", "--gt", g.to_str().unwrap(), "--pred", p.to_str().unwrap(), "--json"];
+        args.extend_from_slice(extra);
+        let out = ringaug(&args);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        v["per_class"]["vehicle"]["ap"].as_f64().unwrap()
+    };
+    let s = sample();
+    let (all, seen) = (run(&[]), run(&["--rig", s.to_str().unwrap()]));
+    assert!(all < 0.6, "without the rig the unseen car is a miss: AP {all}");
+    assert!((seen - 1.0).abs() < 1e-12, "with the rig only the seen car counts: AP {seen}");
+}

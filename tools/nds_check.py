@@ -17,8 +17,8 @@ compared terms.
     pip install -r tools/requirements-eval.txt && pip install --no-deps nuscenes-devkit==1.2.0
     python3 tools/nds_check.py [--cases 300] [--seed 1]
 
-Our evaluator: `RINGAUG_BIN=/path/to/ringaug` (runs `ringaug eval`), or `NDS_EVAL_BIN=/path/to/
-nds_eval`, or by default the eval crate's `nds_eval` example built with cargo.
+Our evaluator: `RINGAUG_BIN=/path/to/ringaug` (runs `ringaug eval`), or by default the `ringaug`
+binary built with cargo.
 """
 
 from __future__ import annotations
@@ -107,16 +107,13 @@ def import_devkit():
 def evaluator_command() -> list[str]:
     """The command that runs ringaug's evaluator (arguments of `ringaug eval` follow it).
 
-    `RINGAUG_BIN`: path of the `ringaug` binary (runs `ringaug eval`). `NDS_EVAL_BIN`: path of the
-    eval crate's `nds_eval` example binary. Otherwise the example is built with
-    `cargo build --release -p ringaug-eval --example nds_eval` and its path taken from cargo.
+    `RINGAUG_BIN`: path of the `ringaug` binary. Otherwise it is built with
+    `cargo build --release -p ringaug` and its path taken from cargo.
     """
     if os.environ.get("RINGAUG_BIN"):
         return [os.environ["RINGAUG_BIN"], "eval"]
-    if os.environ.get("NDS_EVAL_BIN"):
-        return [os.environ["NDS_EVAL_BIN"]]
     out = subprocess.run(
-        ["cargo", "build", "--release", "-p", "ringaug-eval", "--example", "nds_eval", "--message-format=json"],
+        ["cargo", "build", "--release", "-p", "ringaug", "--bin", "ringaug", "--message-format=json"],
         cwd=REPO,
         check=True,
         stdout=subprocess.PIPE,
@@ -126,10 +123,10 @@ def evaluator_command() -> list[str]:
             msg = json.loads(line)
         except ValueError:
             continue
-        if msg.get("reason") == "compiler-artifact" and msg.get("target", {}).get("name") == "nds_eval":
+        if msg.get("reason") == "compiler-artifact" and msg.get("target", {}).get("name") == "ringaug":
             if msg.get("executable"):
-                return [msg["executable"]]
-    raise SystemExit("could not find the nds_eval example binary in cargo's output")
+                return [msg["executable"], "eval"]
+    raise SystemExit("could not find the ringaug binary in cargo's output")
 
 
 def run_ours(cmd: list[str], gt_path: Path, pred_path: Path, extra: list[str]) -> dict:

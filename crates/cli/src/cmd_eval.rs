@@ -27,8 +27,9 @@ pub struct EvalArgs {
     #[arg(long, value_name = "N", default_value_t = 1)]
     pub min_num_pts: i64,
 
-    /// Camera rig JSON `{"cameras":[{"name":"FRONT","yaw_deg":0.2,"hfov_deg":50.3}, ...]}`: GT whose
-    /// centre no camera sees (by azimuth) is not scored.
+    /// Camera rig: a Waymo segment (`.tfrecord`: the first frame's calibrations, GT whose centre
+    /// projects into no camera image through the distortion model is not scored) or a JSON
+    /// `{"cameras":[{"name":"FRONT","yaw_deg":0.2,"hfov_deg":50.3}, ...]}` (by azimuth only).
     #[arg(long, value_name = "RIG.json")]
     pub rig: Option<PathBuf>,
 
@@ -45,6 +46,9 @@ pub struct EvalArgs {
 pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
     let range = ringaug_eval::ClassRange::parse(&args.range)?;
     let visibility: Option<Arc<dyn ringaug_eval::Visibility>> = match &args.rig {
+        Some(path) if path.extension().is_some_and(|e| e == "tfrecord") => {
+            Some(Arc::new(WaymoRig::load(path)?))
+        }
         Some(path) => Some(Arc::new(ringaug_eval::AzimuthFov::load(path)?)),
         None => None,
     };
@@ -68,6 +72,30 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
         }
     }
     print_stdout(&text)
+}
+
+/// Visibility from a Waymo segment's camera calibrations: a point is seen when it projects, through
+/// the camera's distortion model, inside the image of at least one camera.
+struct WaymoRig {
+    cameras: Vec<ringaug_geometry::WaymoCameraModel>,
+}
+
+impl WaymoRig {
+    fn load(path: &std::path::Path) -> anyhow::Result<Self> {
+        let mut frames = ringaug_decode::FrameReader::open(path, ringaug_decode::ReaderOptions::default())?;
+        let frame =
+            frames.next().with_context(|| format!("{}: no frame to take the rig from", path.display()))??;
+        let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
+        anyhow::ensure!(!cameras.is_empty(), "{}: first frame has no camera calibration", path.display());
+        Ok(Self { cameras })
+    }
+}
+
+impl ringaug_eval::Visibility for WaymoRig {
+    fn sees(&self, [x, y, z]: [f64; 3]) -> bool {
+        let p = ringaug_geometry::Point3::new(x, y, z);
+        self.cameras.iter().any(|c| c.project(p).is_some_and(|px| c.contains(px)))
+    }
 }
 
 /// Prints without panicking when stdout is closed early (`ringaug eval ... | head`).
