@@ -166,3 +166,51 @@ fn eval_rig_from_a_tfrecord_drops_unseen_ground_truth() {
     assert!(all < 0.6, "without the rig the unseen car is a miss: AP {all}");
     assert!((seen - 1.0).abs() < 1e-12, "with the rig only the seen car counts: AP {seen}");
 }
+
+#[test]
+fn build_db_info_resume_and_freespace() {
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join("seg");
+    let out =
+        ringaug(&["synth", "--out", seg.to_str().unwrap(), "--frames", "1", "--scale", "0.2", "--no-truth"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let db = dir.path().join("db");
+    let build = || {
+        ringaug(&["build", "--input", seg.to_str().unwrap(), "--out", db.to_str().unwrap(), "--jobs", "2"])
+    };
+    let out = build();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = ringaug(&["db", "info", db.to_str().unwrap(), "--json"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in ["segments", "frames", "objects", "objects_by_class", "bytes", "freespace_maps"] {
+        assert!(v.get(key).is_some(), "db info lacks {key}: {v}");
+    }
+    assert_eq!(
+        (v["segments"].as_u64(), v["frames"].as_u64(), v["freespace_maps"].as_u64()),
+        (Some(1), Some(1), Some(1))
+    );
+    // A second run skips the finished segment.
+    let out = build();
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("skip"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // A bad input is reported, the others still build, and the exit code says so.
+    let bad = seg.join("bad.tfrecord");
+    std::fs::write(&bad, b"not a tfrecord at all").unwrap();
+    let out = build();
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("bad.tfrecord"));
+    // Freespace views.
+    let png = dir.path().join("fs");
+    let file = std::fs::read_dir(&seg)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().contains("synth_"))
+        .unwrap();
+    let out = ringaug(&["freespace", file.to_str().unwrap(), "--png", png.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert_eq!(std::fs::read_dir(&png).unwrap().count(), 1);
+}

@@ -1,8 +1,10 @@
 //! The `ringaug` command line. Thin: parse arguments, resolve settings once, call a stage crate,
 //! map the outcome to an exit code (0 success, 1 some inputs failed, 2 the command failed).
 
+mod cmd_build;
 mod cmd_demo;
 mod cmd_eval;
+mod cmd_freespace;
 mod cmd_inspect;
 mod cmd_synth;
 mod settings;
@@ -30,8 +32,21 @@ enum Command {
     Inspect(cmd_inspect::InspectArgs),
     /// Write a synthetic Waymo-format segment (TFRecord) and its ground truth.
     Synth(cmd_synth::SynthArgs),
+    /// Decompose segments into the scene database and the object database.
+    Build(cmd_build::BuildArgs),
+    /// Inspect a database.
+    #[command(subcommand)]
+    Db(DbCommand),
+    /// Draw freespace maps (valid, invalid, not visible, boxes) of segments' frames.
+    Freespace(cmd_freespace::FreespaceArgs),
     /// NDS* of predictions against ground truth (nuScenes detection results format).
     Eval(cmd_eval::EvalArgs),
+}
+
+#[derive(Subcommand, Debug)]
+enum DbCommand {
+    /// Segments, frames, objects, bytes, freespace maps of a database.
+    Info(cmd_build::DbInfoArgs),
 }
 
 fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
@@ -48,6 +63,18 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
         Command::Synth(args) => {
             cmd_synth::run(args)?;
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Build(args) => {
+            let failed = cmd_build::run(args, &settings)?;
+            Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Db(DbCommand::Info(args)) => {
+            cmd_build::run_info(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Freespace(args) => {
+            let errors = cmd_freespace::run(args, &settings.freespace, &settings.ground)?;
+            Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Eval(args) => {
             cmd_eval::run(args)?;

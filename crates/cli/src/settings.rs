@@ -42,6 +42,12 @@ pub struct Settings {
     pub decode: DecodeSettings,
     /// `ringaug inspect`.
     pub inspect: InspectSettings,
+    /// Ground-plane fit.
+    pub ground: ringaug_freespace::GroundConfig,
+    /// Freespace maps.
+    pub freespace: ringaug_freespace::FreespaceConfig,
+    /// `ringaug build`.
+    pub build: ringaug_decompose::BuildConfig,
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {
@@ -94,6 +100,9 @@ impl Settings {
         {
             bail!("inspect.bev_half_extent_m must be in (0, 500] and bev_px_per_m in (0, 50]");
         }
+        self.ground.validate()?;
+        self.freespace.validate()?;
+        self.build.validate().map_err(anyhow::Error::msg)?;
         Ok(())
     }
 }

@@ -58,6 +58,13 @@ impl FrameReader {
     }
 }
 
+impl FrameReader {
+    /// Byte offset of the next record (for progress reporting).
+    pub fn offset(&self) -> u64 {
+        self.records.offset()
+    }
+}
+
 impl Iterator for FrameReader {
     type Item = Result<RingFrame, DecodeError>;
 

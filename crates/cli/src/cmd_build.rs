@@ -1,0 +1,151 @@
+//! `ringaug build` and `ringaug db info`.
+
+use crate::settings::Settings;
+use anyhow::Context as _;
+use ringaug_decompose::{Progress, Stages, already_built, build_segment, info};
+use std::io::Write as _;
+use std::path::PathBuf;
+use std::time::Instant;
+
+/// Options of `ringaug build`.
+#[derive(clap::Args, Debug)]
+pub struct BuildArgs {
+    /// Segment files or folders of them (`*.tfrecord`).
+    #[arg(long = "input", required = true, num_args = 1.., value_name = "PATH")]
+    pub inputs: Vec<PathBuf>,
+    /// Database folder.
+    #[arg(long, value_name = "DB")]
+    pub out: PathBuf,
+    /// Build only shard I of N (segments sorted by path; segment k goes to shard k mod N).
+    #[arg(long, value_name = "I/N")]
+    pub shard: Option<String>,
+    /// Worker threads (default: all cores).
+    #[arg(long, value_name = "N")]
+    pub jobs: Option<usize>,
+    /// Sparse supervision: per track only its closest frame, plus `build.sparse_full_percent`
+    /// of the segments fully annotated.
+    #[arg(long)]
+    pub sparse: bool,
+}
+
+/// Options of `ringaug db info`.
+#[derive(clap::Args, Debug)]
+pub struct DbInfoArgs {
+    /// Database folder.
+    pub db: PathBuf,
+    /// Print JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn segments(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
+    let mut out = Vec::new();
+    for p in inputs {
+        if p.is_dir() {
+            for e in std::fs::read_dir(p).with_context(|| format!("reading {}", p.display()))? {
+                let path = e.with_context(|| format!("reading {}", p.display()))?.path();
+                if path.extension().is_some_and(|x| x == "tfrecord") {
+                    out.push(path);
+                }
+            }
+        } else {
+            out.push(p.clone());
+        }
+    }
+    out.sort();
+    out.dedup();
+    Ok(out)
+}
+
+fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
+    let (i, n) = s.split_once('/').with_context(|| format!("--shard {s}: expected I/N"))?;
+    let (i, n): (usize, usize) = (i.trim().parse()?, n.trim().parse()?);
+    anyhow::ensure!(n > 0 && i < n, "--shard {s}: need 0 <= I < N");
+    Ok((i, n))
+}
+
+struct Bar {
+    start: Instant,
+    total_segments: usize,
+    done_segments: std::sync::atomic::AtomicUsize,
+}
+
+impl Progress for Bar {
+    fn frame(&self, segment: &str, done: usize, fraction: f64) {
+        let secs = self.start.elapsed().as_secs_f64().max(1e-9);
+        let rate = done as f64 / secs;
+        let eta = if fraction > 0.0 { secs * (1.0 - fraction) / fraction } else { f64::NAN };
+        let seg = self.done_segments.load(std::sync::atomic::Ordering::Relaxed) + 1;
+        eprint!(
+            "\r[{seg}/{}] {segment}: {done} frames, {rate:.2} frames/s, {:.0}% of file, ETA {eta:.0} s   ",
+            self.total_segments,
+            (fraction * 100.0).min(100.0)
+        );
+        let _ = std::io::stderr().flush();
+    }
+}
+
+/// Run `ringaug build`; returns the number of segments that failed.
+pub fn run(args: &BuildArgs, settings: &Settings) -> anyhow::Result<usize> {
+    if let Some(n) = args.jobs {
+        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().context("--jobs")?;
+    }
+    let mut all = segments(&args.inputs)?;
+    if let Some(s) = &args.shard {
+        let (i, n) = parse_shard(s)?;
+        all = all.into_iter().enumerate().filter(|(k, _)| k % n == i).map(|(_, p)| p).collect();
+    }
+    let stages = Stages {
+        build: settings.build.clone(),
+        ground: settings.ground.clone(),
+        freespace: settings.freespace.clone(),
+    };
+    std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    let bar = Bar { start: Instant::now(), total_segments: all.len(), done_segments: 0.into() };
+    let mut failed = 0;
+    for input in &all {
+        if already_built(&args.out, input)? {
+            eprintln!("skip {} (already in {})", input.display(), args.out.display());
+            bar.done_segments.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+            continue;
+        }
+        let bar_start = Instant::now();
+        match build_segment(input, &args.out, &stages, args.sparse, &bar) {
+            Ok(e) => eprintln!(
+                "\r{}: {} frames, {} objects, {} bytes in {:.1} s{}",
+                e.segment,
+                e.frames,
+                e.objects,
+                e.bytes,
+                bar_start.elapsed().as_secs_f64(),
+                " ".repeat(20)
+            ),
+            Err(e) => {
+                eprintln!("\rerror: {e}");
+                failed += 1;
+            }
+        }
+        bar.done_segments.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    }
+    Ok(failed)
+}
+
+/// Run `ringaug db info`.
+pub fn run_info(args: &DbInfoArgs) -> anyhow::Result<()> {
+    let i = info(&args.db)?;
+    if args.json {
+        println!("{}", serde_json::to_string(&i)?);
+    } else {
+        println!(
+            "{}: {} segments, {} frames, {} objects {:?}, {} freespace maps, {} bytes",
+            args.db.display(),
+            i.segments,
+            i.frames,
+            i.objects,
+            i.objects_by_class,
+            i.freespace_maps,
+            i.bytes
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,792 @@
+//! `ringaug build`: segments in, scene and object databases out.
+
+use crate::config::BuildConfig;
+use crate::db::{Blob, DbError, Manifest, PackWriter, SegmentEntry, npy, write_json};
+use crate::depth::{CompletionParams, complete, ground_depth, sparse_depth};
+use crate::empty::{empty_depth, inpaint};
+use crate::grid::{Grid, dilate_mask};
+use crate::masks::{object_masks, projected_areas};
+use crate::objects::{CameraContribution, ObjectModel, build_model};
+use crate::rectify::{RectifyMap, decode_for, working_camera};
+use image::RgbImage;
+use rayon::prelude::*;
+use ringaug_decode::{CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_cloud};
+use ringaug_freespace::{FreespaceConfig, GroundConfig, GroundPlane, fit_ground};
+use ringaug_geometry::{Box3, PinholeCamera, Point3, Vehicle};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// Why a segment could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum BuildError {
+    /// Reading the segment failed.
+    #[error(transparent)]
+    Decode(#[from] ringaug_decode::DecodeError),
+    /// The database could not be written.
+    #[error(transparent)]
+    Db(#[from] DbError),
+    /// A frame could not be processed.
+    #[error("{path}: frame {index}: {message}", path = path.display())]
+    Frame {
+        /// The segment file.
+        path: PathBuf,
+        /// Frame index.
+        index: usize,
+        /// Why.
+        message: String,
+    },
+    /// The configuration is unusable.
+    #[error("configuration: {0}")]
+    Config(String),
+}
+
+/// A 3D label as stored in the scene index.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct LabelRecord {
+    /// Tracking id.
+    pub id: String,
+    /// `vehicle`, `pedestrian`, `cyclist`, `sign`, `unknown`.
+    pub class: String,
+    /// Waymo box [x, y, z, length, width, height, heading], vehicle frame.
+    pub box_waymo: [f64; 7],
+    /// LiDAR points inside, as labelled.
+    pub num_lidar_points_in_box: Option<i32>,
+}
+
+/// The object-free patch of one camera: the bounding rectangle of its object masks.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct EmptyPatch {
+    /// Left column.
+    pub x: u32,
+    /// Top row.
+    pub y: u32,
+    /// Width.
+    pub width: u32,
+    /// Height.
+    pub height: u32,
+    /// Inpainted RGB inside the rectangle (JPEG).
+    pub rgb: Blob,
+    /// Empty-scene depth inside the rectangle (16-bit PNG, m × 256).
+    pub depth: Blob,
+}
+
+/// One rectified camera of a frame.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CameraRecord {
+    /// `FRONT`, …
+    pub name: String,
+    /// Width (px).
+    pub width: u32,
+    /// Height (px).
+    pub height: u32,
+    /// Pinhole intrinsics as a 4×4 (mmdet3d's `cam2img`).
+    pub cam2img: [[f64; 4]; 4],
+    /// OpenCV camera pose in the vehicle frame.
+    pub vehicle_from_camera: [[f64; 4]; 4],
+    /// Rectified image (JPEG).
+    pub rgb: Blob,
+    /// Dense depth (16-bit PNG, m × 256, 0 = unknown).
+    pub depth: Blob,
+    /// Instance mask (16-bit PNG, k = the frame's k-th label, 0 = background).
+    pub mask: Blob,
+    /// What differs in the empty scene; `None` when no object is masked.
+    pub empty: Option<EmptyPatch>,
+}
+
+/// One frame of the scene database.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct FrameRecord {
+    /// Index in the segment.
+    pub index: usize,
+    /// `Frame.timestamp_micros`.
+    pub timestamp_micros: i64,
+    /// `Frame.pose` as rows.
+    pub global_from_vehicle: [[f64; 4]; 4],
+    /// Ground plane [a, b, c, d] in the vehicle frame.
+    pub ground_plane: [f64; 4],
+    /// Whether the plane is the fallback (fit failed).
+    pub ground_fallback: bool,
+    /// Labels.
+    pub labels: Vec<LabelRecord>,
+    /// Cameras in Waymo's order.
+    pub cameras: Vec<CameraRecord>,
+    /// Freespace map (8-bit PNG, see ringaug-freespace).
+    pub freespace: Option<Blob>,
+}
+
+/// `scenes/<segment>.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct SceneIndex {
+    /// Segment id.
+    pub segment: String,
+    /// Source file.
+    pub source: String,
+    /// Working width (px).
+    pub working_width_px: u32,
+    /// Frames.
+    pub frames: Vec<FrameRecord>,
+}
+
+/// Quality figures of an object (all kept with it).
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct QualityFigures {
+    /// BEV distance of the box centre from the ego (m).
+    pub depth_m: f64,
+    /// A'_box / A_box in the best camera.
+    pub truncation: f64,
+    /// A_seg / A'_box in the best camera.
+    pub occlusion: f64,
+    /// Points in the fused model.
+    pub points: usize,
+    /// Pixels whose depth was rectified (eq. 1–2).
+    pub rectified_pixels: usize,
+}
+
+/// One object of the object database.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ObjectRecord {
+    /// Tracking id.
+    pub track_id: String,
+    /// Class.
+    pub class: String,
+    /// Box at the source frame [x, y, z, l, w, h, heading] (vehicle frame).
+    pub box_waymo: [f64; 7],
+    /// Source frame index.
+    pub frame: usize,
+    /// Cameras that contributed pixels.
+    pub cameras: Vec<String>,
+    /// Quality figures.
+    pub figures: QualityFigures,
+    /// Sparse supervision: this is the track's closest frame (or the segment is fully annotated).
+    pub sparse_keep: bool,
+    /// float32 N×3 points in the box frame (.npy).
+    pub points: Blob,
+    /// uint8 N×3 sRGB colours (.npy).
+    pub colours: Blob,
+}
+
+/// `objects/<segment>.json`.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ObjectIndex {
+    /// Segment id.
+    pub segment: String,
+    /// Sparse supervision: whether this segment keeps all annotations.
+    pub fully_annotated: bool,
+    /// Objects that passed the quality filters.
+    pub objects: Vec<ObjectRecord>,
+}
+
+/// Everything computed for one camera of one frame (kept in memory for tests and for writing).
+pub struct CameraProducts {
+    /// Which camera.
+    pub name: CameraName,
+    /// Working pinhole.
+    pub cam: PinholeCamera,
+    /// Rectified image.
+    pub image: RgbImage,
+    /// Dense depth.
+    pub depth: Grid<f32>,
+    /// Instance mask (k = labels[k − 1]).
+    pub mask: Grid<u16>,
+    /// Inpainted image.
+    pub empty_image: RgbImage,
+    /// Empty-scene depth.
+    pub empty_depth: Grid<f32>,
+}
+
+/// An object that passed the filters, before writing.
+pub struct ObjectProducts {
+    /// Index of its label in the frame.
+    pub label: usize,
+    /// Model.
+    pub model: ObjectModel,
+    /// Contributing cameras.
+    pub cameras: Vec<CameraName>,
+    /// Figures.
+    pub figures: QualityFigures,
+}
+
+/// Everything computed for one frame.
+pub struct FrameProducts {
+    /// Cameras.
+    pub cameras: Vec<CameraProducts>,
+    /// Ground plane.
+    pub ground: GroundPlane,
+    /// Objects kept.
+    pub objects: Vec<ObjectProducts>,
+    /// Objects rejected by the filters.
+    pub rejected: usize,
+    /// Freespace map PNG.
+    pub freespace_png: Option<Vec<u8>>,
+}
+
+/// The settings of every stage a build runs.
+#[derive(Clone, Debug, Default)]
+pub struct Stages {
+    /// Decomposition.
+    pub build: BuildConfig,
+    /// Ground plane fit.
+    pub ground: GroundConfig,
+    /// Freespace maps.
+    pub freespace: FreespaceConfig,
+}
+
+/// Object masks are grown by this much before removal, so that fringe pixels the mask missed
+/// do not bleed object colours into the inpainted hole.
+const REMOVAL_DILATION_PX: usize = 4;
+
+/// Mask edges are re-decided by colour within this band (px at the working resolution).
+const MASK_EDGE_BAND_PX: usize = 2;
+
+/// Rectification maps per camera, reused across the frames of a segment.
+#[derive(Default)]
+pub struct MapCache {
+    maps: std::sync::Mutex<BTreeMap<CameraName, std::sync::Arc<RectifyMap>>>,
+}
+
+impl MapCache {
+    fn get(
+        &self,
+        name: CameraName,
+        source: &ringaug_geometry::WaymoCameraModel,
+        target: &PinholeCamera,
+    ) -> std::sync::Arc<RectifyMap> {
+        let mut maps = self.maps.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if let Some(m) = maps.get(&name)
+            && m.source == *source
+            && m.target == *target
+        {
+            return m.clone();
+        }
+        let m = std::sync::Arc::new(RectifyMap::new(source, target));
+        maps.insert(name, m.clone());
+        m
+    }
+}
+
+fn is_movable(c: ObjectClass) -> bool {
+    matches!(c, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
+}
+
+fn import_path(dir: &Path, segment: &str, index: usize, cam: CameraName) -> PathBuf {
+    dir.join(segment).join(format!("{index:06}_{cam}.png"))
+}
+
+fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_luma16();
+    if (img.width() as usize, img.height() as usize) != (w, h) {
+        return Err(format!(
+            "{}: {}x{} does not match the working size {w}x{h}",
+            path.display(),
+            img.width(),
+            img.height()
+        ));
+    }
+    Ok(Grid { width: w, height: h, data: img.pixels().map(|p| f32::from(p[0]) / 256.0).collect() })
+}
+
+fn read_mask_png(path: &Path, w: usize, h: usize, labels: usize) -> Result<Grid<u16>, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_luma16();
+    if (img.width() as usize, img.height() as usize) != (w, h) {
+        return Err(format!(
+            "{}: {}x{} does not match the working size {w}x{h}",
+            path.display(),
+            img.width(),
+            img.height()
+        ));
+    }
+    let data: Vec<u16> = img.pixels().map(|p| p[0]).collect();
+    if let Some(bad) = data.iter().find(|v| usize::from(**v) > labels) {
+        return Err(format!(
+            "{}: mask value {bad} but the frame has {labels} movable labels",
+            path.display()
+        ));
+    }
+    Ok(Grid { width: w, height: h, data })
+}
+
+/// Process one frame: rectify, complete depth, fit the ground, mask, model and remove objects.
+pub fn process_frame(
+    frame: &RingFrame,
+    index: usize,
+    stages: &Stages,
+    maps: &MapCache,
+) -> Result<FrameProducts, String> {
+    let cfg = &stages.build;
+    let points: Vec<Point3<Vehicle>> =
+        point_cloud(frame).map_err(|e| e.to_string())?.into_iter().map(|p| p.position).collect();
+    let labels: Vec<(usize, Box3)> = frame
+        .labels
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| is_movable(l.class))
+        .map(|(i, l)| (i, l.box3))
+        .collect();
+    let boxes: Vec<Box3> = labels.iter().map(|(_, b)| *b).collect();
+    let ground = fit_ground(&points, &boxes, &stages.ground);
+    // LiDAR points inside each movable box (the masks' seeds and the anchors of eq. 1–2).
+    let in_box: Vec<Vec<Point3<Vehicle>>> = boxes
+        .par_iter()
+        .map(|b| {
+            let r2 = (b.length * b.length + b.width * b.width) / 4.0 + 0.01;
+            let (cx, cy) = (b.center.x(), b.center.y());
+            points
+                .iter()
+                .copied()
+                .filter(|p| (p.x() - cx).powi(2) + (p.y() - cy).powi(2) <= r2 && b.contains(*p))
+                .collect()
+        })
+        .collect();
+    let seeds: Vec<usize> = in_box.iter().map(Vec::len).collect();
+    let params = CompletionParams {
+        max_depth_m: cfg.max_depth_m as f32,
+        dilation_radius_px: cfg.dilation_radius_px as i32,
+        hole_fill_radius_px: cfg.hole_fill_radius_px as usize,
+    };
+    let cameras: Vec<CameraProducts> = frame
+        .cameras
+        .values()
+        .collect::<Vec<_>>()
+        .par_iter()
+        .map(|view| {
+            let target = working_camera(&view.model, cfg.working_width_px);
+            let (src, model) = decode_for(view, &target).map_err(|e| e.to_string())?;
+            let image = maps.get(view.name, &model, &target).apply(&src);
+            let (w, h) = (target.width_px as usize, target.height_px as usize);
+            let depth = match &cfg.import.depth {
+                Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
+                None => complete(&sparse_depth(&points, &target), &image, &target, Some(&ground), &params),
+            };
+            let mask = match &cfg.import.masks {
+                Some(dir) => {
+                    read_mask_png(&import_path(dir, &frame.segment, index, view.name), w, h, boxes.len())?
+                }
+                None => {
+                    let mut m = object_masks(
+                        &target,
+                        &depth,
+                        &boxes,
+                        &seeds,
+                        cfg.mask_box_margin_m,
+                        cfg.mask_ground_clearance_m,
+                    );
+                    crate::masks::refine_with_colour(&mut m, &image, &target, &boxes, MASK_EDGE_BAND_PX);
+                    m
+                }
+            };
+            let removed =
+                Grid { width: w, height: h, data: mask.data.iter().map(|m| u8::from(*m != 0)).collect() };
+            let removed = dilate_mask(&removed, REMOVAL_DILATION_PX);
+            let empty_image = match &cfg.import.inpainted {
+                Some(dir) => {
+                    let p = import_path(dir, &frame.segment, index, view.name);
+                    image::open(&p).map_err(|e| format!("{}: {e}", p.display()))?.into_rgb8()
+                }
+                None => inpaint(&image, &removed),
+            };
+            let ground_d = ground_depth(&target, &ground, params.max_depth_m);
+            let empty_depth = empty_depth(&depth, &removed, &ground_d);
+            Ok(CameraProducts { name: view.name, cam: target, image, depth, mask, empty_image, empty_depth })
+        })
+        .collect::<Result<_, String>>()?;
+    // Per camera, each object's mask rectangle and pixel count, in one pass.
+    let rects: Vec<MaskRects> = cameras.iter().map(|c| mask_rects(&c.mask)).collect();
+    let mut objects = Vec::new();
+    let mut rejected = 0;
+    for (k, (label_index, b)) in labels.iter().enumerate() {
+        let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
+        let seen: Vec<(&CameraProducts, Rect, usize)> = cameras
+            .iter()
+            .zip(&rects)
+            .filter_map(|(c, r)| r.get(&id).map(|(rect, n)| (c, *rect, *n)))
+            .collect();
+        if seen.is_empty() {
+            continue;
+        }
+        let contributions: Vec<CameraContribution<'_>> = seen
+            .iter()
+            .map(|(c, rect, _)| CameraContribution {
+                cam: &c.cam,
+                image: &c.image,
+                depth: &c.depth,
+                mask: &c.mask,
+                rect: *rect,
+            })
+            .collect();
+        let model =
+            build_model(id, b, &contributions, &in_box[k], cfg.n_nb, cfg.outlier_dilation_px as usize);
+        // Figures from the camera with the largest mask.
+        let (best, area) =
+            seen.iter().map(|(c, _, n)| (*c, *n)).max_by_key(|(_, a)| *a).unwrap_or((seen[0].0, 0));
+        let (truncation, occlusion) = match projected_areas(&best.cam, b) {
+            Some((full, clipped)) if full > 0.0 && clipped > 0.0 => (clipped / full, area as f64 / clipped),
+            _ => (0.0, 0.0),
+        };
+        let class = frame.labels[*label_index].class;
+        let min_occlusion =
+            if class == ObjectClass::Vehicle { cfg.min_occlusion_vehicle } else { cfg.min_occlusion_vru };
+        let figures = QualityFigures {
+            depth_m: b.center.coords.truncate().length(),
+            truncation,
+            occlusion,
+            points: model.points.len(),
+            rectified_pixels: model.rectified_pixels,
+        };
+        let keep = figures.depth_m < cfg.max_object_depth_m
+            && truncation >= cfg.min_truncation
+            && occlusion >= min_occlusion
+            && figures.points >= cfg.min_object_points;
+        if keep {
+            objects.push(ObjectProducts {
+                label: *label_index,
+                model,
+                cameras: seen.iter().map(|(c, _, _)| c.name).collect(),
+                figures,
+            });
+        } else {
+            rejected += 1;
+        }
+    }
+    let freespace_png = crate::freespace::map_png(frame, &points, &ground, &boxes, &stages.freespace)?;
+    Ok(FrameProducts { cameras, ground, objects, rejected, freespace_png })
+}
+
+/// A pixel rectangle [x0, x1) × [y0, y1) as (x0, y0, x1, y1).
+type Rect = (usize, usize, usize, usize);
+
+/// Per mask id: the rectangle holding its pixels and their count.
+type MaskRects = BTreeMap<u16, (Rect, usize)>;
+
+fn mask_rects(mask: &Grid<u16>) -> MaskRects {
+    let mut out: MaskRects = BTreeMap::new();
+    for r in 0..mask.height {
+        for c in 0..mask.width {
+            let id = mask.get(c, r);
+            if id == 0 {
+                continue;
+            }
+            let e = out.entry(id).or_insert(((c, r, c + 1, r + 1), 0));
+            let (x0, y0, x1, y1) = e.0;
+            e.0 = (x0.min(c), y0.min(r), x1.max(c + 1), y1.max(r + 1));
+            e.1 += 1;
+        }
+    }
+    out
+}
+
+fn rows(m: &[f64; 16]) -> [[f64; 4]; 4] {
+    [
+        [m[0], m[1], m[2], m[3]],
+        [m[4], m[5], m[6], m[7]],
+        [m[8], m[9], m[10], m[11]],
+        [m[12], m[13], m[14], m[15]],
+    ]
+}
+
+fn png_u16(g: &Grid<f32>, scale: f32) -> Result<Vec<u8>, String> {
+    let data: Vec<u16> = g.data.iter().map(|v| (v * scale).round().clamp(0.0, 65535.0) as u16).collect();
+    encode_png(
+        g.width as u32,
+        g.height as u32,
+        &data.iter().flat_map(|v| v.to_ne_bytes()).collect::<Vec<_>>(),
+        image::ExtendedColorType::L16,
+    )
+}
+
+fn encode_png(w: u32, h: u32, bytes: &[u8], colour: image::ExtendedColorType) -> Result<Vec<u8>, String> {
+    use image::ImageEncoder as _;
+    let mut out = Vec::new();
+    image::codecs::png::PngEncoder::new_with_quality(
+        &mut out,
+        image::codecs::png::CompressionType::Default,
+        image::codecs::png::FilterType::Adaptive,
+    )
+    .write_image(bytes, w, h, colour)
+    .map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+fn encode_jpeg(img: &RgbImage, quality: u8) -> Result<Vec<u8>, String> {
+    let mut out = Vec::new();
+    let mut enc = jpeg_encoder::Encoder::new(&mut out, quality);
+    enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_0);
+    let (w, h) = (
+        u16::try_from(img.width()).map_err(|e| e.to_string())?,
+        u16::try_from(img.height()).map_err(|e| e.to_string())?,
+    );
+    enc.encode(img.as_raw(), w, h, jpeg_encoder::ColorType::Rgb).map_err(|e| e.to_string())?;
+    Ok(out)
+}
+
+fn bounding_rect(mask: &Grid<u16>) -> Option<(usize, usize, usize, usize)> {
+    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+    for r in 0..mask.height {
+        for c in 0..mask.width {
+            if mask.get(c, r) != 0 {
+                (x0, y0, x1, y1) = (x0.min(c), y0.min(r), x1.max(c + 1), y1.max(r + 1));
+            }
+        }
+    }
+    (x1 > x0).then_some((x0, y0, x1, y1))
+}
+
+fn write_camera(
+    pack: &mut PackWriter,
+    c: &CameraProducts,
+    cfg: &BuildConfig,
+) -> Result<CameraRecord, String> {
+    let db = |e: DbError| e.to_string();
+    let rgb = pack.put(&encode_jpeg(&c.image, cfg.jpeg_quality)?, "image/jpeg").map_err(db)?;
+    let depth = pack.put(&png_u16(&c.depth, 256.0)?, "image/png").map_err(db)?;
+    let mask_f = Grid {
+        width: c.mask.width,
+        height: c.mask.height,
+        data: c.mask.data.iter().map(|v| f32::from(*v)).collect(),
+    };
+    let mask = pack.put(&png_u16(&mask_f, 1.0)?, "image/png").map_err(db)?;
+    let empty = match bounding_rect(&c.mask) {
+        None => None,
+        Some((x0, y0, x1, y1)) => {
+            // Grow by the removal dilation so the patch covers every changed pixel.
+            let g = REMOVAL_DILATION_PX;
+            let (x0, y0) = (x0.saturating_sub(g), y0.saturating_sub(g));
+            let (x1, y1) = ((x1 + g).min(c.mask.width), (y1 + g).min(c.mask.height));
+            let (w, h) = ((x1 - x0) as u32, (y1 - y0) as u32);
+            let crop = image::imageops::crop_imm(&c.empty_image, x0 as u32, y0 as u32, w, h).to_image();
+            let rgb = pack.put(&encode_jpeg(&crop, cfg.jpeg_quality)?, "image/jpeg").map_err(db)?;
+            let mut d = Grid::new(w as usize, h as usize);
+            for r in 0..h as usize {
+                for col in 0..w as usize {
+                    d.set(col, r, c.empty_depth.get(x0 + col, y0 + r));
+                }
+            }
+            let depth = pack.put(&png_u16(&d, 256.0)?, "image/png").map_err(db)?;
+            Some(EmptyPatch { x: x0 as u32, y: y0 as u32, width: w, height: h, rgb, depth })
+        }
+    };
+    Ok(CameraRecord {
+        name: c.name.to_string(),
+        width: c.cam.width_px,
+        height: c.cam.height_px,
+        cam2img: c.cam.cam2img(),
+        vehicle_from_camera: c.cam.vehicle_from_camera.to_rows(),
+        rgb,
+        depth,
+        mask,
+        empty,
+    })
+}
+
+/// Progress of a build, reported after every frame.
+pub trait Progress: Sync {
+    /// `done` frames of `segment` finished; `fraction` of its bytes read.
+    fn frame(&self, segment: &str, done: usize, fraction: f64);
+}
+
+/// Deterministic choice of fully annotated segments for sparse supervision.
+pub fn fully_annotated(segment: &str, percent: f64) -> bool {
+    let h = crc32c::crc32c(segment.as_bytes());
+    f64::from(h % 10_000) < percent * 100.0
+}
+
+/// Build one segment into `db`, unless the manifest already has it. Returns the entry.
+pub fn build_segment(
+    input: &Path,
+    db: &Path,
+    stages: &Stages,
+    sparse: bool,
+    progress: &dyn Progress,
+) -> Result<SegmentEntry, BuildError> {
+    let cfg = &stages.build;
+    cfg.validate().map_err(BuildError::Config)?;
+    let source = input.display().to_string();
+    let total_bytes = std::fs::metadata(input).map(|m| m.len().max(1)).unwrap_or(1);
+    let mut reader = FrameReader::open(input, ReaderOptions::default())?;
+    std::fs::create_dir_all(db.join("scenes"))
+        .map_err(|source| DbError::Io { path: db.join("scenes"), source })?;
+    std::fs::create_dir_all(db.join("objects"))
+        .map_err(|source| DbError::Io { path: db.join("objects"), source })?;
+    let maps = MapCache::default();
+    let chunk = (rayon::current_num_threads() * 2).max(2);
+    let mut segment: Option<String> = None;
+    let mut scene_pack: Option<PackWriter> = None;
+    let mut object_pack: Option<PackWriter> = None;
+    let mut frames = Vec::new();
+    let mut objects: Vec<ObjectRecord> = Vec::new();
+    let mut freespace_maps = 0;
+    let mut index = 0usize;
+    loop {
+        let batch: Vec<RingFrame> = reader.by_ref().take(chunk).collect::<Result<_, _>>()?;
+        if batch.is_empty() {
+            break;
+        }
+        let name = segment.get_or_insert_with(|| batch[0].segment.clone()).clone();
+        if scene_pack.is_none() {
+            scene_pack = Some(PackWriter::create(&db.join("scenes").join(format!("{name}.pack")))?);
+            object_pack = Some(PackWriter::create(&db.join("objects").join(format!("{name}.pack")))?);
+        }
+        let (Some(sp), Some(op)) = (scene_pack.as_mut(), object_pack.as_mut()) else { break };
+        let products: Vec<FrameProducts> = batch
+            .par_iter()
+            .enumerate()
+            .map(|(k, f)| {
+                process_frame(f, index + k, stages, &maps).map_err(|message| BuildError::Frame {
+                    path: input.into(),
+                    index: index + k,
+                    message,
+                })
+            })
+            .collect::<Result<_, _>>()?;
+        for (k, (f, p)) in batch.iter().zip(products).enumerate() {
+            let i = index + k;
+            let frame_err = |message: String| BuildError::Frame { path: input.into(), index: i, message };
+            let cameras = p
+                .cameras
+                .iter()
+                .map(|c| write_camera(sp, c, cfg))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(frame_err)?;
+            let freespace = match &p.freespace_png {
+                Some(bytes) => {
+                    freespace_maps += 1;
+                    Some(sp.put(bytes, "image/png")?)
+                }
+                None => None,
+            };
+            for o in &p.objects {
+                let pts: Vec<u8> = o.model.points.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+                let cols: Vec<u8> = o.model.colours.iter().flatten().copied().collect();
+                let n = o.model.points.len();
+                let l = &f.labels[o.label];
+                let b = &l.box3;
+                objects.push(ObjectRecord {
+                    track_id: l.id.clone(),
+                    class: l.class.as_str().to_string(),
+                    box_waymo: [
+                        b.center.x(),
+                        b.center.y(),
+                        b.center.z(),
+                        b.length,
+                        b.width,
+                        b.height,
+                        b.heading,
+                    ],
+                    frame: i,
+                    cameras: o.cameras.iter().map(|c| c.to_string()).collect(),
+                    figures: o.figures.clone(),
+                    sparse_keep: true,
+                    points: op.put(&npy("<f4", &[n, 3], &pts), "application/x-npy")?,
+                    colours: op.put(&npy("|u1", &[n, 3], &cols), "application/x-npy")?,
+                });
+            }
+            frames.push(FrameRecord {
+                index: i,
+                timestamp_micros: f.timestamp_micros,
+                global_from_vehicle: rows(&f.global_from_vehicle.to_row_major()),
+                ground_plane: p.ground.to_array(),
+                ground_fallback: p.ground.fallback,
+                labels: f
+                    .labels
+                    .iter()
+                    .map(|l| LabelRecord {
+                        id: l.id.clone(),
+                        class: l.class.as_str().to_string(),
+                        box_waymo: [
+                            l.box3.center.x(),
+                            l.box3.center.y(),
+                            l.box3.center.z(),
+                            l.box3.length,
+                            l.box3.width,
+                            l.box3.height,
+                            l.box3.heading,
+                        ],
+                        num_lidar_points_in_box: l.num_lidar_points_in_box,
+                    })
+                    .collect(),
+                cameras,
+                freespace,
+            });
+            progress.frame(&name, i + 1, reader_fraction(&reader, total_bytes));
+        }
+        index += batch.len();
+    }
+    let (Some(name), Some(sp), Some(op)) = (segment, scene_pack, object_pack) else {
+        return Err(BuildError::Frame {
+            path: input.into(),
+            index: 0,
+            message: "segment has no frames".into(),
+        });
+    };
+    let full = fully_annotated(&name, cfg.sparse_full_percent);
+    if sparse && !full {
+        mark_sparse(&mut objects);
+    }
+    let mut bytes = sp.finish()? + op.finish()?;
+    bytes += write_json(
+        &db.join("scenes").join(format!("{name}.json")),
+        &SceneIndex {
+            segment: name.clone(),
+            source: source.clone(),
+            working_width_px: cfg.working_width_px,
+            frames,
+        },
+    )?;
+    let mut by_class: BTreeMap<String, usize> = BTreeMap::new();
+    for o in &objects {
+        *by_class.entry(o.class.clone()).or_default() += 1;
+    }
+    let n_objects = objects.len();
+    let n_frames = index;
+    bytes += write_json(
+        &db.join("objects").join(format!("{name}.json")),
+        &ObjectIndex { segment: name.clone(), fully_annotated: !sparse || full, objects },
+    )?;
+    let entry = SegmentEntry {
+        segment: name,
+        source,
+        frames: n_frames,
+        objects: n_objects,
+        objects_by_class: by_class,
+        freespace_maps,
+        bytes,
+        fully_annotated: !sparse || full,
+    };
+    let mut manifest = Manifest::load(db)?;
+    manifest.sparse = sparse;
+    manifest.record(db, entry.clone())?;
+    Ok(entry)
+}
+
+fn reader_fraction(reader: &FrameReader, total: u64) -> f64 {
+    reader.offset() as f64 / total as f64
+}
+
+/// Sparse supervision: per track keep only the frame where the object is closest to the ego.
+pub fn mark_sparse(objects: &mut [ObjectRecord]) {
+    let mut best: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    for (i, o) in objects.iter().enumerate() {
+        let d = o.figures.depth_m;
+        let e = best.entry(o.track_id.clone()).or_insert((d, i));
+        if d < e.0 {
+            *e = (d, i);
+        }
+    }
+    for (i, o) in objects.iter_mut().enumerate() {
+        o.sparse_keep = best.get(&o.track_id).is_some_and(|(_, j)| *j == i);
+    }
+}
+
+/// Whether `db` already holds the segment built from `input`.
+pub fn already_built(db: &Path, input: &Path) -> Result<bool, DbError> {
+    let m = Manifest::load(db)?;
+    let source = input.display().to_string();
+    Ok(m.segments.iter().any(|s| s.source == source))
+}
+
+/// A progress sink that reports nothing.
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn frame(&self, _segment: &str, _done: usize, _fraction: f64) {}
+}

@@ -1,0 +1,231 @@
+//! Dense depth per camera from all LiDAR points: an IP-Basic-style classical completion adapted
+//! to Waymo's beam spacing, then the ground plane below the horizon.
+//!
+//! 1. Project every LiDAR point into the rectified camera; keep the nearest per pixel.
+//! 2. Invert (`max_depth − d`) so that grey dilation prefers the nearest surface at edges.
+//! 3. Dilate with a diamond sized to the beam spacing at the working resolution (TOP's rows land
+//!    ≈ 4–5 px apart at 800 px wide), close with a 5×5 square, fill small holes from a 7×7
+//!    dilation and larger ones from a square of `hole_fill_radius_px`.
+//! 4. No extrapolation to the top: above each column's first LiDAR pixel nothing is invented.
+//! 5. Masked 5×5 median to remove outliers; re-invert.
+//! 6. Pixels still empty whose ray meets the ground plane in front of the camera take the plane's
+//!    depth (the road surface LiDAR did not reach).
+//!
+//! Depth is the OpenCV z (along the optical axis), in metres; 0 means unknown.
+
+use crate::grid::{Grid, diamond, dilate, dilate_square, erode_square, masked_median};
+use ringaug_freespace::GroundPlane;
+use ringaug_geometry::{PinholeCamera, Pixel, Point3, Vehicle};
+
+/// Sparse depth: the nearest LiDAR return per pixel (0 where none).
+pub fn sparse_depth(points: &[Point3<Vehicle>], cam: &PinholeCamera) -> Grid<f32> {
+    let (w, h) = (cam.width_px as usize, cam.height_px as usize);
+    let mut g = Grid::new(w, h);
+    let camera_from_vehicle = cam.camera_from_vehicle();
+    for p in points {
+        let q = camera_from_vehicle * *p;
+        if q.z() < 0.5 {
+            continue;
+        }
+        let Some(px) = cam.project_camera_point(q) else { continue };
+        if !cam.contains(px) {
+            continue;
+        }
+        let (c, r) = (px.u as usize, px.v as usize);
+        let d = q.z() as f32;
+        let cur = g.get(c, r);
+        if cur == 0.0 || d < cur {
+            g.set(c, r, d);
+        }
+    }
+    g
+}
+
+/// Remove see-through returns: a LiDAR point whose pixel has clearly nearer returns on both sides
+/// (left and right, or above and below, within the window) saw the background through a gap the
+/// camera does not have (the sensors sit in different places), so it is dropped.
+pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) -> Grid<f32> {
+    let (w, h) = (sparse.width, sparse.height);
+    let mut out = sparse.clone();
+    let nearer = |d: f32, v: f32| v > 0.0 && v < 0.9 * d - 0.3;
+    for r in 0..h {
+        for c in 0..w {
+            let d = sparse.get(c, r);
+            if d <= 0.0 {
+                continue;
+            }
+            let (r0, r1) = (r.saturating_sub(radius_v), (r + radius_v).min(h - 1));
+            let (c0, c1) = (c.saturating_sub(radius_h), (c + radius_h).min(w - 1));
+            let (mut left, mut right, mut up, mut down) = (false, false, false, false);
+            for rr in r0..=r1 {
+                for cc in c0..=c1 {
+                    if nearer(d, sparse.get(cc, rr)) {
+                        left |= cc < c;
+                        right |= cc > c;
+                        up |= rr < r;
+                        down |= rr > r;
+                    }
+                }
+            }
+            if (left && right) || (up && down) {
+                out.set(c, r, 0.0);
+            }
+        }
+    }
+    out
+}
+
+/// Settings of the completion.
+#[derive(Clone, Copy, Debug)]
+pub struct CompletionParams {
+    /// Inversion depth (m).
+    pub max_depth_m: f32,
+    /// Diamond radius of the first dilation (px).
+    pub dilation_radius_px: i32,
+    /// Square radius of the large-hole fill (px).
+    pub hole_fill_radius_px: usize,
+}
+
+fn fill_empty(g: &mut Grid<f32>, from: &Grid<f32>, allowed: Option<&Grid<u8>>) {
+    for i in 0..g.data.len() {
+        if g.data[i] == 0.0 && allowed.is_none_or(|m| m.data[i] != 0) {
+            g.data[i] = from.data[i];
+        }
+    }
+}
+
+/// Fill the gaps between LiDAR returns, guided by the image. For an empty pixel, the nearest
+/// return above, below, left and right (within `radius` px) are candidates. When the two
+/// vertical (or horizontal) neighbours agree within 10%, the pixel interpolates them linearly;
+/// otherwise it is at an edge and takes the candidate whose colour is closest to its own.
+pub fn guided_fill(sparse: &Grid<f32>, image: &image::RgbImage, radius: usize) -> Grid<f32> {
+    let (w, h) = (sparse.width, sparse.height);
+    let mut out = sparse.clone();
+    let colour = |c: usize, r: usize| image.get_pixel(c as u32, r as u32).0;
+    let dist2 =
+        |a: [u8; 3], b: [u8; 3]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum::<i32>();
+    for r in 0..h {
+        for c in 0..w {
+            if sparse.get(c, r) > 0.0 {
+                continue;
+            }
+            let up = (1..=radius.min(r)).find(|k| sparse.get(c, r - k) > 0.0).map(|k| (c, r - k, k));
+            let down =
+                (1..=radius.min(h - 1 - r)).find(|k| sparse.get(c, r + k) > 0.0).map(|k| (c, r + k, k));
+            let left = (1..=radius.min(c)).find(|k| sparse.get(c - k, r) > 0.0).map(|k| (c - k, r, k));
+            let right =
+                (1..=radius.min(w - 1 - c)).find(|k| sparse.get(c + k, r) > 0.0).map(|k| (c + k, r, k));
+            let interp = |a: Option<(usize, usize, usize)>, b: Option<(usize, usize, usize)>| {
+                let ((ac, ar, ak), (bc, br, bk)) = (a?, b?);
+                let (da, db) = (sparse.get(ac, ar), sparse.get(bc, br));
+                ((da - db).abs() < 0.1 * da.min(db))
+                    .then(|| (da * bk as f32 + db * ak as f32) / (ak + bk) as f32)
+            };
+            if let Some(v) = interp(up, down).or_else(|| interp(left, right)) {
+                out.set(c, r, v);
+                continue;
+            }
+            let own = colour(c, r);
+            let best = [up, down, left, right]
+                .into_iter()
+                .flatten()
+                .min_by_key(|(cc, rr, k)| dist2(colour(*cc, *rr), own) + (*k as i32) * 4);
+            if let Some((cc, rr, _)) = best {
+                out.set(c, r, sparse.get(cc, rr));
+            }
+        }
+    }
+    out
+}
+
+/// Half width of the column window that finds the top of the LiDAR coverage.
+const TOP_MASK_HALF_WIDTH_PX: usize = 6;
+
+/// Complete a sparse depth map (see the module docs). `image` guides the gap fill; `ground`
+/// fills the road below the horizon.
+pub fn complete(
+    sparse: &Grid<f32>,
+    image: &image::RgbImage,
+    cam: &PinholeCamera,
+    ground: Option<&GroundPlane>,
+    p: &CompletionParams,
+) -> Grid<f32> {
+    let (w, h) = (sparse.width, sparse.height);
+    // Top mask: rows above the first return near each column (±TOP_MASK_HALF_WIDTH_PX, since
+    // beams land a few pixels apart) stay unknown.
+    let first: Vec<Option<usize>> = (0..w).map(|c| (0..h).find(|&r| sparse.get(c, r) > 0.0)).collect();
+    let mut below_top = Grid::<u8>::new(w, h);
+    for c in 0..w {
+        let (c0, c1) = (c.saturating_sub(TOP_MASK_HALF_WIDTH_PX), (c + TOP_MASK_HALF_WIDTH_PX).min(w - 1));
+        if let Some(top) = first[c0..=c1].iter().flatten().min() {
+            for r in *top..h {
+                below_top.set(c, r, 1);
+            }
+        }
+    }
+    let sparse = &remove_see_through(sparse, 3, 6);
+    let filled = guided_fill(sparse, image, 2 * p.dilation_radius_px as usize + 2);
+    let mut g = filled;
+    for v in &mut g.data {
+        if *v > 0.1 {
+            *v = (p.max_depth_m - *v).max(0.01);
+        } else {
+            *v = 0.0;
+        }
+    }
+    // IP-Basic's fills for what is left: diamond, then 7×7, then the large square; measured and
+    // guided values are never overwritten.
+    let mut d = g.clone();
+    let diamond_fill = dilate(&d, &diamond(p.dilation_radius_px));
+    fill_empty(&mut d, &diamond_fill, Some(&below_top));
+    let closed = erode_square(&dilate_square(&d, 2), 2);
+    fill_empty(&mut d, &closed, Some(&below_top));
+    let small = dilate_square(&d, 3);
+    fill_empty(&mut d, &small, Some(&below_top));
+    let large = dilate_square(&d, p.hole_fill_radius_px);
+    fill_empty(&mut d, &large, Some(&below_top));
+    for i in 0..d.data.len() {
+        if below_top.data[i] == 0 {
+            d.data[i] = 0.0;
+        }
+    }
+    let mut d = masked_median(&d, 1);
+    for v in &mut d.data {
+        if *v > 0.0 {
+            *v = p.max_depth_m - *v;
+        }
+    }
+    if let Some(plane) = ground {
+        // Only inside the LiDAR coverage: above it the ray may meet a wall before the ground.
+        let ground = ground_depth(cam, plane, p.max_depth_m);
+        fill_empty(&mut d, &ground, Some(&below_top));
+    }
+    d
+}
+
+/// Depth of the ground plane seen through every pixel (0 where the ray does not meet it in front
+/// of the camera or meets it beyond `max_depth`).
+pub fn ground_depth(cam: &PinholeCamera, plane: &GroundPlane, max_depth: f32) -> Grid<f32> {
+    let (w, h) = (cam.width_px as usize, cam.height_px as usize);
+    let mut g = Grid::new(w, h);
+    let [a, b, c, dd] = plane.to_array();
+    let n = glam::DVec3::new(a, b, c);
+    let vehicle_from_camera = cam.vehicle_from_camera;
+    let o = vehicle_from_camera.translation();
+    let rot = vehicle_from_camera.rotation();
+    for r in 0..h {
+        for col in 0..w {
+            let ray_cam = cam.unproject(Pixel::new(col as f64 + 0.5, r as f64 + 0.5), 1.0).coords;
+            let dir = rot * ray_cam;
+            let denom = n.dot(dir);
+            if denom.abs() < 1e-9 {
+                continue;
+            }
+            let t = -(n.dot(o) + dd) / denom;
+            if t > 0.0 && (t as f32) < max_depth {
+                g.set(col, r, t as f32);
+            }
+        }
+    }
+    g
+}

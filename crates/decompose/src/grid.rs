@@ -1,0 +1,160 @@
+//! Dense 2D grids (depth, masks) and the morphology IP-Basic needs.
+
+/// A row-major grid of `T`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Grid<T> {
+    /// Width (columns).
+    pub width: usize,
+    /// Height (rows).
+    pub height: usize,
+    /// Values, row-major.
+    pub data: Vec<T>,
+}
+
+impl<T: Copy + Default> Grid<T> {
+    /// A grid filled with the default value.
+    pub fn new(width: usize, height: usize) -> Self {
+        Self { width, height, data: vec![T::default(); width * height] }
+    }
+
+    /// Value at (col, row).
+    #[inline]
+    pub fn get(&self, col: usize, row: usize) -> T {
+        self.data[row * self.width + col]
+    }
+
+    /// Set (col, row).
+    #[inline]
+    pub fn set(&mut self, col: usize, row: usize, v: T) {
+        self.data[row * self.width + col] = v;
+    }
+}
+
+/// Kernel offsets (dx, dy) of a diamond (|dx| + |dy| ≤ r).
+pub fn diamond(r: i32) -> Vec<(i32, i32)> {
+    let mut k = Vec::new();
+    for dy in -r..=r {
+        for dx in -r..=r {
+            if dx.abs() + dy.abs() <= r {
+                k.push((dx, dy));
+            }
+        }
+    }
+    k
+}
+
+/// Kernel offsets of a full square of side 2r + 1.
+pub fn square(r: i32) -> Vec<(i32, i32)> {
+    (-r..=r).flat_map(|dy| (-r..=r).map(move |dx| (dx, dy))).collect()
+}
+
+/// Grey dilation (max over the kernel).
+pub fn dilate(g: &Grid<f32>, kernel: &[(i32, i32)]) -> Grid<f32> {
+    let (w, h) = (g.width as i32, g.height as i32);
+    let mut out = Grid::new(g.width, g.height);
+    for y in 0..h {
+        for x in 0..w {
+            let mut m = 0.0f32;
+            for &(dx, dy) in kernel {
+                let (xx, yy) = (x + dx, y + dy);
+                if xx >= 0 && yy >= 0 && xx < w && yy < h {
+                    m = m.max(g.data[(yy * w + xx) as usize]);
+                }
+            }
+            out.data[(y * w + x) as usize] = m;
+        }
+    }
+    out
+}
+
+/// Separable max filter over a (2r+1)² square: fast for large kernels.
+pub fn dilate_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    let (w, h) = (g.width, g.height);
+    let mut tmp = Grid::new(w, h);
+    for y in 0..h {
+        let row = &g.data[y * w..(y + 1) * w];
+        let out = &mut tmp.data[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
+            *o = row[a..=b].iter().copied().fold(0.0, f32::max);
+        }
+    }
+    // Vertical pass row by row (cache-friendly, vectorisable).
+    let mut out = Grid { width: w, height: h, data: vec![0.0; w * h] };
+    for y in 0..h {
+        let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
+        let dst = &mut out.data[y * w..(y + 1) * w];
+        for yy in a..=b {
+            let src = &tmp.data[yy * w..(yy + 1) * w];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = f32::max(*d, *s);
+            }
+        }
+    }
+    out
+}
+
+/// Separable min filter over a (2r+1)² square.
+pub fn erode_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    let (w, h) = (g.width, g.height);
+    let mut tmp = Grid::new(w, h);
+    for y in 0..h {
+        let row = &g.data[y * w..(y + 1) * w];
+        let out = &mut tmp.data[y * w..(y + 1) * w];
+        for (x, o) in out.iter_mut().enumerate() {
+            let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
+            *o = row[a..=b].iter().copied().fold(f32::INFINITY, f32::min);
+        }
+    }
+    // Vertical pass row by row (cache-friendly, vectorisable).
+    let mut out = Grid { width: w, height: h, data: vec![f32::INFINITY; w * h] };
+    for y in 0..h {
+        let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
+        let dst = &mut out.data[y * w..(y + 1) * w];
+        for yy in a..=b {
+            let src = &tmp.data[yy * w..(yy + 1) * w];
+            for (d, s) in dst.iter_mut().zip(src) {
+                *d = f32::min(*d, *s);
+            }
+        }
+    }
+    out
+}
+
+/// Median of the valid (> 0) values in a (2r+1)² window, applied to valid pixels only.
+pub fn masked_median(g: &Grid<f32>, r: i32) -> Grid<f32> {
+    let (w, h) = (g.width as i32, g.height as i32);
+    let mut out = g.clone();
+    let mut buf: Vec<f32> = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+    for y in 0..h {
+        for x in 0..w {
+            if g.data[(y * w + x) as usize] <= 0.0 {
+                continue;
+            }
+            buf.clear();
+            for yy in (y - r).max(0)..=(y + r).min(h - 1) {
+                let row = &g.data[(yy * w) as usize..((yy + 1) * w) as usize];
+                buf.extend(
+                    row[(x - r).max(0) as usize..=(x + r).min(w - 1) as usize].iter().filter(|v| **v > 0.0),
+                );
+            }
+            // Insertion sort: the window is tiny.
+            for i in 1..buf.len() {
+                let mut j = i;
+                while j > 0 && buf[j - 1] > buf[j] {
+                    buf.swap(j - 1, j);
+                    j -= 1;
+                }
+            }
+            out.data[(y * w + x) as usize] = buf[buf.len() / 2];
+        }
+    }
+    out
+}
+
+/// Dilate binary mask by a (2r+1)² square.
+pub fn dilate_mask(m: &Grid<u8>, r: usize) -> Grid<u8> {
+    let f = Grid { width: m.width, height: m.height, data: m.data.iter().map(|v| f32::from(*v)).collect() };
+    let d = dilate_square(&f, r);
+    Grid { width: m.width, height: m.height, data: d.data.iter().map(|v| u8::from(*v > 0.0)).collect() }
+}

@@ -1,0 +1,40 @@
+//! # ringaug decompose
+//!
+//! Takes Waymo segments apart once, offline, into the **scene database** and the **object
+//! database** (paper section "Decomposition Process"), for the five-camera ring.
+//!
+//! ## Concepts
+//!
+//! Per frame, all five cameras, in parallel:
+//! 1. **Rectify** ([`rectify`]): each camera resampled to an ideal pinhole at the working
+//!    resolution (default 800 px wide); distortion is gone from here on and each camera's
+//!    intrinsics follow its own resize.
+//! 2. **Dense depth** ([`depth`]): IP-Basic-style completion of all LiDAR points, with the ground
+//!    plane below the horizon; or imported.
+//! 3. **Ground plane**: RANSAC on LiDAR ground points (`ringaug-freespace`), with a fallback.
+//! 4. **Object masks** ([`masks`]): LiDAR points inside each 3D box say the object is seen;
+//!    pixels whose depth point lies inside the box form its mask; or imported.
+//! 5. **Object point models** ([`objects`]): masked pixels back-projected, edge depths rectified
+//!    with LiDAR anchors (paper eq. 1–2), fused across cameras, stored in the box frame with
+//!    colours; quality filters (depth, truncation, occlusion, points), figures kept.
+//! 6. **Empty scenes** ([`empty`]): masks inpainted; depth from the background column fill and
+//!    the ground plane (paper eq. 3–4); only the changed rectangle is stored.
+//! 7. **Sparse supervision**: per track only its closest frame, plus k% fully annotated segments,
+//!    recorded as flags.
+//! 8. **Storage** ([`db`]): few large pack files with standard encodings, JSON indexes,
+//!    checksums, atomic writes, resumable by segment.
+
+pub mod build;
+pub mod config;
+pub mod db;
+pub mod depth;
+pub mod empty;
+mod freespace;
+pub mod grid;
+pub mod masks;
+pub mod objects;
+pub mod rectify;
+
+pub use build::{BuildError, Progress, Stages, already_built, build_segment, process_frame};
+pub use config::BuildConfig;
+pub use db::{DbInfo, info};

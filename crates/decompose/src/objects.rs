@@ -1,0 +1,206 @@
+//! Object point models: masked pixels back-projected with their depth, edge depths rectified
+//! with LiDAR anchors (paper eq. 1–2), fused across every camera that sees the object, stored in
+//! the object's box frame (x along its length, z up, origin at the box centre) with a colour per
+//! point.
+//!
+//! Rectification: pixels whose back-projected point falls outside the labelled box are outliers;
+//! the outlier mask is dilated (the distorted band is wider than what leaves the box); each
+//! outlier pixel takes the nearest (in the image) LiDAR point of the object as its anchor and the
+//! depth `z_rect = (2 / (1 + e^(−z)) − 1) · s_anchor + z_anchor`, where `s_anchor` is the mean
+//! |z_anchor − z_i| over the anchor's `n_nb` nearest LiDAR neighbours in 3D.
+
+use crate::grid::{Grid, dilate_mask};
+use image::RgbImage;
+use ringaug_geometry::{Box3, BoxFrame, PinholeCamera, Pixel, Point3, Vehicle};
+
+/// A fused, textured object model.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct ObjectModel {
+    /// Points in the box frame (m).
+    pub points: Vec<[f32; 3]>,
+    /// sRGB colour per point.
+    pub colours: Vec<[u8; 3]>,
+    /// Pixels rectified by eq. 1–2.
+    pub rectified_pixels: usize,
+}
+
+/// One camera's contribution to an object.
+pub struct CameraContribution<'a> {
+    /// The rectified camera.
+    pub cam: &'a PinholeCamera,
+    /// Its image.
+    pub image: &'a RgbImage,
+    /// Its dense depth.
+    pub depth: &'a Grid<f32>,
+    /// Its instance mask.
+    pub mask: &'a Grid<u16>,
+    /// The rectangle [x0, x1) × [y0, y1) holding this object's mask pixels.
+    pub rect: (usize, usize, usize, usize),
+}
+
+/// `s_anchor` of one LiDAR point: mean |z − z_i| over its `n_nb` nearest neighbours in 3D,
+/// found through a voxel hash of the object's points.
+struct AnchorScales<'a> {
+    points: &'a [(Pixel, f64, Point3<Vehicle>)],
+    voxels: std::collections::HashMap<(i64, i64, i64), Vec<usize>>,
+    voxel_m: f64,
+    n_nb: usize,
+    memo: Vec<Option<f64>>,
+}
+
+impl<'a> AnchorScales<'a> {
+    fn new(points: &'a [(Pixel, f64, Point3<Vehicle>)], n_nb: usize) -> Self {
+        let voxel_m = 0.25;
+        let mut voxels: std::collections::HashMap<(i64, i64, i64), Vec<usize>> =
+            std::collections::HashMap::new();
+        for (i, (_, _, p)) in points.iter().enumerate() {
+            voxels.entry(Self::key(p, voxel_m)).or_default().push(i);
+        }
+        Self { points, voxels, voxel_m, n_nb, memo: vec![None; points.len()] }
+    }
+
+    fn key(p: &Point3<Vehicle>, v: f64) -> (i64, i64, i64) {
+        ((p.x() / v).floor() as i64, (p.y() / v).floor() as i64, (p.z() / v).floor() as i64)
+    }
+
+    fn scale(&mut self, i: usize) -> f64 {
+        if let Some(s) = self.memo[i] {
+            return s;
+        }
+        let (_, z, p) = self.points[i];
+        let (kx, ky, kz) = Self::key(&p, self.voxel_m);
+        let mut found: Vec<(f64, f64)> = Vec::new();
+        // Grow the searched cube until it holds enough neighbours (or covers 2 m).
+        for reach in 1..=8i64 {
+            found.clear();
+            for dx in -reach..=reach {
+                for dy in -reach..=reach {
+                    for dz in -reach..=reach {
+                        if let Some(ids) = self.voxels.get(&(kx + dx, ky + dy, kz + dz)) {
+                            for &j in ids {
+                                if j != i {
+                                    let (_, zj, q) = self.points[j];
+                                    found.push(((q - p).norm(), zj));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            if found.len() >= self.n_nb {
+                break;
+            }
+        }
+        found.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let nb: Vec<f64> = found.iter().take(self.n_nb).map(|(_, zj)| (z - zj).abs()).collect();
+        let s = if nb.is_empty() { 0.0 } else { nb.iter().sum::<f64>() / nb.len() as f64 };
+        self.memo[i] = Some(s);
+        s
+    }
+}
+
+/// Build the model of object `id` (1-based mask value) with box `b` from every camera.
+/// `lidar` holds the object's LiDAR points (inside its box) in the vehicle frame.
+pub fn build_model(
+    id: u16,
+    b: &Box3,
+    contributions: &[CameraContribution<'_>],
+    lidar: &[Point3<Vehicle>],
+    n_nb: usize,
+    outlier_dilation_px: usize,
+) -> ObjectModel {
+    let box_from_vehicle = b.frame_from_box().inverse();
+    let (hl, hw, hh) = (b.length / 2.0, b.width / 2.0, b.height / 2.0);
+    let inside = |q: &Point3<BoxFrame>| q.x().abs() <= hl && q.y().abs() <= hw && q.z().abs() <= hh;
+    let mut model = ObjectModel::default();
+    for cc in contributions {
+        let cfv = cc.cam.camera_from_vehicle();
+        let vfc = cc.cam.vehicle_from_camera;
+        // The object's LiDAR points seen by this camera: anchors.
+        let anchors: Vec<(Pixel, f64, Point3<Vehicle>)> = lidar
+            .iter()
+            .filter_map(|p| {
+                let q = cfv * *p;
+                let px = cc.cam.project_camera_point(q)?;
+                cc.cam.contains(px).then_some((px, q.z(), *p))
+            })
+            .collect();
+        let mut scales = AnchorScales::new(&anchors, n_nb);
+        // Anchors bucketed by 8-px image cells for the nearest-anchor search.
+        let mut buckets: std::collections::HashMap<(i64, i64), Vec<usize>> = std::collections::HashMap::new();
+        for (i, (px, _, _)) in anchors.iter().enumerate() {
+            buckets.entry(((px.u / 8.0) as i64, (px.v / 8.0) as i64)).or_default().push(i);
+        }
+        let nearest_anchor = |px: Pixel| -> Option<usize> {
+            let (bx, by) = ((px.u / 8.0) as i64, (px.v / 8.0) as i64);
+            for reach in 0..64i64 {
+                let mut best: Option<(f64, usize)> = None;
+                for dy in -reach..=reach {
+                    for dx in -reach..=reach {
+                        if dx.abs() != reach && dy.abs() != reach {
+                            continue;
+                        }
+                        for &i in buckets.get(&(bx + dx, by + dy)).map(Vec::as_slice).unwrap_or(&[]) {
+                            let a = anchors[i].0;
+                            let d = (a.u - px.u).powi(2) + (a.v - px.v).powi(2);
+                            if best.is_none_or(|(bd, _)| d < bd) {
+                                best = Some((d, i));
+                            }
+                        }
+                    }
+                }
+                // The first ring of 8-px cells holding an anchor gives the (near-)nearest one.
+                if let Some((_, i)) = best {
+                    return Some(i);
+                }
+            }
+            None
+        };
+        // Outliers: masked pixels whose point leaves the box, dilated within the mask. The
+        // outlier grid covers only the object's rectangle.
+        let (x0, y0, x1, y1) = cc.rect;
+        let (rw, rh) = (x1 - x0, y1 - y0);
+        let mut outlier = Grid::<u8>::new(rw, rh);
+        let mut any = false;
+        for r in y0..y1 {
+            for c in x0..x1 {
+                if cc.mask.get(c, r) != id {
+                    continue;
+                }
+                let d = f64::from(cc.depth.get(c, r));
+                let p = vfc * cc.cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), d);
+                if !inside(&(box_from_vehicle * p)) {
+                    outlier.set(c - x0, r - y0, 1);
+                    any = true;
+                }
+            }
+        }
+        if any && outlier_dilation_px > 0 {
+            outlier = dilate_mask(&outlier, outlier_dilation_px);
+        }
+        for r in y0..y1 {
+            for c in x0..x1 {
+                if cc.mask.get(c, r) != id {
+                    continue;
+                }
+                let px = Pixel::new(c as f64 + 0.5, r as f64 + 0.5);
+                let mut z = f64::from(cc.depth.get(c, r));
+                if outlier.get(c - x0, r - y0) != 0 {
+                    let nearest = nearest_anchor(px).map(|i| (anchors[i].1, scales.scale(i)));
+                    if let Some((z_anchor, s_anchor)) = nearest {
+                        z = (2.0 / (1.0 + (-z).exp()) - 1.0) * s_anchor + z_anchor;
+                        model.rectified_pixels += 1;
+                    }
+                }
+                let q = box_from_vehicle * (vfc * cc.cam.unproject(px, z));
+                // Points still far outside the box are noise, not object.
+                if q.x().abs() > hl * 1.1 || q.y().abs() > hw * 1.1 || q.z().abs() > hh * 1.1 {
+                    continue;
+                }
+                model.points.push([q.x() as f32, q.y() as f32, q.z() as f32]);
+                model.colours.push(cc.image.get_pixel(c as u32, r as u32).0);
+            }
+        }
+    }
+    model
+}

@@ -1,0 +1,284 @@
+//! The decomposition of a synthetic segment, measured against the world's truth rendered at the
+//! working resolution: dense depth, masks, object models, empty scenes; then the database.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use ringaug_decode::{FrameReader, ReaderOptions, RingFrame};
+use ringaug_decompose::build::{FrameProducts, MapCache, NoProgress};
+use ringaug_decompose::{Stages, build_segment, info, process_frame};
+use ringaug_geometry::{Point3, Rigid3, Vehicle, World as WorldFrame};
+use ringaug_synth::{RenderOutput, SceneGeometry, SynthConfig, World, generate_segment, render};
+use std::collections::BTreeMap;
+use std::sync::OnceLock;
+
+const SEED: u64 = 11;
+const FRAMES: usize = 2;
+
+struct Fixture {
+    dir: tempfile::TempDir,
+    tfrecord: std::path::PathBuf,
+    frames: Vec<RingFrame>,
+    world: World,
+    products: Vec<FrameProducts>,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = SynthConfig {
+            frames: FRAMES,
+            seed: SEED,
+            scale: 0.5,
+            write_truth: false,
+            ..SynthConfig::default()
+        };
+        let out = generate_segment(dir.path(), &cfg).unwrap();
+        let frames: Vec<RingFrame> = FrameReader::open(&out.tfrecord, ReaderOptions::default())
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        let stages = Stages::default();
+        let maps = MapCache::default();
+        let products =
+            frames.iter().enumerate().map(|(i, f)| process_frame(f, i, &stages, &maps).unwrap()).collect();
+        let world = World::generate(SEED, FRAMES as f64 / 10.0);
+        Fixture { tfrecord: out.tfrecord, frames, world, products, dir }
+    })
+}
+
+fn pose(f: &Fixture, index: usize) -> (f64, Rigid3<WorldFrame, Vehicle>) {
+    let t = index as f64 / 10.0 + 0.05;
+    (t, f.world.world_from_vehicle(t))
+}
+
+fn truth(f: &Fixture, index: usize, cam: usize, with_objects: bool) -> RenderOutput {
+    let (t, pose) = pose(f, index);
+    let objects = if with_objects { f.world.objects_at(t) } else { Vec::new() };
+    let scene = SceneGeometry::new(&f.world.statics, &objects, f.world.seed);
+    render(&scene, &f.products[index].cameras[cam].cam, &pose)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    if v.is_empty() { f64::NAN } else { v[v.len() / 2] }
+}
+
+#[test]
+fn dense_depth_is_within_three_percent() {
+    let f = fixture();
+    for (ci, c) in f.products[0].cameras.iter().enumerate() {
+        let t = truth(f, 0, ci, true);
+        let (mut abs, mut sq, mut rel, mut n, mut covered, mut wanted) =
+            (0.0, 0.0, 0.0, 0usize, 0usize, 0usize);
+        for (i, &td) in t.depth.iter().enumerate() {
+            let td = f64::from(td);
+            if td <= 0.0 || td > 50.0 {
+                continue;
+            }
+            wanted += 1;
+            let d = f64::from(c.depth.data[i]);
+            if d <= 0.0 {
+                continue;
+            }
+            covered += 1;
+            abs += (d - td).abs();
+            sq += (d - td).powi(2);
+            rel += (d - td).abs() / td;
+            n += 1;
+        }
+        let (mae, rmse, mre) = (abs / n as f64, (sq / n as f64).sqrt(), rel / n as f64);
+        let coverage = covered as f64 / wanted as f64;
+        eprintln!(
+            "{}: depth MAE {mae:.3} m, RMSE {rmse:.3} m, mean relative error {:.2}%, coverage {:.1}% (≤ 50 m)",
+            c.name,
+            mre * 100.0,
+            coverage * 100.0
+        );
+        assert!(mre < 0.03, "{}: mean relative depth error {mre}", c.name);
+        assert!(coverage > 0.7, "{}: coverage {coverage}", c.name);
+    }
+}
+
+#[test]
+fn masks_match_the_true_instances() {
+    let f = fixture();
+    let frame = &f.frames[0];
+    let movers: BTreeMap<&str, u16> = f.world.movers.iter().map(|m| (m.id.as_str(), m.instance)).collect();
+    let movable: Vec<usize> = frame
+        .labels
+        .iter()
+        .enumerate()
+        .filter(|(_, l)| l.class != ringaug_decode::ObjectClass::Sign)
+        .map(|(i, _)| i)
+        .collect();
+    let mut ious = Vec::new();
+    for (ci, c) in f.products[0].cameras.iter().enumerate() {
+        let t = truth(f, 0, ci, true);
+        for o in &f.products[0].objects {
+            let k = movable.iter().position(|i| *i == o.label).unwrap() as u16 + 1;
+            let true_id = movers[frame.labels[o.label].id.as_str()];
+            let (mut inter, mut union) = (0usize, 0usize);
+            for (i, &m) in c.mask.data.iter().enumerate() {
+                let (a, b) = (m == k, t.instance[i] == true_id);
+                inter += usize::from(a && b);
+                union += usize::from(a || b);
+            }
+            if inter > 0 && c.mask.data.iter().filter(|m| **m == k).count() > 50 {
+                ious.push(inter as f64 / union as f64);
+            }
+        }
+    }
+    let m = median(ious.clone());
+    eprintln!("mask IoU over {} (object, camera) pairs passing the filters: median {m:.3}", ious.len());
+    assert!(ious.len() > 5);
+    assert!(m >= 0.85, "median mask IoU {m}");
+}
+
+#[test]
+fn object_models_lie_on_the_true_surfaces() {
+    let f = fixture();
+    let (t, world_from_vehicle) = pose(f, 0);
+    let objects = f.world.objects_at(t);
+    let frame = &f.frames[0];
+    let mut dists = Vec::new();
+    let mut colour_err = Vec::new();
+    for o in &f.products[0].objects {
+        let l = &frame.labels[o.label];
+        let truth_obj: Vec<_> = objects.iter().filter(|x| x.id == l.id).cloned().collect();
+        let scene = SceneGeometry::new(&[], &truth_obj, f.world.seed);
+        let vehicle_from_box = l.box3.frame_from_box();
+        let mut d = Vec::new();
+        for p in &o.model.points {
+            let q = vehicle_from_box * Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            let w = (world_from_vehicle * q).coords;
+            d.push(scene.primitives.iter().map(|s| s.surface_distance(w)).fold(f64::INFINITY, f64::min));
+        }
+        dists.push(median(d));
+        // Colours: against the true render of the first contributing camera.
+        let ci = f.products[0].cameras.iter().position(|c| c.name == o.cameras[0]).unwrap();
+        let cam = &f.products[0].cameras[ci];
+        let tr = truth(f, 0, ci, true);
+        let cfv = cam.cam.camera_from_vehicle();
+        let mut e = Vec::new();
+        for (p, col) in o.model.points.iter().zip(&o.model.colours) {
+            let q = vehicle_from_box * Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
+            let Some(px) = cam.cam.project_camera_point(cfv * q) else { continue };
+            if !cam.cam.contains(px) {
+                continue;
+            }
+            let i = (px.v as usize) * cam.cam.width_px as usize + px.u as usize;
+            let tc = &tr.rgb[i * 3..i * 3 + 3];
+            e.push((0..3).map(|k| (f64::from(col[k]) - f64::from(tc[k])).abs()).sum::<f64>() / 3.0);
+        }
+        colour_err.push(median(e));
+    }
+    let (md, mc) = (median(dists.clone()), median(colour_err));
+    eprintln!(
+        "{} object models: median point-to-true-surface {md:.3} m; median colour error {mc:.1} / 255",
+        dists.len()
+    );
+    assert!(md <= 0.10, "median surface distance {md}");
+}
+
+#[test]
+fn empty_scenes_beat_the_naive_fill() {
+    let f = fixture();
+    let (mut ours_c, mut naive_c, mut ours_d, mut naive_d, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
+    for (ci, c) in f.products[0].cameras.iter().enumerate() {
+        let t = truth(f, 0, ci, false);
+        let removed: Vec<bool> = c.mask.data.iter().map(|m| *m != 0).collect();
+        if !removed.contains(&true) {
+            continue;
+        }
+        // Naive: the mean colour and depth of the pixels around the masks.
+        let keep: Vec<usize> = (0..removed.len()).filter(|i| !removed[*i]).collect();
+        let mean_c: Vec<f64> = (0..3)
+            .map(|k| {
+                keep.iter().map(|i| f64::from(c.image.as_raw()[i * 3 + k])).sum::<f64>() / keep.len() as f64
+            })
+            .collect();
+        let valid: Vec<f64> = keep.iter().map(|i| f64::from(c.depth.data[*i])).filter(|d| *d > 0.0).collect();
+        let mean_d = valid.iter().sum::<f64>() / valid.len() as f64;
+        for i in (0..removed.len()).filter(|i| removed[*i]) {
+            let td = f64::from(t.depth[i]);
+            let ours = &c.empty_image.as_raw()[i * 3..i * 3 + 3];
+            let truth_rgb = &t.rgb[i * 3..i * 3 + 3];
+            ours_c += (0..3).map(|k| (f64::from(ours[k]) - f64::from(truth_rgb[k])).abs()).sum::<f64>() / 3.0;
+            naive_c += (0..3).map(|k| (mean_c[k] - f64::from(truth_rgb[k])).abs()).sum::<f64>() / 3.0;
+            if td > 0.0 && td < 50.0 {
+                ours_d += (f64::from(c.empty_depth.data[i]) - td).abs();
+                naive_d += (mean_d - td).abs();
+            }
+            n += 1;
+        }
+    }
+    let n = n as f64;
+    eprintln!(
+        "empty scenes over {n} removed pixels: colour MAE {:.1} (naive mean fill {:.1}) / 255; depth MAE {:.2} m (naive {:.2} m)",
+        ours_c / n,
+        naive_c / n,
+        ours_d / n,
+        naive_d / n
+    );
+    assert!(ours_c < naive_c && ours_d < naive_d);
+}
+
+#[test]
+fn database_is_written_resumable_and_summarised() {
+    let f = fixture();
+    let db = f.dir.path().join("db");
+    let entry = build_segment(&f.tfrecord, &db, &Stages::default(), true, &NoProgress).unwrap();
+    assert_eq!(entry.frames, FRAMES);
+    assert!(entry.objects > 0);
+    let i = info(&db).unwrap();
+    assert_eq!((i.segments, i.frames, i.objects), (1, FRAMES, entry.objects));
+    let jpeg_bytes: usize = f.frames.iter().flat_map(|fr| fr.cameras.values().map(|c| c.jpeg.len())).sum();
+    eprintln!(
+        "database: {} bytes for {} frames = {:.2}× the segment's camera JPEG bytes (at scale 0.5); {} objects {:?}; freespace maps {}",
+        i.bytes,
+        i.frames,
+        i.bytes as f64 / jpeg_bytes as f64,
+        i.objects,
+        i.objects_by_class,
+        i.freespace_maps
+    );
+    assert!(ringaug_decompose::already_built(&db, &f.tfrecord).unwrap());
+    // Every blob reads back with a valid checksum; the first camera's depth decodes as a PNG.
+    let index: ringaug_decompose::build::SceneIndex =
+        ringaug_decompose::db::read_json(&db.join("scenes").join(format!("{}.json", entry.segment))).unwrap();
+    let pack = db.join("scenes").join(format!("{}.pack", entry.segment));
+    for fr in &index.frames {
+        for c in &fr.cameras {
+            for b in [&c.rgb, &c.depth, &c.mask] {
+                ringaug_decompose::db::read_blob(&pack, b).unwrap();
+            }
+        }
+    }
+    let mut kinds = [0u64; 5];
+    for fr in &index.frames {
+        for c in &fr.cameras {
+            kinds[0] += c.rgb.length;
+            kinds[1] += c.depth.length;
+            kinds[2] += c.mask.length;
+            kinds[3] += c.empty.as_ref().map_or(0, |e| e.rgb.length + e.depth.length);
+        }
+        kinds[4] += fr.freespace.as_ref().map_or(0, |b| b.length);
+    }
+    eprintln!(
+        "scene bytes per frame: rgb {} depth {} masks {} empty patches {} freespace {}",
+        kinds[0] / 2,
+        kinds[1] / 2,
+        kinds[2] / 2,
+        kinds[3] / 2,
+        kinds[4] / 2
+    );
+    let png = ringaug_decompose::db::read_blob(&pack, &index.frames[0].cameras[0].depth).unwrap();
+    let img = image::load_from_memory(&png).unwrap().into_luma16();
+    assert_eq!(img.width(), 800);
+    // A flipped byte is caught.
+    let mut bytes = std::fs::read(&pack).unwrap();
+    let b = &index.frames[0].cameras[0].rgb;
+    bytes[b.offset as usize + 100] ^= 0xff;
+    std::fs::write(&pack, &bytes).unwrap();
+    assert!(ringaug_decompose::db::read_blob(&pack, b).is_err());
+}

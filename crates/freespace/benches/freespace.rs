@@ -1,0 +1,112 @@
+//! Freespace map generation per frame on one core, on a synthetic frame (~600k LiDAR points,
+//! five LiDARs, both returns, ~100 labels).
+//!
+//! Run: `cargo bench -p ringaug-freespace --bench freespace`. The library uses no threads;
+//! divan runs each benchmark on one thread.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use divan::{Bencher, black_box};
+use ringaug_decode::{FrameReader, LidarPoint, ReaderOptions, point_cloud};
+use ringaug_freespace::{
+    FreespaceBuilder, FreespaceConfig, GroundConfig, GroundPlane, fit_ground, movable_boxes,
+};
+use ringaug_geometry::{Box3, Vehicle, WaymoCameraModel};
+use ringaug_synth::{SynthConfig, generate_segment};
+use std::sync::OnceLock;
+
+struct Frame {
+    points: Vec<LidarPoint>,
+    labels: Vec<Box3<Vehicle>>,
+    movable: Vec<Box3<Vehicle>>,
+    cameras: Vec<WaymoCameraModel>,
+    ground: GroundPlane,
+}
+
+fn frame() -> &'static Frame {
+    static FRAME: OnceLock<Frame> = OnceLock::new();
+    FRAME.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg =
+            SynthConfig { frames: 1, seed: 1, scale: 0.1, write_truth: false, ..SynthConfig::default() };
+        let out = generate_segment(dir.path(), &cfg).unwrap();
+        let f = FrameReader::open(&out.tfrecord, ReaderOptions::default()).unwrap().next().unwrap().unwrap();
+        let points = point_cloud(&f).unwrap();
+        let labels: Vec<_> = f.labels.iter().map(|l| l.box3).collect();
+        let ground = fit_ground(&points, &labels, &GroundConfig::default());
+        Frame {
+            movable: movable_boxes(&f.labels),
+            cameras: f.cameras.values().map(|c| c.model).collect(),
+            points,
+            labels,
+            ground,
+        }
+    })
+}
+
+fn builder() -> &'static FreespaceBuilder {
+    static B: OnceLock<FreespaceBuilder> = OnceLock::new();
+    B.get_or_init(|| {
+        let f = frame();
+        FreespaceBuilder::for_rig(&FreespaceConfig::default(), &f.cameras, &f.ground).unwrap()
+    })
+}
+
+fn main() {
+    divan::main();
+}
+
+/// The whole per-frame cost: ground fit, classification, polar completion, visibility.
+#[divan::bench(sample_count = 30)]
+fn frame_ground_and_map(b: Bencher) {
+    let (f, builder, cfg) = (frame(), builder(), GroundConfig::default());
+    b.bench(|| {
+        let ground = fit_ground(&f.points, &f.labels, &cfg);
+        black_box(builder.build(&f.points, &ground, &f.movable))
+    });
+}
+
+/// The map alone (given the ground plane).
+#[divan::bench(sample_count = 30)]
+fn map_only(b: Bencher) {
+    let (f, builder) = (frame(), builder());
+    b.bench(|| black_box(builder.build(&f.points, &f.ground, &f.movable)));
+}
+
+/// Classification alone (the pass over the points).
+#[divan::bench(sample_count = 30)]
+fn classify_only(b: Bencher) {
+    let (f, builder) = (frame(), builder());
+    b.bench(|| black_box(builder.classify(&f.points, &f.ground, &f.movable)));
+}
+
+/// Polar completion and visibility alone.
+#[divan::bench(sample_count = 30)]
+fn complete_only(b: Bencher) {
+    let (f, builder) = (frame(), builder());
+    let raw = builder.classify(&f.points, &f.ground, &f.movable);
+    b.bench(|| black_box(builder.complete(&raw).unwrap()));
+}
+
+/// The map from bare positions (24 bytes a point instead of a whole `LidarPoint`).
+#[divan::bench(sample_count = 30)]
+fn map_from_positions(b: Bencher) {
+    let (f, builder) = (frame(), builder());
+    let positions: Vec<_> = f.points.iter().map(|p| p.position).collect();
+    b.bench(|| black_box(builder.build(&positions, &f.ground, &f.movable)));
+}
+
+/// The ground fit alone.
+#[divan::bench(sample_count = 30)]
+fn ground_only(b: Bencher) {
+    let (f, cfg) = (frame(), GroundConfig::default());
+    b.bench(|| black_box(fit_ground(&f.points, &f.labels, &cfg)));
+}
+
+/// Once per rig: visibility mask and polar look-up tables.
+#[divan::bench(sample_count = 10)]
+fn builder_per_rig(b: Bencher) {
+    let f = frame();
+    b.bench(|| {
+        black_box(FreespaceBuilder::for_rig(&FreespaceConfig::default(), &f.cameras, &f.ground).unwrap())
+    });
+}

@@ -1,0 +1,627 @@
+//! The grid, the raw classification, the polar completion and the final map.
+
+use crate::boxes::{BoxIndex, GrownBox};
+use crate::config::{FootprintMode, FreespaceConfig};
+use crate::error::FreespaceError;
+use crate::ground::{GroundPlane, VehiclePosition};
+use ringaug_geometry::{Box3, Vehicle, WaymoCameraModel};
+use std::f64::consts::PI;
+
+/// The square BEV grid: `cells × cells` cells of `cell_m`, centred on the vehicle origin.
+/// Row 0 is the front (x = +half), column 0 the left (y = +half), as in the synthetic truth:
+/// the centre of cell (r, c) is x = half − (r + ½)·cell_m, y = half − (c + ½)·cell_m.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Grid {
+    /// Cells per side.
+    pub cells: usize,
+    /// Cell side (m).
+    pub cell_m: f64,
+}
+
+impl Grid {
+    /// Half the side of the grid (m).
+    pub fn half_extent_m(&self) -> f64 {
+        self.cells as f64 * self.cell_m / 2.0
+    }
+
+    /// The cell holding (x, y) (vehicle frame, m); `None` outside the grid or for NaN.
+    pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        let half = self.half_extent_m();
+        let (fr, fc) = ((half - x) / self.cell_m, (half - y) / self.cell_m);
+        let n = self.cells as f64;
+        (fr >= 0.0 && fc >= 0.0 && fr < n && fc < n).then_some((fr as usize, fc as usize))
+    }
+
+    /// The centre (x, y) of cell (r, c) (vehicle frame, m).
+    pub fn cell_center(&self, r: usize, c: usize) -> (f64, f64) {
+        let half = self.half_extent_m();
+        (half - (r as f64 + 0.5) * self.cell_m, half - (c as f64 + 0.5) * self.cell_m)
+    }
+}
+
+/// What the LiDAR says about a cell before completion (values as stored in [`RawGrid`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord, Hash)]
+#[repr(u8)]
+pub enum RawState {
+    /// 0: no usable return.
+    Unknown = 0,
+    /// 1: ground returns and no obstacle return.
+    Ground = 1,
+    /// 2: the footprint of a labelled movable object, counted as ground
+    /// ([`FootprintMode::Ground`]). Free itself, but it is no observation of what lies behind
+    /// it: completion carries the state from before the object, and the fill gap keeps counting.
+    Footprint = 2,
+    /// 3: obstacle returns (or a movable footprint counted as occupied). The values are ordered
+    /// by precedence: where a polar bin gathers several cells, the highest wins.
+    Obstacle = 3,
+}
+
+impl RawState {
+    /// From the stored value.
+    pub fn from_u8(v: u8) -> Option<Self> {
+        match v {
+            0 => Some(Self::Unknown),
+            1 => Some(Self::Ground),
+            2 => Some(Self::Footprint),
+            3 => Some(Self::Obstacle),
+            _ => None,
+        }
+    }
+
+    /// Free ground (observed, or a footprint counted as ground).
+    pub fn is_free(self) -> bool {
+        matches!(self, Self::Ground | Self::Footprint)
+    }
+}
+
+/// The state of a cell of the final map (values as stored and as written to PNG).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum CellState {
+    /// 0: seen by a camera, not free (an obstacle, or completed as invalid).
+    Invalid = 0,
+    /// 1: seen by a camera and free ground: objects may be placed here.
+    Valid = 1,
+    /// 2: seen by no camera, not free.
+    HiddenInvalid = 2,
+    /// 3: seen by no camera, free ground (never sampled for placement; kept so the 360° map
+    /// is not lost).
+    HiddenFree = 3,
+}
+
+impl CellState {
+    /// From the stored value.
+    pub fn from_u8(v: u8) -> Option<Self> {
+        match v {
+            0 => Some(Self::Invalid),
+            1 => Some(Self::Valid),
+            2 => Some(Self::HiddenInvalid),
+            3 => Some(Self::HiddenFree),
+            _ => None,
+        }
+    }
+
+    /// Free ground, whether a camera sees it or not.
+    pub fn is_ground_free(self) -> bool {
+        matches!(self, Self::Valid | Self::HiddenFree)
+    }
+
+    /// Seen by some camera.
+    pub fn is_visible(self) -> bool {
+        matches!(self, Self::Valid | Self::Invalid)
+    }
+
+    fn of(free: bool, visible: bool) -> Self {
+        match (free, visible) {
+            (true, true) => Self::Valid,
+            (false, true) => Self::Invalid,
+            (true, false) => Self::HiddenFree,
+            (false, false) => Self::HiddenInvalid,
+        }
+    }
+}
+
+/// The sparse classification: one [`RawState`] per cell, row-major.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RawGrid {
+    grid: Grid,
+    states: Vec<u8>,
+}
+
+impl RawGrid {
+    /// A grid from row-major [`RawState`] values (for tests and imports).
+    pub fn from_states(cells: usize, cell_m: f64, states: Vec<u8>) -> Result<Self, FreespaceError> {
+        if states.len() != cells * cells {
+            return Err(FreespaceError::SizeMismatch { expected: cells, got: states.len() });
+        }
+        if let Some(i) = states.iter().position(|v| RawState::from_u8(*v).is_none()) {
+            return Err(FreespaceError::InvalidValue {
+                what: "raw",
+                value: states[i],
+                row: i / cells,
+                col: i % cells,
+            });
+        }
+        Ok(Self { grid: Grid { cells, cell_m }, states })
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> Grid {
+        self.grid
+    }
+
+    /// The state of cell (r, c); `Unknown` outside the grid.
+    pub fn state(&self, r: usize, c: usize) -> RawState {
+        if r >= self.grid.cells || c >= self.grid.cells {
+            return RawState::Unknown;
+        }
+        RawState::from_u8(self.states[r * self.grid.cells + c]).unwrap_or(RawState::Unknown)
+    }
+
+    /// Row-major [`RawState`] values.
+    pub fn states(&self) -> &[u8] {
+        &self.states
+    }
+
+    /// How many cells are in state `s`.
+    pub fn count(&self, s: RawState) -> usize {
+        self.states.iter().filter(|v| **v == s as u8).count()
+    }
+}
+
+/// Which cells some camera sees: a cell is visible when the point of the ground plane above its
+/// centre projects, through the camera's distortion model, inside that camera's image.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VisibilityMask {
+    cells: usize,
+    visible: Vec<bool>,
+}
+
+impl VisibilityMask {
+    /// The mask of a rig over `grid`, against `ground` (the rig is fixed on the vehicle, so one
+    /// mask serves a whole segment; the plane's frame-to-frame wobble moves it by far less than a
+    /// cell). About 0.3 M projections for 256² cells and five cameras: compute it once.
+    pub fn compute(grid: Grid, cameras: &[WaymoCameraModel], ground: &GroundPlane) -> Self {
+        let n = grid.cells;
+        let mut visible = vec![false; n * n];
+        let mut last = 0usize;
+        for r in 0..n {
+            for c in 0..n {
+                let (x, y) = grid.cell_center(r, c);
+                let p = ground.ground_point(x, y);
+                // The camera that saw the previous cell is the likeliest to see this one.
+                let seen = (0..cameras.len())
+                    .map(|k| (k + last) % cameras.len())
+                    .find(|&k| cameras[k].project(p).is_some_and(|px| cameras[k].contains(px)));
+                if let Some(k) = seen {
+                    visible[r * n + c] = true;
+                    last = k;
+                }
+            }
+        }
+        Self { cells: n, visible }
+    }
+
+    /// Every cell visible (for tests, or for a 360° map without camera restriction).
+    pub fn all_visible(cells: usize) -> Self {
+        Self { cells, visible: vec![true; cells * cells] }
+    }
+
+    /// Cells per side.
+    pub fn cells(&self) -> usize {
+        self.cells
+    }
+
+    /// Whether cell (r, c) is visible (`false` outside the grid).
+    pub fn is_visible(&self, r: usize, c: usize) -> bool {
+        r < self.cells && c < self.cells && self.visible[r * self.cells + c]
+    }
+
+    /// Fraction of visible cells.
+    pub fn fraction(&self) -> f64 {
+        self.visible.iter().filter(|v| **v).count() as f64 / self.visible.len().max(1) as f64
+    }
+}
+
+const NONE: u32 = u32::MAX;
+
+/// Builds freespace maps for one configuration and rig. Construction precomputes the polar
+/// look-up tables (which cell each polar bin samples, which bin each cell reads back) and holds
+/// the visibility mask, so [`FreespaceBuilder::build`] per frame is a few passes over flat
+/// arrays on one thread.
+#[derive(Clone, Debug)]
+pub struct FreespaceBuilder {
+    cfg: FreespaceConfig,
+    grid: Grid,
+    visibility: VisibilityMask,
+    radial_bins: usize,
+    /// Per polar bin (ray-major: `a · radial_bins + k`), the cell its centre falls in.
+    bin_cell: Vec<u32>,
+    /// Per cell, the polar bin its centre falls in.
+    cell_bin: Vec<u32>,
+}
+
+impl FreespaceBuilder {
+    /// A builder for `cfg` (validated here) with a given visibility mask.
+    pub fn new(cfg: &FreespaceConfig, visibility: VisibilityMask) -> Result<Self, FreespaceError> {
+        cfg.validate()?;
+        let grid = Grid { cells: cfg.cells, cell_m: cfg.cell_m };
+        if visibility.cells != grid.cells {
+            return Err(FreespaceError::SizeMismatch { expected: grid.cells, got: visibility.cells });
+        }
+        let a_bins = cfg.angle_bins;
+        let step = cfg.radial_step_m;
+        let radial_bins = (grid.half_extent_m() * std::f64::consts::SQRT_2 / step).ceil() as usize + 1;
+        let mut bin_cell = vec![NONE; a_bins * radial_bins];
+        for a in 0..a_bins {
+            let theta = (a as f64 + 0.5) * 2.0 * PI / a_bins as f64 - PI;
+            let (s, c) = theta.sin_cos();
+            for k in 0..radial_bins {
+                let rho = (k as f64 + 0.5) * step;
+                if let Some((r, col)) = grid.cell_of(rho * c, rho * s) {
+                    bin_cell[a * radial_bins + k] = (r * grid.cells + col) as u32;
+                }
+            }
+        }
+        let n = grid.cells;
+        let mut cell_bin = vec![0u32; n * n];
+        for r in 0..n {
+            for c in 0..n {
+                let (x, y) = grid.cell_center(r, c);
+                let a = (((y.atan2(x) + PI) / (2.0 * PI) * a_bins as f64) as usize).min(a_bins - 1);
+                let k = ((x.hypot(y) / step) as usize).min(radial_bins - 1);
+                cell_bin[r * n + c] = (a * radial_bins + k) as u32;
+            }
+        }
+        Ok(Self { cfg: cfg.clone(), grid, visibility, radial_bins, bin_cell, cell_bin })
+    }
+
+    /// A builder whose visibility mask comes from `cameras` over `ground`
+    /// ([`VisibilityMask::compute`]).
+    pub fn for_rig(
+        cfg: &FreespaceConfig,
+        cameras: &[WaymoCameraModel],
+        ground: &GroundPlane,
+    ) -> Result<Self, FreespaceError> {
+        cfg.validate()?;
+        let grid = Grid { cells: cfg.cells, cell_m: cfg.cell_m };
+        Self::new(cfg, VisibilityMask::compute(grid, cameras, ground))
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> Grid {
+        self.grid
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &FreespaceConfig {
+        &self.cfg
+    }
+
+    /// The visibility mask.
+    pub fn visibility(&self) -> &VisibilityMask {
+        &self.visibility
+    }
+
+    /// Classify cells from the LiDAR: heights above `ground` between ±`ground_tolerance_m`
+    /// are ground returns, between `obstacle_min_height_m` and `obstacle_max_height_m`
+    /// obstacle returns, anything else is ignored. Points inside `movable` boxes grown by
+    /// `box_margin_m` are ignored; the footprints (cell centre inside the box) are ground or
+    /// obstacle as `footprints` says. An obstacle return beats ground and footprint.
+    pub fn classify<P: VehiclePosition>(
+        &self,
+        points: &[P],
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+    ) -> RawGrid {
+        let cfg = &self.cfg;
+        let n = self.grid.cells;
+        let mut ground_count = vec![0u16; n * n];
+        let mut obstacle_count = vec![0u16; n * n];
+        let mut high_count = vec![0u16; n * n];
+        let index = BoxIndex::new(movable, cfg.box_margin_m, self.grid.half_extent_m());
+        // Cells that a grown box may reach: only points there take the exact box test.
+        let mut near_box = vec![false; n * n];
+        for b in movable.iter().filter_map(|b| GrownBox::new(b, cfg.box_margin_m + self.grid.cell_m)) {
+            self.rasterize(&b, &mut near_box);
+        }
+        let half = self.grid.half_extent_m();
+        let inv_cell = 1.0 / self.grid.cell_m;
+        let nf = n as f64;
+        for p in points {
+            let p = p.vehicle_position().coords;
+            let (fr, fc) = ((half - p.x) * inv_cell, (half - p.y) * inv_cell);
+            if !(fr >= 0.0 && fc >= 0.0 && fr < nf && fc < nf) {
+                continue;
+            }
+            let cell = fr as usize * n + fc as usize;
+            let h = ground.height_above_coords(p);
+            let counts = if h.abs() <= cfg.ground_tolerance_m {
+                &mut ground_count
+            } else if h >= cfg.obstacle_min_height_m && h <= cfg.obstacle_max_height_m {
+                &mut obstacle_count
+            } else if h > cfg.obstacle_max_height_m && h <= cfg.overhang_max_height_m {
+                &mut high_count
+            } else {
+                continue;
+            };
+            if near_box[cell] && index.contains(p) {
+                continue;
+            }
+            let v = &mut counts[cell];
+            *v = v.saturating_add(1);
+        }
+        let mut footprint = vec![false; n * n];
+        for b in movable.iter().filter_map(|b| GrownBox::new(b, 0.0)) {
+            self.rasterize(&b, &mut footprint);
+        }
+        let footprint_state = match cfg.footprints {
+            FootprintMode::Ground => RawState::Footprint,
+            FootprintMode::Occupied => RawState::Obstacle,
+        };
+        let (min_g, min_o) = (cfg.min_ground_points, cfg.min_obstacle_points);
+        let states = (0..n * n)
+            .map(|i| {
+                let grounded = u32::from(ground_count[i]) >= min_g;
+                let s = if u32::from(obstacle_count[i]) >= min_o
+                    || (!grounded && !footprint[i] && u32::from(high_count[i]) >= min_o)
+                {
+                    RawState::Obstacle
+                } else if footprint[i] {
+                    footprint_state
+                } else if grounded {
+                    RawState::Ground
+                } else {
+                    RawState::Unknown
+                };
+                s as u8
+            })
+            .collect();
+        RawGrid { grid: self.grid, states }
+    }
+
+    /// Mark the cells whose centre is inside the footprint of `b`.
+    fn rasterize(&self, b: &GrownBox, out: &mut [bool]) {
+        let g = self.grid;
+        let n = g.cells;
+        let half = g.half_extent_m();
+        let (cx, cy, rad) = b.bev_circle();
+        let to_index = |v: f64| ((half - v) / g.cell_m).floor();
+        let (r0, r1) = (to_index(cx + rad).max(0.0), to_index(cx - rad).min(n as f64 - 1.0));
+        let (c0, c1) = (to_index(cy + rad).max(0.0), to_index(cy - rad).min(n as f64 - 1.0));
+        if !(r0 <= r1 && c0 <= c1) {
+            return;
+        }
+        for r in r0 as usize..=r1 as usize {
+            for c in c0 as usize..=c1 as usize {
+                let (x, y) = g.cell_center(r, c);
+                if b.contains_xy(x, y) {
+                    out[r * n + c] = true;
+                }
+            }
+        }
+    }
+
+    /// Complete `raw` in polar coordinates and apply the visibility mask.
+    ///
+    /// 1. Observed obstacles grow by `obstacle_dilation_cells` (Chebyshev).
+    /// 2. Cartesian → polar: each bin (angle a, radius k) takes the state of the cell its centre
+    ///    falls in; every known cell is also written into the bin of its own centre (obstacle
+    ///    beats ground beats unknown), so no observation is lost where bins are wider than cells.
+    /// 3. Along each ray outward, an unknown bin takes the state of the previous bin; the state
+    ///    before the first bin is invalid (the paper's V(0, j)). Two guards for precision: a
+    ///    movable footprint is free but is no observation (the object hid what lies behind it),
+    ///    so the ray carries the state from before it, at most `max_fill_gap_m` into the
+    ///    object's shadow; and free ground is carried at most `max_fill_gap_m`, and at most
+    ///    `max_fill_gap_ratio` × its range, past the last observation.
+    /// 4. Polar → Cartesian: a known cell keeps its state; an unknown cell takes the bin of its
+    ///    centre, so every cell gets a state (no gaps).
+    /// 5. A cell is `Valid` when it is ground and visible.
+    pub fn complete(&self, raw: &RawGrid) -> Result<FreespaceMap, FreespaceError> {
+        let n = self.grid.cells;
+        if raw.grid.cells != n {
+            return Err(FreespaceError::SizeMismatch { expected: n, got: raw.grid.cells });
+        }
+        let work = dilate_obstacles(&raw.states, n, self.cfg.obstacle_dilation_cells as usize);
+        let unknown = RawState::Unknown as u8;
+        let mut polar: Vec<u8> =
+            self.bin_cell.iter().map(|&i| if i == NONE { unknown } else { work[i as usize] }).collect();
+        for (cell, &bin) in self.cell_bin.iter().enumerate() {
+            let v = &mut polar[bin as usize];
+            *v = (*v).max(work[cell]);
+        }
+        let (ground, footprint, obstacle) =
+            (RawState::Ground as u8, RawState::Footprint as u8, RawState::Obstacle as u8);
+        let max_gap = (self.cfg.max_fill_gap_m / self.cfg.radial_step_m).floor() as usize;
+        let ratio = self.cfg.max_fill_gap_ratio;
+        let max_shadow = (self.cfg.max_shadow_fill_m / self.cfg.radial_step_m).floor() as usize;
+        for ray in polar.chunks_exact_mut(self.radial_bins) {
+            // The carried state, bins since the last observation, and the most bins allowed.
+            let (mut prev, mut gap, mut allowed) = (obstacle, 0usize, 0usize);
+            for (k, v) in ray.iter_mut().enumerate() {
+                if *v == unknown {
+                    gap += 1;
+                    if gap > allowed {
+                        prev = obstacle;
+                    }
+                    *v = prev;
+                } else if *v == footprint {
+                    // A footprint is no observation: the ray keeps the state it had before the
+                    // object, and may carry it `max_shadow_fill_m` into the object's shadow (the
+                    // shadow of a car is long at any range; walls behind it show above it).
+                    gap = 0;
+                    allowed = max_shadow;
+                } else {
+                    prev = *v;
+                    gap = 0;
+                    allowed = max_gap.min(((k as f64 + 0.5) * ratio).floor() as usize);
+                }
+            }
+        }
+        let states = (0..n * n)
+            .map(|i| {
+                let s = if work[i] == unknown { polar[self.cell_bin[i] as usize] } else { work[i] };
+                CellState::of(s == ground || s == footprint, self.visibility.visible[i]) as u8
+            })
+            .collect();
+        Ok(FreespaceMap { grid: self.grid, states })
+    }
+
+    /// [`Self::classify`] then [`Self::complete`].
+    pub fn build<P: VehiclePosition>(
+        &self,
+        points: &[P],
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+    ) -> FreespaceMap {
+        self.build_with_raw(points, ground, movable).1
+    }
+
+    /// [`Self::build`], also returning the raw classification.
+    pub fn build_with_raw<P: VehiclePosition>(
+        &self,
+        points: &[P],
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+    ) -> (RawGrid, FreespaceMap) {
+        let raw = self.classify(points, ground, movable);
+        let map = match self.complete(&raw) {
+            Ok(m) => m,
+            // `classify` always returns this builder's grid size.
+            Err(_) => FreespaceMap::all_invalid(self.grid),
+        };
+        (raw, map)
+    }
+}
+
+/// Grow `Obstacle` cells by `d` cells in every direction (separable max filter).
+fn dilate_obstacles(states: &[u8], n: usize, d: usize) -> Vec<u8> {
+    let obstacle = RawState::Obstacle as u8;
+    if d == 0 {
+        return states.to_vec();
+    }
+    // Rows, then columns, of a boolean mask; then overlay.
+    let mask: Vec<bool> = states.iter().map(|v| *v == obstacle).collect();
+    let mut rows = vec![false; n * n];
+    for r in 0..n {
+        for c in 0..n {
+            let (lo, hi) = (c.saturating_sub(d), (c + d).min(n - 1));
+            rows[r * n + c] = mask[r * n + lo..=r * n + hi].iter().any(|v| *v);
+        }
+    }
+    let mut out = states.to_vec();
+    for r in 0..n {
+        let (lo, hi) = (r.saturating_sub(d), (r + d).min(n - 1));
+        for c in 0..n {
+            if (lo..=hi).any(|rr| rows[rr * n + c]) {
+                out[r * n + c] = obstacle;
+            }
+        }
+    }
+    out
+}
+
+/// A completed freespace map: one [`CellState`] per cell, row-major, on a [`Grid`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct FreespaceMap {
+    grid: Grid,
+    states: Vec<u8>,
+}
+
+impl FreespaceMap {
+    /// Build a map in one call: visibility from `cameras`, then classify and complete. For many
+    /// frames of one rig, make a [`FreespaceBuilder`] once instead (the visibility mask and the
+    /// polar tables are the expensive part).
+    pub fn build<P: VehiclePosition>(
+        points: &[P],
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+        cameras: &[WaymoCameraModel],
+        cfg: &FreespaceConfig,
+    ) -> Result<Self, FreespaceError> {
+        Ok(FreespaceBuilder::for_rig(cfg, cameras, ground)?.build(points, ground, movable))
+    }
+
+    /// A map from row-major [`CellState`] values.
+    pub fn from_states(cells: usize, cell_m: f64, states: Vec<u8>) -> Result<Self, FreespaceError> {
+        if states.len() != cells * cells {
+            return Err(FreespaceError::SizeMismatch { expected: cells, got: states.len() });
+        }
+        if let Some(i) = states.iter().position(|v| CellState::from_u8(*v).is_none()) {
+            return Err(FreespaceError::InvalidValue {
+                what: "freespace",
+                value: states[i],
+                row: i / cells,
+                col: i % cells,
+            });
+        }
+        Ok(Self { grid: Grid { cells, cell_m }, states })
+    }
+
+    fn all_invalid(grid: Grid) -> Self {
+        Self { grid, states: vec![CellState::HiddenInvalid as u8; grid.cells * grid.cells] }
+    }
+
+    /// The grid.
+    pub fn grid(&self) -> Grid {
+        self.grid
+    }
+
+    /// Cells per side.
+    pub fn cells(&self) -> usize {
+        self.grid.cells
+    }
+
+    /// Cell side (m).
+    pub fn cell_m(&self) -> f64 {
+        self.grid.cell_m
+    }
+
+    /// Row-major [`CellState`] values.
+    pub fn states(&self) -> &[u8] {
+        &self.states
+    }
+
+    /// The state of cell (r, c); `HiddenInvalid` outside the grid.
+    pub fn state(&self, r: usize, c: usize) -> CellState {
+        if r >= self.grid.cells || c >= self.grid.cells {
+            return CellState::HiddenInvalid;
+        }
+        CellState::from_u8(self.states[r * self.grid.cells + c]).unwrap_or(CellState::HiddenInvalid)
+    }
+
+    /// The state at (x, y) (vehicle frame, m); `HiddenInvalid` outside the grid.
+    pub fn state_at(&self, x: f64, y: f64) -> CellState {
+        self.grid.cell_of(x, y).map_or(CellState::HiddenInvalid, |(r, c)| self.state(r, c))
+    }
+
+    /// Whether an object may be placed at (x, y): its cell is [`CellState::Valid`].
+    pub fn is_free(&self, x: f64, y: f64) -> bool {
+        self.state_at(x, y) == CellState::Valid
+    }
+
+    /// The cell holding (x, y).
+    pub fn cell_of(&self, x: f64, y: f64) -> Option<(usize, usize)> {
+        self.grid.cell_of(x, y)
+    }
+
+    /// The centre (x, y) of cell (r, c).
+    pub fn cell_center(&self, r: usize, c: usize) -> (f64, f64) {
+        self.grid.cell_center(r, c)
+    }
+
+    /// How many cells are in state `s`.
+    pub fn count(&self, s: CellState) -> usize {
+        self.states.iter().filter(|v| **v == s as u8).count()
+    }
+
+    /// The [`CellState::Valid`] cells (r, c), row-major: what placement samples from.
+    pub fn valid_cells(&self) -> impl Iterator<Item = (usize, usize)> + '_ {
+        let n = self.grid.cells;
+        self.states
+            .iter()
+            .enumerate()
+            .filter(|(_, v)| **v == CellState::Valid as u8)
+            .map(move |(i, _)| (i / n, i % n))
+    }
+}
