@@ -1,6 +1,8 @@
 //! `ringaug demo`: the main job on the built-in default. Generates a synthetic segment on the
-//! spot, then inspects it (summary, camera montages, bird's-eye views).
+//! spot, inspects it (summary, camera montages, bird's-eye views), and builds the scene and
+//! object databases from it.
 
+use crate::cmd_build::{self, BuildArgs, DbInfoArgs};
 use crate::cmd_inspect::{self, InspectArgs};
 use crate::cmd_synth::{self, SynthArgs};
 use crate::settings::Settings;
@@ -35,9 +37,18 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
     let tfrecord = cmd_synth::run(&synth)?;
     let png = args.out.join("inspect");
     let errors = cmd_inspect::run(
-        &InspectArgs { files: vec![tfrecord], json: false, png: Some(png.clone()), skip_corrupt: false },
+        &InspectArgs {
+            files: vec![tfrecord.clone()],
+            json: false,
+            png: Some(png.clone()),
+            skip_corrupt: false,
+        },
         settings,
     )?;
     eprintln!("montages and bird's-eye views in {}", png.display());
-    Ok(errors)
+    let db = args.out.join("db");
+    let build = BuildArgs { inputs: vec![tfrecord], out: db.clone(), shard: None, jobs: None, sparse: false };
+    let failed = cmd_build::run(&build, settings)?;
+    cmd_build::run_info(&DbInfoArgs { db, json: false })?;
+    Ok(errors + failed)
 }

@@ -3,7 +3,7 @@
 //! `<segment>_<timestamp>_freespace_states.png`).
 
 use anyhow::Context as _;
-use ringaug_decode::{AtomicFile, FrameReader, ReaderOptions, RingFrame, point_cloud};
+use ringaug_decode::{AtomicFile, ReaderOptions, RingFrame, point_cloud};
 use ringaug_freespace::{
     CellState, FreespaceBuilder, FreespaceConfig, GroundConfig, fit_ground, movable_boxes, render_png_bytes,
 };
@@ -90,34 +90,17 @@ pub fn run(args: &FreespaceArgs, cfg: &FreespaceConfig, ground_cfg: &GroundConfi
     ground_cfg.validate().context("[ground] settings")?;
     std::fs::create_dir_all(&args.png).with_context(|| format!("creating {}", args.png.display()))?;
     let options = ReaderOptions { skip_corrupt: args.skip_corrupt, ..ReaderOptions::default() };
-    let mut errors = 0usize;
     let mut builder = None;
-    for file in &args.files {
-        let reader = match FrameReader::open(file, options) {
-            Ok(r) => r,
+    let mut failed = 0usize;
+    let bad = crate::frames::each_frame(&args.files, options, |file, frame| {
+        match one_frame(&frame, &mut builder, args, cfg, ground_cfg) {
+            Ok(line) => println!("{line}"),
             Err(e) => {
-                eprintln!("error: {e}");
-                errors += 1;
-                continue;
-            }
-        };
-        for frame in reader {
-            let frame = match frame {
-                Ok(f) => f,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    errors += 1;
-                    continue;
-                }
-            };
-            match one_frame(&frame, &mut builder, args, cfg, ground_cfg) {
-                Ok(line) => println!("{line}"),
-                Err(e) => {
-                    eprintln!("error: {}: {e:#}", file.display());
-                    errors += 1;
-                }
+                eprintln!("error: {}: {e:#}", file.display());
+                failed += 1;
             }
         }
-    }
-    Ok(errors)
+        Ok(())
+    })?;
+    Ok(bad + failed)
 }

@@ -2,7 +2,7 @@
 
 use crate::settings::Settings;
 use anyhow::Context as _;
-use ringaug_decode::{FrameReader, FrameSummary, ReaderOptions, point_cloud};
+use ringaug_decode::{FrameSummary, ReaderOptions, point_cloud};
 use ringaug_viz::{BevView, MontageOptions, bird_eye_view, camera_montage, write_png};
 use std::path::{Path, PathBuf};
 
@@ -49,36 +49,18 @@ pub fn run(args: &InspectArgs, settings: &Settings) -> anyhow::Result<usize> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let mut summaries = Vec::new();
-    let mut errors = 0usize;
-    for file in &args.files {
-        let reader = match FrameReader::open(file, options) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("error: {e}");
-                errors += 1;
-                continue;
-            }
-        };
-        for frame in reader {
-            let frame = match frame {
-                Ok(f) => f,
-                Err(e) => {
-                    eprintln!("error: {e}");
-                    errors += 1;
-                    continue;
-                }
-            };
-            let summary = FrameSummary::of(&frame)
-                .with_context(|| format!("{}: frame {}", file.display(), frame.timestamp_micros))?;
-            if !args.json {
-                print!("{}", summary.to_text());
-            }
-            if let Some(dir) = &args.png {
-                write_pngs(dir, &frame, settings)?;
-            }
-            summaries.push(summary);
+    let errors = crate::frames::each_frame(&args.files, options, |file, frame| {
+        let summary = FrameSummary::of(&frame)
+            .with_context(|| format!("{}: frame {}", file.display(), frame.timestamp_micros))?;
+        if !args.json {
+            print!("{}", summary.to_text());
         }
-    }
+        if let Some(dir) = &args.png {
+            write_pngs(dir, &frame, settings)?;
+        }
+        summaries.push(summary);
+        Ok(())
+    })?;
     if args.json {
         #[derive(serde::Serialize)]
         struct Output<'a> {

@@ -7,6 +7,7 @@ mod cmd_eval;
 mod cmd_freespace;
 mod cmd_inspect;
 mod cmd_synth;
+mod frames;
 mod settings;
 
 use clap::{Parser, Subcommand};

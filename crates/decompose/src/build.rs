@@ -273,7 +273,12 @@ fn import_path(dir: &Path, segment: &str, index: usize, cam: CameraName) -> Path
     dir.join(segment).join(format!("{index:06}_{cam}.png"))
 }
 
-fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> {
+/// An imported 16-bit grey PNG, checked to be at the working size.
+fn read_luma16(
+    path: &Path,
+    w: usize,
+    h: usize,
+) -> Result<image::ImageBuffer<image::Luma<u16>, Vec<u16>>, String> {
     let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_luma16();
     if (img.width() as usize, img.height() as usize) != (w, h) {
         return Err(format!(
@@ -283,19 +288,22 @@ fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> 
             img.height()
         ));
     }
+    Ok(img)
+}
+
+fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> {
+    let img = read_luma16(path, w, h)?;
     Ok(Grid { width: w, height: h, data: img.pixels().map(|p| f32::from(p[0]) / 256.0).collect() })
 }
 
+fn decode_panoptic(png: &[u8]) -> Result<(Vec<u16>, usize, usize), String> {
+    let img = image::load_from_memory(png).map_err(|e| e.to_string())?.into_luma16();
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    Ok((img.into_raw(), w, h))
+}
+
 fn read_mask_png(path: &Path, w: usize, h: usize, labels: usize) -> Result<Grid<u16>, String> {
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_luma16();
-    if (img.width() as usize, img.height() as usize) != (w, h) {
-        return Err(format!(
-            "{}: {}x{} does not match the working size {w}x{h}",
-            path.display(),
-            img.width(),
-            img.height()
-        ));
-    }
+    let img = read_luma16(path, w, h)?;
     let data: Vec<u16> = img.pixels().map(|p| p[0]).collect();
     if let Some(bad) = data.iter().find(|v| usize::from(**v) > labels) {
         return Err(format!(
@@ -324,6 +332,7 @@ pub fn process_frame(
         .map(|(i, l)| (i, l.box3))
         .collect();
     let boxes: Vec<Box3> = labels.iter().map(|(_, b)| *b).collect();
+    let classes: Vec<ObjectClass> = labels.iter().map(|(i, _)| frame.labels[*i].class).collect();
     let ground = fit_ground(&points, &boxes, &stages.ground);
     // LiDAR points inside each movable box (the masks' seeds and the anchors of eq. 1–2).
     let in_box: Vec<Vec<Point3<Vehicle>>> = boxes
@@ -352,7 +361,8 @@ pub fn process_frame(
         .map(|view| {
             let target = working_camera(&view.model, cfg.working_width_px);
             let (src, model) = decode_for(view, &target).map_err(|e| e.to_string())?;
-            let image = maps.get(view.name, &model, &target).apply(&src);
+            let map = maps.get(view.name, &model, &target);
+            let image = map.apply(&src);
             let (w, h) = (target.width_px as usize, target.height_px as usize);
             let depth = match &cfg.import.depth {
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
@@ -372,7 +382,18 @@ pub fn process_frame(
                         cfg.mask_ground_clearance_m,
                     );
                     crate::masks::refine_with_colour(&mut m, &image, &target, &boxes, MASK_EDGE_BAND_PX);
-                    m
+                    // Waymo's own panoptic labels, where the frame has them, take precedence.
+                    match &view.panoptic {
+                        Some(p) => {
+                            let (labels, pw, ph) = decode_panoptic(&p.png)
+                                .map_err(|e| format!("camera {}: panoptic label: {e}", view.name))?;
+                            let scale = pw as f64 / f64::from(model.width_px);
+                            let rectified = map.apply_nearest_u16(&labels, pw, ph, scale);
+                            let divisor = u16::try_from(p.divisor).unwrap_or(1000);
+                            crate::masks::panoptic_masks(&target, &rectified, divisor, &boxes, &classes, &m)
+                        }
+                        None => m,
+                    }
                 }
             };
             let removed =
@@ -663,15 +684,7 @@ pub fn build_segment(
                 objects.push(ObjectRecord {
                     track_id: l.id.clone(),
                     class: l.class.as_str().to_string(),
-                    box_waymo: [
-                        b.center.x(),
-                        b.center.y(),
-                        b.center.z(),
-                        b.length,
-                        b.width,
-                        b.height,
-                        b.heading,
-                    ],
+                    box_waymo: b.to_waymo_array(),
                     frame: i,
                     cameras: o.cameras.iter().map(|c| c.to_string()).collect(),
                     figures: o.figures.clone(),
@@ -692,15 +705,7 @@ pub fn build_segment(
                     .map(|l| LabelRecord {
                         id: l.id.clone(),
                         class: l.class.as_str().to_string(),
-                        box_waymo: [
-                            l.box3.center.x(),
-                            l.box3.center.y(),
-                            l.box3.center.z(),
-                            l.box3.length,
-                            l.box3.width,
-                            l.box3.height,
-                            l.box3.heading,
-                        ],
+                        box_waymo: l.box3.to_waymo_array(),
                         num_lidar_points_in_box: l.num_lidar_points_in_box,
                     })
                     .collect(),

@@ -69,33 +69,17 @@ pub fn dilate(g: &Grid<f32>, kernel: &[(i32, i32)]) -> Grid<f32> {
 
 /// Separable max filter over a (2r+1)² square: fast for large kernels.
 pub fn dilate_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
-    let (w, h) = (g.width, g.height);
-    let mut tmp = Grid::new(w, h);
-    for y in 0..h {
-        let row = &g.data[y * w..(y + 1) * w];
-        let out = &mut tmp.data[y * w..(y + 1) * w];
-        for (x, o) in out.iter_mut().enumerate() {
-            let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
-            *o = row[a..=b].iter().copied().fold(0.0, f32::max);
-        }
-    }
-    // Vertical pass row by row (cache-friendly, vectorisable).
-    let mut out = Grid { width: w, height: h, data: vec![0.0; w * h] };
-    for y in 0..h {
-        let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
-        let dst = &mut out.data[y * w..(y + 1) * w];
-        for yy in a..=b {
-            let src = &tmp.data[yy * w..(yy + 1) * w];
-            for (d, s) in dst.iter_mut().zip(src) {
-                *d = f32::max(*d, *s);
-            }
-        }
-    }
-    out
+    morph_square(g, r, 0.0, f32::max)
 }
 
 /// Separable min filter over a (2r+1)² square.
 pub fn erode_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    morph_square(g, r, f32::INFINITY, f32::min)
+}
+
+/// A separable square filter folding `op` from `init`: a horizontal pass per row, then a
+/// vertical pass row by row (cache-friendly, vectorisable).
+fn morph_square(g: &Grid<f32>, r: usize, init: f32, op: fn(f32, f32) -> f32) -> Grid<f32> {
     let (w, h) = (g.width, g.height);
     let mut tmp = Grid::new(w, h);
     for y in 0..h {
@@ -103,18 +87,17 @@ pub fn erode_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
         let out = &mut tmp.data[y * w..(y + 1) * w];
         for (x, o) in out.iter_mut().enumerate() {
             let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
-            *o = row[a..=b].iter().copied().fold(f32::INFINITY, f32::min);
+            *o = row[a..=b].iter().copied().fold(init, op);
         }
     }
-    // Vertical pass row by row (cache-friendly, vectorisable).
-    let mut out = Grid { width: w, height: h, data: vec![f32::INFINITY; w * h] };
+    let mut out = Grid { width: w, height: h, data: vec![init; w * h] };
     for y in 0..h {
         let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
         let dst = &mut out.data[y * w..(y + 1) * w];
         for yy in a..=b {
             let src = &tmp.data[yy * w..(yy + 1) * w];
             for (d, s) in dst.iter_mut().zip(src) {
-                *d = f32::min(*d, *s);
+                *d = op(*d, *s);
             }
         }
     }

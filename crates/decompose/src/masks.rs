@@ -165,3 +165,72 @@ pub fn refine_with_colour(
         }
     }
 }
+
+/// Waymo's camera segmentation classes that belong to each movable label class.
+fn semantic_matches(class: ringaug_decode::ObjectClass, semantic: u16) -> bool {
+    use ringaug_decode::ObjectClass::{Cyclist, Pedestrian, Vehicle};
+    match class {
+        // CAR, TRUCK, BUS, OTHER_LARGE_VEHICLE, TRAILER.
+        Vehicle => matches!(semantic, 2..=5 | 8),
+        // PEDESTRIAN.
+        Pedestrian => semantic == 9,
+        // BICYCLE, MOTORCYCLE, CYCLIST, MOTORCYCLIST: the labelled box holds rider and bike.
+        Cyclist => matches!(semantic, 6 | 7 | 10 | 11),
+        _ => false,
+    }
+}
+
+/// Masks from Waymo's panoptic labels (rectified to the working camera; value = semantic ×
+/// divisor + instance). Each box takes the instance segments of a matching semantic class that
+/// lie mostly inside its projected rectangle; a segment shared by two boxes goes to the one that
+/// covers more of it. Boxes without a segment keep `fallback`'s pixels.
+pub fn panoptic_masks(
+    cam: &PinholeCamera,
+    panoptic: &[u16],
+    divisor: u16,
+    boxes: &[Box3],
+    classes: &[ringaug_decode::ObjectClass],
+    fallback: &Grid<u16>,
+) -> Grid<u16> {
+    let (w, h) = (fallback.width, fallback.height);
+    let divisor = divisor.max(1);
+    let mut totals: std::collections::BTreeMap<u16, usize> = std::collections::BTreeMap::new();
+    for v in panoptic {
+        if !v.is_multiple_of(divisor) {
+            *totals.entry(*v).or_default() += 1;
+        }
+    }
+    // For every segment, the box that covers most of it (and at least half of it).
+    let mut owner: std::collections::BTreeMap<u16, (usize, usize)> = std::collections::BTreeMap::new();
+    for (k, b) in boxes.iter().enumerate() {
+        let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
+        let mut inside: std::collections::BTreeMap<u16, usize> = std::collections::BTreeMap::new();
+        for r in v0..v1.min(h) {
+            for c in u0..u1.min(w) {
+                let v = panoptic[r * w + c];
+                if !v.is_multiple_of(divisor) && semantic_matches(classes[k], v / divisor) {
+                    *inside.entry(v).or_default() += 1;
+                }
+            }
+        }
+        for (seg, n) in inside {
+            if 2 * n >= totals[&seg] && owner.get(&seg).is_none_or(|(_, m)| n > *m) {
+                owner.insert(seg, (k, n));
+            }
+        }
+    }
+    let mut mask = Grid::<u16>::new(w, h);
+    let mut has_segment = vec![false; boxes.len()];
+    for (i, v) in panoptic.iter().enumerate() {
+        if let Some((k, _)) = owner.get(v) {
+            mask.data[i] = u16::try_from(k + 1).unwrap_or(u16::MAX);
+            has_segment[*k] = true;
+        }
+    }
+    for (i, f) in fallback.data.iter().enumerate() {
+        if *f != 0 && mask.data[i] == 0 && !has_segment[usize::from(*f) - 1] {
+            mask.data[i] = *f;
+        }
+    }
+    mask
+}

@@ -132,6 +132,9 @@ pub fn build_model(
             buckets.entry(((px.u / 8.0) as i64, (px.v / 8.0) as i64)).or_default().push(i);
         }
         let nearest_anchor = |px: Pixel| -> Option<usize> {
+            if anchors.is_empty() {
+                return None;
+            }
             let (bx, by) = ((px.u / 8.0) as i64, (px.v / 8.0) as i64);
             for reach in 0..64i64 {
                 let mut best: Option<(f64, usize)> = None;
@@ -168,6 +171,9 @@ pub fn build_model(
                     continue;
                 }
                 let d = f64::from(cc.depth.get(c, r));
+                if d <= 0.0 {
+                    continue;
+                }
                 let p = vfc * cc.cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), d);
                 if !inside(&(box_from_vehicle * p)) {
                     outlier.set(c - x0, r - y0, 1);
@@ -185,6 +191,10 @@ pub fn build_model(
                 }
                 let px = Pixel::new(c as f64 + 0.5, r as f64 + 0.5);
                 let mut z = f64::from(cc.depth.get(c, r));
+                if z <= 0.0 {
+                    // Unknown depth: no point for this pixel.
+                    continue;
+                }
                 if outlier.get(c - x0, r - y0) != 0 {
                     let nearest = nearest_anchor(px).map(|i| (anchors[i].1, scales.scale(i)));
                     if let Some((z_anchor, s_anchor)) = nearest {

@@ -55,6 +55,25 @@ impl RectifyMap {
         Self { target: *target, source: *source, coords }
     }
 
+    /// Resample a label image (nearest neighbour, no blending of ids) given at `scale` times the
+    /// source model's resolution: e.g. Waymo's panoptic PNG at full size while the map was made
+    /// for a reduced decode.
+    pub fn apply_nearest_u16(&self, src: &[u16], src_w: usize, src_h: usize, scale: f64) -> Vec<u16> {
+        self.coords
+            .iter()
+            .map(|&(u, v)| {
+                if !u.is_finite() {
+                    return 0;
+                }
+                let (x, y) = ((f64::from(u) * scale).floor(), (f64::from(v) * scale).floor());
+                if x < 0.0 || y < 0.0 || x >= src_w as f64 || y >= src_h as f64 {
+                    return 0;
+                }
+                src[y as usize * src_w + x as usize]
+            })
+            .collect()
+    }
+
     /// Resample `src` (which must have the source model's size) into the target camera.
     pub fn apply(&self, src: &RgbImage) -> RgbImage {
         let (w, h) = (self.target.width_px, self.target.height_px);

@@ -96,6 +96,12 @@ impl<F: Frame> Box3<F> {
         if union > 0.0 { inter / union } else { 0.0 }
     }
 
+    /// Waymo's seven numbers [center x, y, z, length, width, height, heading].
+    pub fn to_waymo_array(&self) -> [f64; 7] {
+        let c = self.center.coords;
+        [c.x, c.y, c.z, self.length, self.width, self.height, self.heading]
+    }
+
     /// Volume (m³).
     pub fn volume(&self) -> f64 {
         self.length * self.width * self.height

@@ -190,7 +190,7 @@ pub fn simulate_frame(
                 id: o.id.clone(),
                 class: o.kind.class().as_str(),
                 kind: o.kind.as_str(),
-                box_waymo: [b.center.x(), b.center.y(), b.center.z(), b.length, b.width, b.height, b.heading],
+                box_waymo: b.to_waymo_array(),
                 speed: v.coords.to_array(),
                 num_lidar_points_in_box: n,
             })
