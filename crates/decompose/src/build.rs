@@ -314,6 +314,39 @@ fn read_mask_png(path: &Path, w: usize, h: usize, labels: usize) -> Result<Grid<
     Ok(Grid { width: w, height: h, data })
 }
 
+/// The points inside each box, through a BEV hash of the points (2 m cells) so that each box
+/// only tests the points near it.
+fn points_in_boxes(points: &[Point3<Vehicle>], boxes: &[Box3]) -> Vec<Vec<Point3<Vehicle>>> {
+    const CELL_M: f64 = 2.0;
+    let key = |x: f64, y: f64| ((x / CELL_M).floor() as i64, (y / CELL_M).floor() as i64);
+    let mut cells: std::collections::HashMap<(i64, i64), Vec<u32>> = std::collections::HashMap::new();
+    for (i, p) in points.iter().enumerate() {
+        cells.entry(key(p.x(), p.y())).or_default().push(i as u32);
+    }
+    boxes
+        .par_iter()
+        .map(|b| {
+            let r = b.length.hypot(b.width) / 2.0 + 0.1;
+            let (x0, y0) = key(b.center.x() - r, b.center.y() - r);
+            let (x1, y1) = key(b.center.x() + r, b.center.y() + r);
+            let mut inside = Vec::new();
+            for cx in x0..=x1 {
+                for cy in y0..=y1 {
+                    for &i in cells.get(&(cx, cy)).map(Vec::as_slice).unwrap_or(&[]) {
+                        let p = points[i as usize];
+                        if b.contains(p) {
+                            inside.push((i, p));
+                        }
+                    }
+                }
+            }
+            // Keep the points in their original order (determinism does not depend on hashing).
+            inside.sort_by_key(|(i, _)| *i);
+            inside.into_iter().map(|(_, p)| p).collect()
+        })
+        .collect()
+}
+
 /// Process one frame: rectify, complete depth, fit the ground, mask, model and remove objects.
 pub fn process_frame(
     frame: &RingFrame,
@@ -335,18 +368,7 @@ pub fn process_frame(
     let classes: Vec<ObjectClass> = labels.iter().map(|(i, _)| frame.labels[*i].class).collect();
     let ground = fit_ground(&points, &boxes, &stages.ground);
     // LiDAR points inside each movable box (the masks' seeds and the anchors of eq. 1–2).
-    let in_box: Vec<Vec<Point3<Vehicle>>> = boxes
-        .par_iter()
-        .map(|b| {
-            let r2 = (b.length * b.length + b.width * b.width) / 4.0 + 0.01;
-            let (cx, cy) = (b.center.x(), b.center.y());
-            points
-                .iter()
-                .copied()
-                .filter(|p| (p.x() - cx).powi(2) + (p.y() - cy).powi(2) <= r2 && b.contains(*p))
-                .collect()
-        })
-        .collect();
+    let in_box = points_in_boxes(&points, &boxes);
     let seeds: Vec<usize> = in_box.iter().map(Vec::len).collect();
     let params = CompletionParams {
         max_depth_m: cfg.max_depth_m as f32,
@@ -364,9 +386,10 @@ pub fn process_frame(
             let map = maps.get(view.name, &model, &target);
             let image = map.apply(&src);
             let (w, h) = (target.width_px as usize, target.height_px as usize);
+            let ground_d = ground_depth(&target, &ground, params.max_depth_m);
             let depth = match &cfg.import.depth {
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
-                None => complete(&sparse_depth(&points, &target), &image, &target, Some(&ground), &params),
+                None => complete(&sparse_depth(&points, &target), &image, Some(&ground_d), &params),
             };
             let mask = match &cfg.import.masks {
                 Some(dir) => {
@@ -406,7 +429,6 @@ pub fn process_frame(
                 }
                 None => inpaint(&image, &removed),
             };
-            let ground_d = ground_depth(&target, &ground, params.max_depth_m);
             let empty_depth = empty_depth(&depth, &removed, &ground_d);
             Ok(CameraProducts { name: view.name, cam: target, image, depth, mask, empty_image, empty_depth })
         })

@@ -3,17 +3,20 @@
 //!
 //! 1. Project every LiDAR point into the rectified camera; keep the nearest per pixel.
 //! 2. Invert (`max_depth − d`) so that grey dilation prefers the nearest surface at edges.
-//! 3. Dilate with a diamond sized to the beam spacing at the working resolution (TOP's rows land
-//!    ≈ 4–5 px apart at 800 px wide), close with a 5×5 square, fill small holes from a 7×7
-//!    dilation and larger ones from a square of `hole_fill_radius_px`.
-//! 4. No extrapolation to the top: above each column's first LiDAR pixel nothing is invented.
-//! 5. Masked 5×5 median to remove outliers; re-invert.
-//! 6. Pixels still empty whose ray meets the ground plane in front of the camera take the plane's
+//! 3. Drop see-through returns (nearer returns on both sides: the LiDAR saw past an edge the
+//!    camera sees), then fill the gaps between beams guided by the image: interpolate when the
+//!    returns above and below (or left and right) agree, else take the one of closest colour.
+//! 4. What is still empty takes IP-Basic's nearest-surface fills: a diamond sized to the beam
+//!    spacing at the working resolution (TOP's rows land ≈ 4–5 px apart at 800 px wide), a 7×7
+//!    square, a square of `hole_fill_radius_px`.
+//! 5. No extrapolation to the top: above each column's first LiDAR pixel nothing is invented.
+//! 6. Masked 3×3 median to remove outliers; re-invert.
+//! 7. Pixels still empty whose ray meets the ground plane in front of the camera take the plane's
 //!    depth (the road surface LiDAR did not reach).
 //!
 //! Depth is the OpenCV z (along the optical axis), in metres; 0 means unknown.
 
-use crate::grid::{Grid, diamond, dilate, dilate_square, erode_square, masked_median};
+use crate::grid::{Grid, diamond, masked_median};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{PinholeCamera, Pixel, Point3, Vehicle};
 
@@ -86,6 +89,29 @@ pub struct CompletionParams {
     pub hole_fill_radius_px: usize,
 }
 
+/// Each empty pixel where `allowed` is set takes the maximum over `kernel` of the values known
+/// before this pass.
+fn fill_from_window(g: &mut Grid<f32>, allowed: &Grid<u8>, kernel: &[(i32, i32)]) {
+    let (w, h) = (g.width as i32, g.height as i32);
+    let before = g.clone();
+    for y in 0..h {
+        for x in 0..w {
+            let i = (y * w + x) as usize;
+            if before.data[i] != 0.0 || allowed.data[i] == 0 {
+                continue;
+            }
+            let mut m = 0.0f32;
+            for &(dx, dy) in kernel {
+                let (xx, yy) = (x + dx, y + dy);
+                if xx >= 0 && yy >= 0 && xx < w && yy < h {
+                    m = m.max(before.data[(yy * w + xx) as usize]);
+                }
+            }
+            g.data[i] = m;
+        }
+    }
+}
+
 fn fill_empty(g: &mut Grid<f32>, from: &Grid<f32>, allowed: Option<&Grid<u8>>) {
     for i in 0..g.data.len() {
         if g.data[i] == 0.0 && allowed.is_none_or(|m| m.data[i] != 0) {
@@ -142,12 +168,11 @@ pub fn guided_fill(sparse: &Grid<f32>, image: &image::RgbImage, radius: usize) -
 const TOP_MASK_HALF_WIDTH_PX: usize = 6;
 
 /// Complete a sparse depth map (see the module docs). `image` guides the gap fill; `ground`
-/// fills the road below the horizon.
+/// (the plane's depth per pixel, [`ground_depth`]) fills the road below the horizon.
 pub fn complete(
     sparse: &Grid<f32>,
     image: &image::RgbImage,
-    cam: &PinholeCamera,
-    ground: Option<&GroundPlane>,
+    ground: Option<&Grid<f32>>,
     p: &CompletionParams,
 ) -> Grid<f32> {
     let (w, h) = (sparse.width, sparse.height);
@@ -173,17 +198,13 @@ pub fn complete(
             *v = 0.0;
         }
     }
-    // IP-Basic's fills for what is left: diamond, then 7×7, then the large square; measured and
-    // guided values are never overwritten.
-    let mut d = g.clone();
-    let diamond_fill = dilate(&d, &diamond(p.dilation_radius_px));
-    fill_empty(&mut d, &diamond_fill, Some(&below_top));
-    let closed = erode_square(&dilate_square(&d, 2), 2);
-    fill_empty(&mut d, &closed, Some(&below_top));
-    let small = dilate_square(&d, 3);
-    fill_empty(&mut d, &small, Some(&below_top));
-    let large = dilate_square(&d, p.hole_fill_radius_px);
-    fill_empty(&mut d, &large, Some(&below_top));
+    // IP-Basic's fills for what is left, nearest surface first (max of the inverted depth):
+    // a diamond, then 7×7, then the large square. They visit only the still-empty pixels below
+    // the top of the coverage, and never overwrite a measured or guided value.
+    let mut d = g;
+    fill_from_window(&mut d, &below_top, &diamond(p.dilation_radius_px));
+    fill_from_window(&mut d, &below_top, &crate::grid::square(3));
+    fill_from_window(&mut d, &below_top, &crate::grid::square(p.hole_fill_radius_px as i32));
     for i in 0..d.data.len() {
         if below_top.data[i] == 0 {
             d.data[i] = 0.0;
@@ -195,10 +216,9 @@ pub fn complete(
             *v = p.max_depth_m - *v;
         }
     }
-    if let Some(plane) = ground {
+    if let Some(ground) = ground {
         // Only inside the LiDAR coverage: above it the ray may meet a wall before the ground.
-        let ground = ground_depth(cam, plane, p.max_depth_m);
-        fill_empty(&mut d, &ground, Some(&below_top));
+        fill_empty(&mut d, ground, Some(&below_top));
     }
     d
 }

@@ -104,32 +104,36 @@ fn morph_square(g: &Grid<f32>, r: usize, init: f32, op: fn(f32, f32) -> f32) -> 
     out
 }
 
-/// Median of the valid (> 0) values in a (2r+1)² window, applied to valid pixels only.
+/// Median of the valid (> 0) values in a (2r+1)² window (r ≤ 2), applied to valid pixels only.
 pub fn masked_median(g: &Grid<f32>, r: i32) -> Grid<f32> {
+    let r = r.clamp(0, 2);
     let (w, h) = (g.width as i32, g.height as i32);
     let mut out = g.clone();
-    let mut buf: Vec<f32> = Vec::with_capacity(((2 * r + 1) * (2 * r + 1)) as usize);
+    let mut buf = [0f32; 25];
     for y in 0..h {
+        let (y0, y1) = ((y - r).max(0), (y + r).min(h - 1));
         for x in 0..w {
             if g.data[(y * w + x) as usize] <= 0.0 {
                 continue;
             }
-            buf.clear();
-            for yy in (y - r).max(0)..=(y + r).min(h - 1) {
-                let row = &g.data[(yy * w) as usize..((yy + 1) * w) as usize];
-                buf.extend(
-                    row[(x - r).max(0) as usize..=(x + r).min(w - 1) as usize].iter().filter(|v| **v > 0.0),
-                );
-            }
-            // Insertion sort: the window is tiny.
-            for i in 1..buf.len() {
-                let mut j = i;
-                while j > 0 && buf[j - 1] > buf[j] {
-                    buf.swap(j - 1, j);
-                    j -= 1;
+            let (x0, x1) = ((x - r).max(0), (x + r).min(w - 1));
+            let mut n = 0;
+            for yy in y0..=y1 {
+                for xx in x0..=x1 {
+                    let v = g.data[(yy * w + xx) as usize];
+                    if v > 0.0 {
+                        // Insertion into the sorted prefix.
+                        let mut j = n;
+                        while j > 0 && buf[j - 1] > v {
+                            buf[j] = buf[j - 1];
+                            j -= 1;
+                        }
+                        buf[j] = v;
+                        n += 1;
+                    }
                 }
             }
-            out.data[(y * w + x) as usize] = buf[buf.len() / 2];
+            out.data[(y * w + x) as usize] = buf[n / 2];
         }
     }
     out
