@@ -336,18 +336,23 @@ impl FreespaceBuilder {
             }
             let cell = fr as usize * n + fc as usize;
             let h = ground.height_above_coords(p);
+            // Ground returns skip the box test: inside a footprint the footprint rule decides
+            // the cell anyway, and in the margin around it the ground is real ground.
             let counts = if h.abs() <= cfg.ground_tolerance_m {
                 &mut ground_count
             } else if h >= cfg.obstacle_min_height_m && h <= cfg.obstacle_max_height_m {
+                if near_box[cell] && index.contains(p) {
+                    continue;
+                }
                 &mut obstacle_count
             } else if h > cfg.obstacle_max_height_m && h <= cfg.overhang_max_height_m {
+                if near_box[cell] && index.contains(p) {
+                    continue;
+                }
                 &mut high_count
             } else {
                 continue;
             };
-            if near_box[cell] && index.contains(p) {
-                continue;
-            }
             let v = &mut counts[cell];
             *v = v.saturating_add(1);
         }
