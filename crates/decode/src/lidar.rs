@@ -272,6 +272,26 @@ pub fn decode_return(
     return_index: u8,
     out: &mut Vec<LidarPoint>,
 ) -> Result<(), LidarError> {
+    decode_return_with(
+        calibration,
+        range_image,
+        pose_image,
+        frame_vehicle_from_global,
+        return_index,
+        true,
+        out,
+    )
+}
+
+fn decode_return_with(
+    calibration: &LidarCalibration,
+    range_image: &proto::RangeImage,
+    pose_image: Option<&Matrix<f32>>,
+    frame_vehicle_from_global: &Rigid3<Vehicle, Global>,
+    return_index: u8,
+    with_projections: bool,
+    out: &mut Vec<LidarPoint>,
+) -> Result<(), LidarError> {
     let err =
         |message: String| LidarError { laser: calibration.name, return_number: return_index + 1, message };
     let ri = match (&range_image.range_image_compressed, &range_image.range_image) {
@@ -286,8 +306,8 @@ pub fn decode_return(
         return Err(err(format!("range image {h}x{w} is too large")));
     }
     let cp = match &range_image.camera_projection_compressed {
-        Some(bytes) => Some(decompress_matrix_i32(bytes, 6).map_err(err)?),
-        None => None,
+        Some(bytes) if with_projections => Some(decompress_matrix_i32(bytes, 6).map_err(err)?),
+        _ => None,
     };
     if let Some(cp) = &cp
         && (cp.dims[0], cp.dims[1]) != (h, w)
@@ -339,6 +359,16 @@ pub fn decode_return(
 
 /// All points of a frame: every LiDAR (TOP first), both returns, row-major within each.
 pub fn point_cloud(frame: &crate::RingFrame) -> Result<Vec<LidarPoint>, LidarError> {
+    decode_points(frame, true)
+}
+
+/// The same points as [`point_cloud`] without their camera-projection channels (which are then
+/// not inflated): the fast path for stages that need positions only.
+pub fn point_cloud_without_projections(frame: &crate::RingFrame) -> Result<Vec<LidarPoint>, LidarError> {
+    decode_points(frame, false)
+}
+
+fn decode_points(frame: &crate::RingFrame, with_projections: bool) -> Result<Vec<LidarPoint>, LidarError> {
     let mut out = Vec::new();
     let vehicle_from_global = frame.global_from_vehicle.inverse();
     for (name, scan) in &frame.lidar_scans {
@@ -356,7 +386,15 @@ pub fn point_cloud(frame: &crate::RingFrame) -> Result<Vec<LidarPoint>, LidarErr
         };
         for (i, ri) in scan.returns.iter().enumerate() {
             if let Some(ri) = ri {
-                decode_return(calibration, ri, pose_image.as_ref(), &vehicle_from_global, i as u8, &mut out)?;
+                decode_return_with(
+                    calibration,
+                    ri,
+                    pose_image.as_ref(),
+                    &vehicle_from_global,
+                    i as u8,
+                    with_projections,
+                    &mut out,
+                )?;
             }
         }
     }

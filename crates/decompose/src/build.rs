@@ -10,7 +10,9 @@ use crate::objects::{CameraContribution, ObjectModel, build_model};
 use crate::rectify::{RectifyMap, decode_for, working_camera};
 use image::RgbImage;
 use rayon::prelude::*;
-use ringaug_decode::{CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_cloud};
+use ringaug_decode::{
+    CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_cloud_without_projections,
+};
 use ringaug_freespace::{FreespaceConfig, GroundConfig, GroundPlane, fit_ground};
 use ringaug_geometry::{Box3, PinholeCamera, Point3, Vehicle};
 use serde::{Deserialize, Serialize};
@@ -355,8 +357,11 @@ pub fn process_frame(
     maps: &MapCache,
 ) -> Result<FrameProducts, String> {
     let cfg = &stages.build;
-    let points: Vec<Point3<Vehicle>> =
-        point_cloud(frame).map_err(|e| e.to_string())?.into_iter().map(|p| p.position).collect();
+    let points: Vec<Point3<Vehicle>> = point_cloud_without_projections(frame)
+        .map_err(|e| e.to_string())?
+        .into_iter()
+        .map(|p| p.position)
+        .collect();
     let labels: Vec<(usize, Box3)> = frame
         .labels
         .iter()

@@ -116,6 +116,25 @@ pub fn masked_median(g: &Grid<f32>, r: i32) -> Grid<f32> {
             if g.data[(y * w + x) as usize] <= 0.0 {
                 continue;
             }
+            // Interior 3×3 windows with every value valid take a branch-free sorting network.
+            if r == 1 && x > 0 && y > 0 && x < w - 1 && y < h - 1 {
+                let at = |dx: i32, dy: i32| g.data[((y + dy) * w + x + dx) as usize];
+                let p = [
+                    at(-1, -1),
+                    at(0, -1),
+                    at(1, -1),
+                    at(-1, 0),
+                    at(0, 0),
+                    at(1, 0),
+                    at(-1, 1),
+                    at(0, 1),
+                    at(1, 1),
+                ];
+                if p.iter().all(|v| *v > 0.0) {
+                    out.data[(y * w + x) as usize] = median9(p);
+                    continue;
+                }
+            }
             let (x0, x1) = ((x - r).max(0), (x + r).min(w - 1));
             let mut n = 0;
             for yy in y0..=y1 {
@@ -139,9 +158,60 @@ pub fn masked_median(g: &Grid<f32>, r: i32) -> Grid<f32> {
     out
 }
 
+/// The median of nine values by the classic 19-exchange sorting network.
+fn median9(mut p: [f32; 9]) -> f32 {
+    let mut s = |a: usize, b: usize| {
+        let (lo, hi) = (p[a].min(p[b]), p[a].max(p[b]));
+        p[a] = lo;
+        p[b] = hi;
+    };
+    for (a, b) in [
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 1),
+        (3, 4),
+        (6, 7),
+        (1, 2),
+        (4, 5),
+        (7, 8),
+        (0, 3),
+        (5, 8),
+        (4, 7),
+        (3, 6),
+        (1, 4),
+        (2, 5),
+        (4, 7),
+        (4, 2),
+        (6, 4),
+        (4, 2),
+    ] {
+        s(a, b);
+    }
+    p[4]
+}
+
 /// Dilate binary mask by a (2r+1)² square.
 pub fn dilate_mask(m: &Grid<u8>, r: usize) -> Grid<u8> {
     let f = Grid { width: m.width, height: m.height, data: m.data.iter().map(|v| f32::from(*v)).collect() };
     let d = dilate_square(&f, r);
     Grid { width: m.width, height: m.height, data: d.data.iter().map(|v| u8::from(*v > 0.0)).collect() }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn median9_is_the_median() {
+        let mut x = 12345u64;
+        for _ in 0..2000 {
+            let mut p = [0f32; 9];
+            for v in &mut p {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                *v = ((x >> 40) % 17) as f32;
+            }
+            let mut s = p;
+            s.sort_by(f32::total_cmp);
+            assert_eq!(super::median9(p), s[4], "{p:?}");
+        }
+    }
 }
