@@ -91,8 +91,11 @@ impl<'a> AnchorScales<'a> {
                 break;
             }
         }
-        found.sort_by(|a, b| a.0.total_cmp(&b.0));
-        let nb: Vec<f64> = found.iter().take(self.n_nb).map(|(_, zj)| (z - zj).abs()).collect();
+        let k = self.n_nb.min(found.len());
+        if k > 0 && k < found.len() {
+            found.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
+        }
+        let nb: Vec<f64> = found.iter().take(k).map(|(_, zj)| (z - zj).abs()).collect();
         let s = if nb.is_empty() { 0.0 } else { nb.iter().sum::<f64>() / nb.len() as f64 };
         self.memo[i] = Some(s);
         s
