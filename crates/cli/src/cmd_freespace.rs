@@ -3,12 +3,11 @@
 //! `<segment>_<timestamp>_freespace_states.png`).
 
 use anyhow::Context as _;
-use ringaug_decode::{AtomicFile, ReaderOptions, RingFrame, point_cloud};
+use ringaug_decode::{ReaderOptions, RingFrame, point_cloud};
 use ringaug_freespace::{
-    CellState, FreespaceBuilder, FreespaceConfig, GroundConfig, fit_ground, movable_boxes, render_png_bytes,
+    BuilderCache, CellState, FreespaceConfig, GroundConfig, fit_ground, movable_boxes, render_png_bytes,
 };
 use ringaug_geometry::WaymoCameraModel;
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 
 /// Options of `ringaug freespace`.
@@ -29,9 +28,7 @@ pub struct FreespaceArgs {
 }
 
 fn write_atomic(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
-    let mut f = AtomicFile::create(path).with_context(|| format!("creating {}", path.display()))?;
-    f.write_all(bytes).with_context(|| format!("writing {}", path.display()))?;
-    f.commit().with_context(|| format!("committing {}", path.display()))
+    ringaug_decode::encode::write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
 fn cameras(frame: &RingFrame) -> Vec<WaymoCameraModel> {
@@ -41,7 +38,7 @@ fn cameras(frame: &RingFrame) -> Vec<WaymoCameraModel> {
 /// One frame: returns a one-line summary.
 fn one_frame(
     frame: &RingFrame,
-    builder: &mut Option<(Vec<WaymoCameraModel>, FreespaceBuilder)>,
+    builders: &mut BuilderCache,
     args: &FreespaceArgs,
     cfg: &FreespaceConfig,
     ground_cfg: &GroundConfig,
@@ -51,14 +48,7 @@ fn one_frame(
     let labels: Vec<_> = frame.labels.iter().map(|l| l.box3).collect();
     let ground = fit_ground(&points, &labels, ground_cfg);
     let rig = cameras(frame);
-    // The visibility mask and polar tables are per rig: rebuild only when the rig changes.
-    let b = match builder {
-        Some((r, b)) if *r == rig => b,
-        _ => {
-            let b = FreespaceBuilder::for_rig(cfg, &rig, &ground).context("freespace settings")?;
-            &mut builder.insert((rig, b)).1
-        }
-    };
+    let b = builders.get(cfg, &rig, &ground).context("freespace settings")?;
     let movable = movable_boxes(&frame.labels);
     let map = b.build(&points, &ground, &movable);
     let png = render_png_bytes(&map, &movable).with_context(|| format!("encoding the view of {stem}"))?;
@@ -90,10 +80,10 @@ pub fn run(args: &FreespaceArgs, cfg: &FreespaceConfig, ground_cfg: &GroundConfi
     ground_cfg.validate().context("[ground] settings")?;
     std::fs::create_dir_all(&args.png).with_context(|| format!("creating {}", args.png.display()))?;
     let options = ReaderOptions { skip_corrupt: args.skip_corrupt, ..ReaderOptions::default() };
-    let mut builder = None;
+    let mut builders = BuilderCache::default();
     let mut failed = 0usize;
     let bad = crate::frames::each_frame(&args.files, options, |file, frame| {
-        match one_frame(&frame, &mut builder, args, cfg, ground_cfg) {
+        match one_frame(&frame, &mut builders, args, cfg, ground_cfg) {
             Ok(line) => println!("{line}"),
             Err(e) => {
                 eprintln!("error: {}: {e:#}", file.display());

@@ -15,6 +15,7 @@
 //!   compressed until asked for ([`point_cloud`]), JPEGs decoded on demand ([`jpeg`]).
 //! * **Errors** name the file, the record index and the byte offset ([`FrameReader`]).
 
+pub mod encode;
 pub mod frame;
 pub mod jpeg;
 pub mod lidar;

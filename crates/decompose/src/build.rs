@@ -10,6 +10,7 @@ use crate::objects::{CameraContribution, ObjectModel, build_model};
 use crate::rectify::{RectifyMap, decode_for, working_camera};
 use image::RgbImage;
 use rayon::prelude::*;
+use ringaug_decode::encode::{EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray16};
 use ringaug_decode::{
     CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_cloud_without_projections,
 };
@@ -241,13 +242,24 @@ const REMOVAL_DILATION_PX: usize = 4;
 /// Mask edges are re-decided by colour within this band (px at the working resolution).
 const MASK_EDGE_BAND_PX: usize = 2;
 
-/// Rectification maps per camera, reused across the frames of a segment.
+/// Rectification maps per camera and the freespace builder, reused across the frames of a
+/// segment.
 #[derive(Default)]
 pub struct MapCache {
     maps: std::sync::Mutex<BTreeMap<CameraName, std::sync::Arc<RectifyMap>>>,
+    freespace: std::sync::Mutex<ringaug_freespace::BuilderCache>,
 }
 
 impl MapCache {
+    fn freespace(
+        &self,
+        cfg: &FreespaceConfig,
+        cameras: &[ringaug_geometry::WaymoCameraModel],
+        ground: &GroundPlane,
+    ) -> Result<std::sync::Arc<ringaug_freespace::FreespaceBuilder>, ringaug_freespace::FreespaceError> {
+        self.freespace.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(cfg, cameras, ground)
+    }
+
     fn get(
         &self,
         name: CameraName,
@@ -496,7 +508,14 @@ pub fn process_frame(
             rejected += 1;
         }
     }
-    let freespace_png = crate::freespace::map_png(frame, &points, &ground, &boxes, &stages.freespace)?;
+    let freespace_png = if points.is_empty() {
+        None
+    } else {
+        let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
+        let builder =
+            maps.freespace(&stages.freespace, &cameras, &ground).map_err(|e| format!("freespace: {e}"))?;
+        Some(builder.build(&points, &ground, &boxes).to_png_bytes().map_err(|e| format!("freespace: {e}"))?)
+    };
     Ok(FrameProducts { cameras, ground, objects, rejected, freespace_png })
 }
 
@@ -532,68 +551,29 @@ fn rows(m: &[f64; 16]) -> [[f64; 4]; 4] {
     ]
 }
 
-fn png_u16(g: &Grid<f32>, scale: f32) -> Result<Vec<u8>, String> {
-    let data: Vec<u16> = g.data.iter().map(|v| (v * scale).round().clamp(0.0, 65535.0) as u16).collect();
-    encode_png(
-        g.width as u32,
-        g.height as u32,
-        &data.iter().flat_map(|v| v.to_ne_bytes()).collect::<Vec<_>>(),
-        image::ExtendedColorType::L16,
-    )
-}
-
-fn encode_png(w: u32, h: u32, bytes: &[u8], colour: image::ExtendedColorType) -> Result<Vec<u8>, String> {
-    use image::ImageEncoder as _;
-    let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new_with_quality(
-        &mut out,
-        image::codecs::png::CompressionType::Default,
-        image::codecs::png::FilterType::Adaptive,
-    )
-    .write_image(bytes, w, h, colour)
-    .map_err(|e| e.to_string())?;
-    Ok(out)
-}
-
-fn encode_jpeg(img: &RgbImage, quality: u8) -> Result<Vec<u8>, String> {
-    let mut out = Vec::new();
-    let mut enc = jpeg_encoder::Encoder::new(&mut out, quality);
-    enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_0);
-    let (w, h) = (
-        u16::try_from(img.width()).map_err(|e| e.to_string())?,
-        u16::try_from(img.height()).map_err(|e| e.to_string())?,
-    );
-    enc.encode(img.as_raw(), w, h, jpeg_encoder::ColorType::Rgb).map_err(|e| e.to_string())?;
-    Ok(out)
-}
-
-fn bounding_rect(mask: &Grid<u16>) -> Option<(usize, usize, usize, usize)> {
-    let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
-    for r in 0..mask.height {
-        for c in 0..mask.width {
-            if mask.get(c, r) != 0 {
-                (x0, y0, x1, y1) = (x0.min(c), y0.min(r), x1.max(c + 1), y1.max(r + 1));
-            }
-        }
-    }
-    (x1 > x0).then_some((x0, y0, x1, y1))
-}
-
 fn write_camera(
     pack: &mut PackWriter,
     c: &CameraProducts,
     cfg: &BuildConfig,
 ) -> Result<CameraRecord, String> {
     let db = |e: DbError| e.to_string();
-    let rgb = pack.put(&encode_jpeg(&c.image, cfg.jpeg_quality)?, "image/jpeg").map_err(db)?;
-    let depth = pack.put(&png_u16(&c.depth, 256.0)?, "image/png").map_err(db)?;
-    let mask_f = Grid {
-        width: c.mask.width,
-        height: c.mask.height,
-        data: c.mask.data.iter().map(|v| f32::from(*v)).collect(),
-    };
-    let mask = pack.put(&png_u16(&mask_f, 1.0)?, "image/png").map_err(db)?;
-    let empty = match bounding_rect(&c.mask) {
+    let enc = |e: EncodeError| format!("camera {}: {e}", c.name);
+    let (w, h) = (c.cam.width_px, c.cam.height_px);
+    let rgb = pack
+        .put(&jpeg_rgb(w, h, c.image.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
+        .map_err(db)?;
+    let depth = pack
+        .put(&depth_png(w, h, &c.depth.data, PngLevel::Default).map_err(enc)?, "image/png")
+        .map_err(db)?;
+    let mask = pack
+        .put(&png_gray16(w, h, &c.mask.data, PngLevel::Default).map_err(enc)?, "image/png")
+        .map_err(db)?;
+    // The union of the objects' rectangles bounds every pixel the empty scene changes.
+    let union = mask_rects(&c.mask)
+        .values()
+        .map(|(r, _)| *r)
+        .reduce(|a, b| (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3)));
+    let empty = match union {
         None => None,
         Some((x0, y0, x1, y1)) => {
             // Grow by the removal dilation so the patch covers every changed pixel.
@@ -602,14 +582,18 @@ fn write_camera(
             let (x1, y1) = ((x1 + g).min(c.mask.width), (y1 + g).min(c.mask.height));
             let (w, h) = ((x1 - x0) as u32, (y1 - y0) as u32);
             let crop = image::imageops::crop_imm(&c.empty_image, x0 as u32, y0 as u32, w, h).to_image();
-            let rgb = pack.put(&encode_jpeg(&crop, cfg.jpeg_quality)?, "image/jpeg").map_err(db)?;
+            let rgb = pack
+                .put(&jpeg_rgb(w, h, crop.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
+                .map_err(db)?;
             let mut d = Grid::new(w as usize, h as usize);
             for r in 0..h as usize {
                 for col in 0..w as usize {
                     d.set(col, r, c.empty_depth.get(x0 + col, y0 + r));
                 }
             }
-            let depth = pack.put(&png_u16(&d, 256.0)?, "image/png").map_err(db)?;
+            let depth = pack
+                .put(&depth_png(w, h, &d.data, PngLevel::Default).map_err(enc)?, "image/png")
+                .map_err(db)?;
             Some(EmptyPatch { x: x0 as u32, y: y0 as u32, width: w, height: h, rgb, depth })
         }
     };

@@ -132,9 +132,7 @@ pub fn read_blob(pack: &Path, blob: &Blob) -> Result<Vec<u8>, DbError> {
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<u64, DbError> {
     let bytes = serde_json::to_vec_pretty(value)
         .map_err(|e| DbError::Json { path: path.into(), message: e.to_string() })?;
-    let mut f = AtomicFile::create(path).map_err(io(path))?;
-    f.write_all(&bytes).map_err(io(path))?;
-    f.commit().map_err(io(path))?;
+    ringaug_decode::encode::write_atomic(path, &bytes).map_err(io(path))?;
     Ok(bytes.len() as u64)
 }
 

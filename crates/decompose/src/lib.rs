@@ -29,7 +29,6 @@ pub mod config;
 pub mod db;
 pub mod depth;
 pub mod empty;
-mod freespace;
 pub mod grid;
 pub mod masks;
 pub mod objects;

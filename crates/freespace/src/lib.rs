@@ -95,7 +95,9 @@ mod png;
 pub use config::{ConfigError, FootprintMode, FreespaceConfig, GroundConfig};
 pub use error::FreespaceError;
 pub use ground::{GroundPlane, VehiclePosition, fit_ground};
-pub use map::{CellState, FreespaceBuilder, FreespaceMap, Grid, RawGrid, RawState, VisibilityMask};
+pub use map::{
+    BuilderCache, CellState, FreespaceBuilder, FreespaceMap, Grid, RawGrid, RawState, VisibilityMask,
+};
 pub use png::{RENDER_PX_PER_CELL, render_png, render_png_bytes, render_png_scaled, state_colour};
 
 use ringaug_decode::{Label3d, ObjectClass};

@@ -225,6 +225,33 @@ impl VisibilityMask {
 
 const NONE: u32 = u32::MAX;
 
+/// A [`FreespaceBuilder`] kept while the rig stays the same: the visibility mask and the polar
+/// tables depend only on the cameras (and the first frame's ground plane), so a segment builds
+/// them once.
+#[derive(Debug, Default)]
+pub struct BuilderCache {
+    current: Option<(Vec<WaymoCameraModel>, std::sync::Arc<FreespaceBuilder>)>,
+}
+
+impl BuilderCache {
+    /// The builder for `cameras`, made (with `ground`) only when the rig differs from the last one.
+    pub fn get(
+        &mut self,
+        cfg: &FreespaceConfig,
+        cameras: &[WaymoCameraModel],
+        ground: &GroundPlane,
+    ) -> Result<std::sync::Arc<FreespaceBuilder>, FreespaceError> {
+        if let Some((rig, b)) = &self.current
+            && rig.as_slice() == cameras
+        {
+            return Ok(b.clone());
+        }
+        let b = std::sync::Arc::new(FreespaceBuilder::for_rig(cfg, cameras, ground)?);
+        self.current = Some((cameras.to_vec(), b.clone()));
+        Ok(b)
+    }
+}
+
 /// Builds freespace maps for one configuration and rig. Construction precomputes the polar
 /// look-up tables (which cell each polar bin samples, which bin each cell reads back) and holds
 /// the visibility mask, so [`FreespaceBuilder::build`] per frame is a few passes over flat

@@ -2,7 +2,8 @@
 
 use crate::error::FreespaceError;
 use crate::map::{CellState, FreespaceMap};
-use image::{ImageEncoder as _, Rgb, RgbImage};
+use image::{Rgb, RgbImage};
+use ringaug_decode::encode::{PngLevel, png_gray8, png_rgb};
 use ringaug_geometry::{Box3, Vehicle};
 
 impl FreespaceMap {
@@ -11,15 +12,7 @@ impl FreespaceMap {
     /// and invalid, 3 hidden and free. Lossless; the cell size is not stored.
     pub fn to_png_bytes(&self) -> Result<Vec<u8>, FreespaceError> {
         let n = u32::try_from(self.cells()).map_err(|_| FreespaceError::Png("grid too large".into()))?;
-        let mut out = Vec::new();
-        image::codecs::png::PngEncoder::new_with_quality(
-            &mut out,
-            image::codecs::png::CompressionType::Default,
-            image::codecs::png::FilterType::Adaptive,
-        )
-        .write_image(self.states(), n, n, image::ExtendedColorType::L8)
-        .map_err(|e| FreespaceError::Png(e.to_string()))?;
-        Ok(out)
+        png_gray8(n, n, self.states(), PngLevel::Default).map_err(|e| FreespaceError::Png(e.to_string()))
     }
 
     /// Read [`Self::to_png_bytes`] back; `cell_m` is the cell size of the grid it was built on.
@@ -131,9 +124,6 @@ fn line(img: &mut RgbImage, a: (f64, f64), b: (f64, f64), colour: Rgb<u8>) {
 /// [`render_png`] encoded as PNG bytes (for callers without the `image` crate).
 pub fn render_png_bytes(map: &FreespaceMap, boxes: &[Box3<Vehicle>]) -> Result<Vec<u8>, FreespaceError> {
     let img = render_png(map, boxes);
-    let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut out)
-        .write_image(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgb8)
-        .map_err(|e| FreespaceError::Png(e.to_string()))?;
-    Ok(out)
+    png_rgb(img.width(), img.height(), img.as_raw(), PngLevel::Default)
+        .map_err(|e| FreespaceError::Png(e.to_string()))
 }

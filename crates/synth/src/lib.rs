@@ -37,7 +37,6 @@
 //! row 0 = front (x = +51.2 m), column 0 = left (y = +51.2 m); 0 free ground, 1 static obstacle
 //! (between 0.05 and 2.5 m above the ground), 2 movable object footprint.
 
-mod encode;
 mod lidar;
 mod render;
 mod rig;

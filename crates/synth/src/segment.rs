@@ -1,6 +1,5 @@
 //! One synthetic segment: simulate every frame and write the TFRecord and the truth.
 
-use crate::encode::{png_rgb, png_u8, png_u16, write_file};
 use crate::lidar::{LidarSetup, ProjectionRig, SWEEP_S, SimulatedLidar, simulate};
 use crate::render::{RenderOutput, SceneGeometry, render};
 use crate::rig::Rig;
@@ -8,6 +7,9 @@ use crate::world::{PlacedObject, World};
 use glam::DVec2;
 use prost::Message;
 use rayon::prelude::*;
+use ringaug_decode::encode::{
+    EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16, png_rgb, write_atomic,
+};
 use ringaug_decode::lidar::{compress_matrix_float, compress_matrix_i32};
 use ringaug_decode::{CameraName, ObjectClass, RecordWriter, proto};
 use ringaug_geometry::{Box3, PinholeCamera, Point3, Rigid3, Vector3, Vehicle, World as WorldFrame};
@@ -214,22 +216,6 @@ fn transform_proto<D: ringaug_geometry::Frame, S: ringaug_geometry::Frame>(
     proto::Transform { transform: t.to_row_major().to_vec() }
 }
 
-fn encode_jpeg(img: &RenderOutput, quality: u8, what: &str) -> Result<Vec<u8>, SynthError> {
-    let mut out = Vec::new();
-    let mut enc = jpeg_encoder::Encoder::new(&mut out, quality);
-    enc.set_sampling_factor(jpeg_encoder::SamplingFactor::R_4_2_0);
-    let err = |e: jpeg_encoder::EncodingError| SynthError::Encode {
-        what: what.to_string(),
-        message: e.to_string(),
-    };
-    let (w, h) = (u16::try_from(img.width), u16::try_from(img.height));
-    let (Ok(w), Ok(h)) = (w, h) else {
-        return Err(SynthError::Encode { what: what.into(), message: "image too large for JPEG".into() });
-    };
-    enc.encode(&img.rgb, w, h, jpeg_encoder::ColorType::Rgb).map_err(err)?;
-    Ok(out)
-}
-
 /// The `Frame` message of a simulated frame.
 pub fn frame_proto(
     world: &World,
@@ -246,7 +232,10 @@ pub fn frame_proto(
         .map(|(name, img)| {
             Ok(proto::CameraImage {
                 name: Some(name.to_proto()),
-                image: Some(encode_jpeg(img, cfg.jpeg_quality, name.as_str())?),
+                image: Some(encoded(
+                    jpeg_rgb(img.width, img.height, &img.rgb, cfg.jpeg_quality),
+                    format!("camera {name}"),
+                )?),
                 pose: Some(transform_proto(&global_from_vehicle)),
                 velocity: Some(proto::Velocity {
                     v_x: Some(v.x as f32),
@@ -424,18 +413,12 @@ pub fn bev_occupancy(
         .collect()
 }
 
-fn depth_png(depth: &[f32], w: u32, h: u32) -> Result<Vec<u8>, image::ImageError> {
-    let q: Vec<u16> =
-        depth.iter().map(|d| (f64::from(*d) * 256.0).round().clamp(0.0, 65535.0) as u16).collect();
-    png_u16(w, h, &q)
-}
-
 fn write(path: &Path, bytes: &[u8]) -> Result<(), SynthError> {
-    write_file(path, bytes).map_err(|source| SynthError::Io { path: path.to_path_buf(), source })
+    write_atomic(path, bytes).map_err(|source| SynthError::Io { path: path.to_path_buf(), source })
 }
 
-fn encoded(r: Result<Vec<u8>, image::ImageError>, path: &Path) -> Result<Vec<u8>, SynthError> {
-    r.map_err(|e| SynthError::Encode { what: path.display().to_string(), message: e.to_string() })
+fn encoded(r: Result<Vec<u8>, EncodeError>, what: impl std::fmt::Display) -> Result<Vec<u8>, SynthError> {
+    r.map_err(|e| SynthError::Encode { what: what.to_string(), message: e.to_string() })
 }
 
 fn write_frame_truth(dir: &Path, world: &World, rig: &Rig, sim: &FrameSim) -> Result<(), SynthError> {
@@ -446,21 +429,36 @@ fn write_frame_truth(dir: &Path, world: &World, rig: &Rig, sim: &FrameSim) -> Re
     cameras.par_iter().try_for_each(|((name, cam), (_, img))| -> Result<(), SynthError> {
         let (w, h) = (img.width, img.height);
         let p = |suffix: &str| dir.join(format!("{name}_{suffix}.png"));
-        write(&p("depth"), &encoded(depth_png(&img.depth, w, h), &p("depth"))?)?;
-        write(&p("instance"), &encoded(png_u16(w, h, &img.instance), &p("instance"))?)?;
+        write(&p("depth"), &encoded(depth_png(w, h, &img.depth, PngLevel::Fast), p("depth").display())?)?;
+        write(
+            &p("instance"),
+            &encoded(png_gray16(w, h, &img.instance, PngLevel::Fast), p("instance").display())?,
+        )?;
         let pinhole = PinholeCamera::from_waymo(cam);
         let rect = render(&full, &pinhole, &sim.world_from_vehicle);
-        write(&p("rect_rgb"), &encoded(png_rgb(w, h, &rect.rgb), &p("rect_rgb"))?)?;
-        write(&p("rect_depth"), &encoded(depth_png(&rect.depth, w, h), &p("rect_depth"))?)?;
-        write(&p("rect_instance"), &encoded(png_u16(w, h, &rect.instance), &p("rect_instance"))?)?;
+        write(&p("rect_rgb"), &encoded(png_rgb(w, h, &rect.rgb, PngLevel::Fast), p("rect_rgb").display())?)?;
+        write(
+            &p("rect_depth"),
+            &encoded(depth_png(w, h, &rect.depth, PngLevel::Fast), p("rect_depth").display())?,
+        )?;
+        write(
+            &p("rect_instance"),
+            &encoded(png_gray16(w, h, &rect.instance, PngLevel::Fast), p("rect_instance").display())?,
+        )?;
         let e = render(&empty, cam, &sim.world_from_vehicle);
-        write(&p("empty_rgb"), &encoded(png_rgb(w, h, &e.rgb), &p("empty_rgb"))?)?;
-        write(&p("empty_depth"), &encoded(depth_png(&e.depth, w, h), &p("empty_depth"))?)?;
+        write(&p("empty_rgb"), &encoded(png_rgb(w, h, &e.rgb, PngLevel::Fast), p("empty_rgb").display())?)?;
+        write(
+            &p("empty_depth"),
+            &encoded(depth_png(w, h, &e.depth, PngLevel::Fast), p("empty_depth").display())?,
+        )?;
         Ok(())
     })?;
     let bev = bev_occupancy(world, &sim.objects, &sim.world_from_vehicle);
     let path = dir.join("bev_occupancy.png");
-    write(&path, &encoded(png_u8(BEV_CELLS as u32, BEV_CELLS as u32, &bev), &path)?)?;
+    write(
+        &path,
+        &encoded(png_gray8(BEV_CELLS as u32, BEV_CELLS as u32, &bev, PngLevel::Fast), path.display())?,
+    )?;
     Ok(())
 }
 

@@ -35,14 +35,8 @@ pub fn class_colour(class: ObjectClass) -> image::Rgb<u8> {
 
 /// Encode `img` as PNG and write it atomically (temporary file, then rename).
 pub fn write_png(path: &std::path::Path, img: &image::RgbImage) -> std::io::Result<()> {
-    use std::io::Write;
-    let mut bytes = Vec::new();
-    image::codecs::png::PngEncoder::new(&mut bytes)
-        .write_image(img.as_raw(), img.width(), img.height(), image::ExtendedColorType::Rgb8)
-        .map_err(std::io::Error::other)?;
-    let mut file = ringaug_decode::AtomicFile::create(path)?;
-    file.write_all(&bytes)?;
-    file.commit()
+    use ringaug_decode::encode::{PngLevel, png_rgb, write_atomic};
+    let bytes =
+        png_rgb(img.width(), img.height(), img.as_raw(), PngLevel::Default).map_err(std::io::Error::other)?;
+    write_atomic(path, &bytes)
 }
-
-use image::ImageEncoder as _;
