@@ -328,25 +328,61 @@ fn read_mask_png(path: &Path, w: usize, h: usize, labels: usize) -> Result<Grid<
     Ok(Grid { width: w, height: h, data })
 }
 
-/// The points inside each box, through a BEV hash of the points (2 m cells) so that each box
-/// only tests the points near it.
+/// The points inside each box, through BEV buckets of the points (2 m cells over the boxes'
+/// extent, filled by a counting sort) so that each box only tests the points near it.
 fn points_in_boxes(points: &[Point3<Vehicle>], boxes: &[Box3]) -> Vec<Vec<Point3<Vehicle>>> {
     const CELL_M: f64 = 2.0;
-    let key = |x: f64, y: f64| ((x / CELL_M).floor() as i64, (y / CELL_M).floor() as i64);
-    let mut cells: std::collections::HashMap<(i64, i64), Vec<u32>> = std::collections::HashMap::new();
-    for (i, p) in points.iter().enumerate() {
-        cells.entry(key(p.x(), p.y())).or_default().push(i as u32);
+    const MAX_CELLS: f64 = 1.0e6;
+    let reach = |b: &Box3| b.length.hypot(b.width) / 2.0 + 0.1;
+    let finite: Vec<&Box3> = boxes.iter().filter(|b| b.center.coords.is_finite() && reach(b).is_finite()).collect();
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for b in &finite {
+        let r = reach(b);
+        (x0, y0) = (x0.min(b.center.x() - r), y0.min(b.center.y() - r));
+        (x1, y1) = (x1.max(b.center.x() + r), y1.max(b.center.y() + r));
+    }
+    if finite.is_empty() {
+        return vec![Vec::new(); boxes.len()];
+    }
+    // Wider cells when the boxes spread absurdly far (bad labels must not exhaust memory).
+    let cell_m = CELL_M.max(((x1 - x0) * (y1 - y0) / MAX_CELLS).sqrt());
+    let (nx, ny) = (((x1 - x0) / cell_m).floor() as usize + 1, ((y1 - y0) / cell_m).floor() as usize + 1);
+    let key = |x: f64, y: f64| -> Option<usize> {
+        let (fx, fy) = ((x - x0) / cell_m, (y - y0) / cell_m);
+        (fx >= 0.0 && fy >= 0.0 && fx < nx as f64 && fy < ny as f64).then(|| fx as usize * ny + fy as usize)
+    };
+    // Counting sort of the point indices by cell: `start[k]..start[k + 1]` of `order`.
+    let keys: Vec<Option<usize>> = points.iter().map(|p| key(p.x(), p.y())).collect();
+    let mut start = vec![0u32; nx * ny + 1];
+    for k in keys.iter().flatten() {
+        start[k + 1] += 1;
+    }
+    for k in 0..nx * ny {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut order = vec![0u32; start[nx * ny] as usize];
+    for (i, k) in keys.iter().enumerate() {
+        if let Some(k) = k {
+            order[fill[*k] as usize] = i as u32;
+            fill[*k] += 1;
+        }
     }
     boxes
         .par_iter()
         .map(|b| {
-            let r = b.length.hypot(b.width) / 2.0 + 0.1;
-            let (x0, y0) = key(b.center.x() - r, b.center.y() - r);
-            let (x1, y1) = key(b.center.x() + r, b.center.y() + r);
+            let r = reach(b);
+            if !r.is_finite() || !b.center.coords.is_finite() {
+                return Vec::new();
+            }
+            let cell = |v: f64, lo: f64, n: usize| (((v - lo) / cell_m).floor().max(0.0) as usize).min(n - 1);
+            let (cx0, cx1) = (cell(b.center.x() - r, x0, nx), cell(b.center.x() + r, x0, nx));
+            let (cy0, cy1) = (cell(b.center.y() - r, y0, ny), cell(b.center.y() + r, y0, ny));
             let mut inside = Vec::new();
-            for cx in x0..=x1 {
-                for cy in y0..=y1 {
-                    for &i in cells.get(&(cx, cy)).map(Vec::as_slice).unwrap_or(&[]) {
+            for cx in cx0..=cx1 {
+                for cy in cy0..=cy1 {
+                    let k = cx * ny + cy;
+                    for &i in &order[start[k] as usize..start[k + 1] as usize] {
                         let p = points[i as usize];
                         if b.contains(p) {
                             inside.push((i, p));
@@ -354,8 +390,8 @@ fn points_in_boxes(points: &[Point3<Vehicle>], boxes: &[Box3]) -> Vec<Vec<Point3
                     }
                 }
             }
-            // Keep the points in their original order (determinism does not depend on hashing).
-            inside.sort_by_key(|(i, _)| *i);
+            // Keep the points in their original order.
+            inside.sort_unstable_by_key(|(i, _)| *i);
             inside.into_iter().map(|(_, p)| p).collect()
         })
         .collect()

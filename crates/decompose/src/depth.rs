@@ -16,7 +16,7 @@
 //!
 //! Depth is the OpenCV z (along the optical axis), in metres; 0 means unknown.
 
-use crate::grid::{Grid, diamond, masked_median};
+use crate::grid::{Grid, dilate_diamond, dilate_square, masked_median};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{PinholeCamera, Pixel, Point3, Vehicle};
 
@@ -50,32 +50,56 @@ pub fn sparse_depth(points: &[Point3<Vehicle>], cam: &PinholeCamera) -> Grid<f32
 pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) -> Grid<f32> {
     let (w, h) = (sparse.width, sparse.height);
     let mut out = sparse.clone();
-    let nearer = |d: f32, v: f32| v > 0.0 && v < 0.9 * d - 0.3;
+    if w == 0 || h == 0 {
+        return out;
+    }
+    // "A nearer return in a part of the window" is "the smallest return there is below
+    // 0.9·d − 0.3": minima over the four half-windows, from separable passes (unknown = ∞).
+    let inf = f32::INFINITY;
+    let pm: Vec<f32> = sparse.data.iter().map(|v| if *v > 0.0 { *v } else { inf }).collect();
+    let (mut hl, mut hr) = (vec![inf; w * h], vec![inf; w * h]);
+    for ((row, l), rr) in pm.chunks_exact(w).zip(hl.chunks_exact_mut(w)).zip(hr.chunks_exact_mut(w)) {
+        for d in 1..=radius_h.min(w - 1) {
+            fold_min(&mut l[d..], &row[..w - d]);
+            fold_min(&mut rr[..w - d], &row[d..]);
+        }
+    }
+    let full: Vec<f32> = pm.iter().zip(&hl).zip(&hr).map(|((p, l), r)| p.min(*l).min(*r)).collect();
+    let (mut left, mut right, mut up, mut down) = (vec![inf; w], vec![inf; w], vec![inf; w], vec![inf; w]);
     for r in 0..h {
+        let (r0, r1) = (r.saturating_sub(radius_v), (r + radius_v).min(h - 1));
+        for v in [&mut left, &mut right, &mut up, &mut down] {
+            v.fill(inf);
+        }
+        for rr in r0..=r1 {
+            let span = rr * w..(rr + 1) * w;
+            fold_min(&mut left, &hl[span.clone()]);
+            fold_min(&mut right, &hr[span.clone()]);
+            if rr < r {
+                fold_min(&mut up, &full[span]);
+            } else if rr > r {
+                fold_min(&mut down, &full[span]);
+            }
+        }
         for c in 0..w {
-            let d = sparse.get(c, r);
+            let d = sparse.data[r * w + c];
             if d <= 0.0 {
                 continue;
             }
-            let (r0, r1) = (r.saturating_sub(radius_v), (r + radius_v).min(h - 1));
-            let (c0, c1) = (c.saturating_sub(radius_h), (c + radius_h).min(w - 1));
-            let (mut left, mut right, mut up, mut down) = (false, false, false, false);
-            for rr in r0..=r1 {
-                for cc in c0..=c1 {
-                    if nearer(d, sparse.get(cc, rr)) {
-                        left |= cc < c;
-                        right |= cc > c;
-                        up |= rr < r;
-                        down |= rr > r;
-                    }
-                }
-            }
-            if (left && right) || (up && down) {
-                out.set(c, r, 0.0);
+            let t = 0.9 * d - 0.3;
+            if (left[c] < t && right[c] < t) || (up[c] < t && down[c] < t) {
+                out.data[r * w + c] = 0.0;
             }
         }
     }
     out
+}
+
+/// `dst[i] = min(dst[i], src[i])` (vectorisable; no NaNs here).
+fn fold_min(dst: &mut [f32], src: &[f32]) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = if *s < *d { *s } else { *d };
+    }
 }
 
 /// Settings of the completion.
@@ -89,25 +113,12 @@ pub struct CompletionParams {
     pub hole_fill_radius_px: usize,
 }
 
-/// Each empty pixel where `allowed` is set takes the maximum over `kernel` of the values known
-/// before this pass.
-fn fill_from_window(g: &mut Grid<f32>, allowed: &Grid<u8>, kernel: &[(i32, i32)]) {
-    let (w, h) = (g.width as i32, g.height as i32);
-    let before = g.clone();
-    for y in 0..h {
-        for x in 0..w {
-            let i = (y * w + x) as usize;
-            if before.data[i] != 0.0 || allowed.data[i] == 0 {
-                continue;
-            }
-            let mut m = 0.0f32;
-            for &(dx, dy) in kernel {
-                let (xx, yy) = (x + dx, y + dy);
-                if xx >= 0 && yy >= 0 && xx < w && yy < h {
-                    m = m.max(before.data[(yy * w + xx) as usize]);
-                }
-            }
-            g.data[i] = m;
+/// Each empty pixel where `allowed` is set takes the value of `window_max` (the maximum over a
+/// window of the values known before this pass).
+fn fill_from_window(g: &mut Grid<f32>, allowed: &Grid<u8>, window_max: &Grid<f32>) {
+    for ((v, a), m) in g.data.iter_mut().zip(&allowed.data).zip(&window_max.data) {
+        if *v == 0.0 && *a != 0 {
+            *v = *m;
         }
     }
 }
@@ -123,41 +134,82 @@ fn fill_empty(g: &mut Grid<f32>, from: &Grid<f32>, allowed: Option<&Grid<u8>>) {
 /// Fill the gaps between LiDAR returns, guided by the image. For an empty pixel, the nearest
 /// return above, below, left and right (within `radius` px) are candidates. When the two
 /// vertical (or horizontal) neighbours agree within 10%, the pixel interpolates them linearly;
-/// otherwise it is at an edge and takes the candidate whose colour is closest to its own.
-pub fn guided_fill(sparse: &Grid<f32>, image: &image::RgbImage, radius: usize) -> Grid<f32> {
+/// otherwise it is at an edge and takes the candidate whose colour is closest to its own. Only
+/// pixels where `allowed` is set (all when `None`) are filled.
+pub fn guided_fill(
+    sparse: &Grid<f32>,
+    image: &image::RgbImage,
+    radius: usize,
+    allowed: Option<&Grid<u8>>,
+) -> Grid<f32> {
     let (w, h) = (sparse.width, sparse.height);
     let mut out = sparse.clone();
-    let colour = |c: usize, r: usize| image.get_pixel(c as u32, r as u32).0;
+    if w == 0 || h == 0 {
+        return out;
+    }
+    let radius = radius.min(usize::from(u16::MAX) - 1);
+    let s = &sparse.data;
+    let rgb = image.as_raw();
+    let colour = |i: usize| [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]];
     let dist2 =
         |a: [u8; 3], b: [u8; 3]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum::<i32>();
-    for r in 0..h {
+    // Distance (px, ≤ radius; 0 = none) to the nearest return below each pixel, bottom-up; the
+    // one above is carried row by row, left and right are scanned per row.
+    let step = |next_valid: bool, next: u16| {
+        if next_valid {
+            1
+        } else if next > 0 && usize::from(next) < radius {
+            next + 1
+        } else {
+            0
+        }
+    };
+    let mut down = vec![0u16; w * h];
+    for r in (0..h - 1).rev() {
         for c in 0..w {
-            if sparse.get(c, r) > 0.0 {
+            down[r * w + c] = step(s[(r + 1) * w + c] > 0.0, down[(r + 1) * w + c]);
+        }
+    }
+    let mut up = vec![0u16; w];
+    let (mut left, mut right) = (vec![0u16; w], vec![0u16; w]);
+    for r in 0..h {
+        if r > 0 {
+            for (c, u) in up.iter_mut().enumerate() {
+                *u = step(s[(r - 1) * w + c] > 0.0, *u);
+            }
+        }
+        let row = &s[r * w..(r + 1) * w];
+        left[0] = 0;
+        for c in 1..w {
+            left[c] = step(row[c - 1] > 0.0, left[c - 1]);
+        }
+        right[w - 1] = 0;
+        for c in (0..w - 1).rev() {
+            right[c] = step(row[c + 1] > 0.0, right[c + 1]);
+        }
+        for c in 0..w {
+            let i = r * w + c;
+            if s[i] > 0.0 || allowed.is_some_and(|a| a.data[i] == 0) {
                 continue;
             }
-            let up = (1..=radius.min(r)).find(|k| sparse.get(c, r - k) > 0.0).map(|k| (c, r - k, k));
-            let down =
-                (1..=radius.min(h - 1 - r)).find(|k| sparse.get(c, r + k) > 0.0).map(|k| (c, r + k, k));
-            let left = (1..=radius.min(c)).find(|k| sparse.get(c - k, r) > 0.0).map(|k| (c - k, r, k));
-            let right =
-                (1..=radius.min(w - 1 - c)).find(|k| sparse.get(c + k, r) > 0.0).map(|k| (c + k, r, k));
-            let interp = |a: Option<(usize, usize, usize)>, b: Option<(usize, usize, usize)>| {
-                let ((ac, ar, ak), (bc, br, bk)) = (a?, b?);
-                let (da, db) = (sparse.get(ac, ar), sparse.get(bc, br));
+            let at = |k: u16, di: isize| (k > 0).then(|| (i.wrapping_add_signed(di * k as isize), k));
+            let (wi, k_up, k_dn) = (w as isize, up[c], down[i]);
+            let cand = [at(k_up, -wi), at(k_dn, wi), at(left[c], -1), at(right[c], 1)];
+            let interp = |a: Option<(usize, u16)>, b: Option<(usize, u16)>| {
+                let ((ai, ak), (bi, bk)) = (a?, b?);
+                let (da, db) = (s[ai], s[bi]);
                 ((da - db).abs() < 0.1 * da.min(db))
-                    .then(|| (da * bk as f32 + db * ak as f32) / (ak + bk) as f32)
+                    .then(|| (da * f32::from(bk) + db * f32::from(ak)) / f32::from(ak + bk))
             };
-            if let Some(v) = interp(up, down).or_else(|| interp(left, right)) {
-                out.set(c, r, v);
+            if let Some(v) = interp(cand[0], cand[1]).or_else(|| interp(cand[2], cand[3])) {
+                out.data[i] = v;
                 continue;
             }
-            let own = colour(c, r);
-            let best = [up, down, left, right]
-                .into_iter()
-                .flatten()
-                .min_by_key(|(cc, rr, k)| dist2(colour(*cc, *rr), own) + (*k as i32) * 4);
-            if let Some((cc, rr, _)) = best {
-                out.set(c, r, sparse.get(cc, rr));
+            let own = colour(i);
+            let best =
+                cand.into_iter().flatten().min_by_key(|(j, k)| dist2(colour(*j), own) + i32::from(*k) * 4);
+            if let Some((j, _)) = best {
+                out.data[i] = s[j];
             }
         }
     }
@@ -189,7 +241,7 @@ pub fn complete(
         }
     }
     let sparse = &remove_see_through(sparse, 3, 6);
-    let filled = guided_fill(sparse, image, 2 * p.dilation_radius_px as usize + 2);
+    let filled = guided_fill(sparse, image, 2 * p.dilation_radius_px as usize + 2, Some(&below_top));
     let mut g = filled;
     for v in &mut g.data {
         if *v > 0.1 {
@@ -202,9 +254,12 @@ pub fn complete(
     // a diamond, then 7×7, then the large square. They visit only the still-empty pixels below
     // the top of the coverage, and never overwrite a measured or guided value.
     let mut d = g;
-    fill_from_window(&mut d, &below_top, &diamond(p.dilation_radius_px));
-    fill_from_window(&mut d, &below_top, &crate::grid::square(3));
-    fill_from_window(&mut d, &below_top, &crate::grid::square(p.hole_fill_radius_px as i32));
+    let diamond = dilate_diamond(&d, p.dilation_radius_px.max(0) as usize);
+    fill_from_window(&mut d, &below_top, &diamond);
+    let square = dilate_square(&d, 3);
+    fill_from_window(&mut d, &below_top, &square);
+    let large = dilate_square(&d, p.hole_fill_radius_px);
+    fill_from_window(&mut d, &below_top, &large);
     for i in 0..d.data.len() {
         if below_top.data[i] == 0 {
             d.data[i] = 0.0;
@@ -248,4 +303,124 @@ pub fn ground_depth(cam: &PinholeCamera, plane: &GroundPlane, max_depth: f32) ->
         }
     }
     g
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The direct definition of [`remove_see_through`].
+    fn naive_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) -> Grid<f32> {
+        let (w, h) = (sparse.width, sparse.height);
+        let mut out = sparse.clone();
+        let nearer = |d: f32, v: f32| v > 0.0 && v < 0.9 * d - 0.3;
+        for r in 0..h {
+            for c in 0..w {
+                let d = sparse.get(c, r);
+                if d <= 0.0 {
+                    continue;
+                }
+                let (r0, r1) = (r.saturating_sub(radius_v), (r + radius_v).min(h - 1));
+                let (c0, c1) = (c.saturating_sub(radius_h), (c + radius_h).min(w - 1));
+                let (mut left, mut right, mut up, mut down) = (false, false, false, false);
+                for rr in r0..=r1 {
+                    for cc in c0..=c1 {
+                        if nearer(d, sparse.get(cc, rr)) {
+                            left |= cc < c;
+                            right |= cc > c;
+                            up |= rr < r;
+                            down |= rr > r;
+                        }
+                    }
+                }
+                if (left && right) || (up && down) {
+                    out.set(c, r, 0.0);
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn see_through_equals_its_definition() {
+        let mut x = 5u64;
+        let mut next = move || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            x >> 33
+        };
+        for (w, h) in [(61, 47), (1, 30), (30, 1), (7, 7)] {
+            let data =
+                (0..w * h).map(|_| if next() % 4 == 0 { 1.0 + (next() % 400) as f32 * 0.1 } else { 0.0 }).collect();
+            let sparse = Grid { width: w, height: h, data };
+            for (rh, rv) in [(3, 6), (1, 1), (0, 2), (4, 0)] {
+                assert_eq!(remove_see_through(&sparse, rh, rv), naive_see_through(&sparse, rh, rv), "{w}×{h}");
+            }
+        }
+    }
+
+    /// The direct definition of [`guided_fill`]: search each direction pixel by pixel.
+    fn naive_guided_fill(sparse: &Grid<f32>, image: &image::RgbImage, radius: usize) -> Grid<f32> {
+        let (w, h) = (sparse.width, sparse.height);
+        let mut out = sparse.clone();
+        let colour = |c: usize, r: usize| image.get_pixel(c as u32, r as u32).0;
+        let dist2 =
+            |a: [u8; 3], b: [u8; 3]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum::<i32>();
+        for r in 0..h {
+            for c in 0..w {
+                if sparse.get(c, r) > 0.0 {
+                    continue;
+                }
+                let up = (1..=radius.min(r)).find(|k| sparse.get(c, r - k) > 0.0).map(|k| (c, r - k, k));
+                let down =
+                    (1..=radius.min(h - 1 - r)).find(|k| sparse.get(c, r + k) > 0.0).map(|k| (c, r + k, k));
+                let left = (1..=radius.min(c)).find(|k| sparse.get(c - k, r) > 0.0).map(|k| (c - k, r, k));
+                let right =
+                    (1..=radius.min(w - 1 - c)).find(|k| sparse.get(c + k, r) > 0.0).map(|k| (c + k, r, k));
+                let interp = |a: Option<(usize, usize, usize)>, b: Option<(usize, usize, usize)>| {
+                    let ((ac, ar, ak), (bc, br, bk)) = (a?, b?);
+                    let (da, db) = (sparse.get(ac, ar), sparse.get(bc, br));
+                    ((da - db).abs() < 0.1 * da.min(db))
+                        .then(|| (da * bk as f32 + db * ak as f32) / (ak + bk) as f32)
+                };
+                if let Some(v) = interp(up, down).or_else(|| interp(left, right)) {
+                    out.set(c, r, v);
+                    continue;
+                }
+                let own = colour(c, r);
+                let best = [up, down, left, right]
+                    .into_iter()
+                    .flatten()
+                    .min_by_key(|(cc, rr, k)| dist2(colour(*cc, *rr), own) + (*k as i32) * 4);
+                if let Some((cc, rr, _)) = best {
+                    out.set(c, r, sparse.get(cc, rr));
+                }
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn guided_fill_equals_its_definition() {
+        let mut x = 99u64;
+        let mut next = move || {
+            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            x >> 33
+        };
+        for (w, h) in [(53, 31), (1, 12), (9, 1), (20, 20)] {
+            let data = (0..w * h)
+                .map(|_| if next() % 7 == 0 { 5.0 + (next() % 100) as f32 * 0.1 } else { 0.0 })
+                .collect();
+            let sparse = Grid { width: w, height: h, data };
+            let image = image::RgbImage::from_fn(w as u32, h as u32, |_, _| {
+                image::Rgb([(next() % 256) as u8, (next() % 256) as u8, (next() % 256) as u8])
+            });
+            for radius in [1, 3, 8] {
+                assert_eq!(
+                    guided_fill(&sparse, &image, radius, None),
+                    naive_guided_fill(&sparse, &image, radius),
+                    "{w}×{h} radius {radius}"
+                );
+            }
+        }
+    }
 }

@@ -48,98 +48,139 @@ pub fn square(r: i32) -> Vec<(i32, i32)> {
     (-r..=r).flat_map(|dy| (-r..=r).map(move |dx| (dx, dy))).collect()
 }
 
-/// Grey dilation (max over the kernel).
-pub fn dilate(g: &Grid<f32>, kernel: &[(i32, i32)]) -> Grid<f32> {
-    let (w, h) = (g.width as i32, g.height as i32);
-    let mut out = Grid::new(g.width, g.height);
-    for y in 0..h {
-        for x in 0..w {
-            let mut m = 0.0f32;
-            for &(dx, dy) in kernel {
-                let (xx, yy) = (x + dx, y + dy);
-                if xx >= 0 && yy >= 0 && xx < w && yy < h {
-                    m = m.max(g.data[(yy * w + xx) as usize]);
-                }
-            }
-            out.data[(y * w + x) as usize] = m;
-        }
+/// `dst[i] = op(dst[i], src[i])` over the common length (a vectorisable inner loop).
+#[inline]
+fn fold_into<T: Copy>(dst: &mut [T], src: &[T], op: impl Fn(T, T) -> T) {
+    for (d, s) in dst.iter_mut().zip(src) {
+        *d = op(*d, *s);
     }
-    out
 }
 
-/// Separable max filter over a (2r+1)² square: fast for large kernels.
-pub fn dilate_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
-    morph_square(g, r, 0.0, f32::max)
+/// `max` without the NaN handling of `f32::max` (depths are never NaN), so it vectorises.
+#[inline]
+fn max_f32(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
 }
 
-/// Separable min filter over a (2r+1)² square.
-pub fn erode_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
-    morph_square(g, r, f32::INFINITY, f32::min)
+/// `min` counterpart of [`max_f32`].
+#[inline]
+fn min_f32(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
 }
 
-/// A separable square filter folding `op` from `init`: a horizontal pass per row, then a
-/// vertical pass row by row (cache-friendly, vectorisable).
-fn morph_square(g: &Grid<f32>, r: usize, init: f32, op: fn(f32, f32) -> f32) -> Grid<f32> {
+/// A separable square filter folding `op` (an associative, idempotent operation such as max,
+/// min or OR) over the (2r+1)² window clipped to the grid: shifted-row folds for the horizontal
+/// pass, whole-row folds for the vertical pass, so both inner loops vectorise.
+pub(crate) fn morph_square<T: Copy>(g: &Grid<T>, r: usize, op: impl Fn(T, T) -> T + Copy) -> Grid<T> {
     let (w, h) = (g.width, g.height);
-    let mut tmp = Grid::new(w, h);
-    for y in 0..h {
-        let row = &g.data[y * w..(y + 1) * w];
-        let out = &mut tmp.data[y * w..(y + 1) * w];
-        for (x, o) in out.iter_mut().enumerate() {
-            let (a, b) = (x.saturating_sub(r), (x + r).min(w - 1));
-            *o = row[a..=b].iter().copied().fold(init, op);
+    if w == 0 || h == 0 || r == 0 {
+        return g.clone();
+    }
+    let mut tmp = g.data.clone();
+    for (row, out) in g.data.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
+        for d in 1..=r.min(w - 1) {
+            fold_into(&mut out[d..], &row[..w - d], op);
+            fold_into(&mut out[..w - d], &row[d..], op);
         }
     }
-    let mut out = Grid { width: w, height: h, data: vec![init; w * h] };
-    for y in 0..h {
-        let (a, b) = (y.saturating_sub(r), (y + r).min(h - 1));
-        let dst = &mut out.data[y * w..(y + 1) * w];
-        for yy in a..=b {
-            let src = &tmp.data[yy * w..(yy + 1) * w];
-            for (d, s) in dst.iter_mut().zip(src) {
-                *d = op(*d, *s);
+    let mut out = tmp.clone();
+    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
+        for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
+            if yy != y {
+                fold_into(dst, &tmp[yy * w..(yy + 1) * w], op);
             }
         }
     }
+    Grid { width: w, height: h, data: out }
+}
+
+/// Separable max filter over a (2r+1)² square (clipped at the borders).
+pub fn dilate_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    morph_square(g, r, max_f32)
+}
+
+/// Separable min filter over a (2r+1)² square (clipped at the borders).
+pub fn erode_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    morph_square(g, r, min_f32)
+}
+
+/// Max filter over the 5-pixel cross (the pixel and its 4-neighbours).
+fn dilate_cross(g: &Grid<f32>) -> Grid<f32> {
+    let (w, h) = (g.width, g.height);
+    let mut out = g.clone();
+    if w == 0 || h == 0 {
+        return out;
+    }
+    for (y, dst) in out.data.chunks_exact_mut(w).enumerate() {
+        let row = &g.data[y * w..(y + 1) * w];
+        fold_into(&mut dst[1..], &row[..w - 1], max_f32);
+        fold_into(&mut dst[..w - 1], &row[1..], max_f32);
+        if y > 0 {
+            fold_into(dst, &g.data[(y - 1) * w..y * w], max_f32);
+        }
+        if y + 1 < h {
+            fold_into(dst, &g.data[(y + 1) * w..(y + 2) * w], max_f32);
+        }
+    }
     out
+}
+
+/// Max filter over a diamond (|dx| + |dy| ≤ r, clipped at the borders): r cross filters, since
+/// the diamond is the r-fold Minkowski sum of the cross (and a rectangle holds every monotone
+/// path between two of its pixels, so clipping commutes with the composition).
+pub fn dilate_diamond(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    let mut d = g.clone();
+    for _ in 0..r {
+        d = dilate_cross(&d);
+    }
+    d
 }
 
 /// Median of the valid (> 0) values in a (2r+1)² window (r ≤ 2), applied to valid pixels only.
 pub fn masked_median(g: &Grid<f32>, r: i32) -> Grid<f32> {
     let r = r.clamp(0, 2);
-    let (w, h) = (g.width as i32, g.height as i32);
+    let (w, h) = (g.width, g.height);
     let mut out = g.clone();
+    // Pixels left to the general (sorting) path: all of them, except interior 3×3 windows
+    // whose nine values are all valid, which take the branch-free network below.
+    let mut general = vec![true; w * h];
+    if r == 1 && w >= 3 && h >= 3 {
+        // The median of a 3×3 window from its columns sorted once each (lo ≤ mid ≤ hi): the
+        // median of {max of the lows, median of the mids, min of the highs}. All nine values
+        // are valid exactly when the smallest low is.
+        let (mut lo, mut md, mut hi) = (vec![0f32; w], vec![0f32; w], vec![0f32; w]);
+        for y in 1..h - 1 {
+            let (up, mid, dn) =
+                (&g.data[(y - 1) * w..y * w], &g.data[y * w..(y + 1) * w], &g.data[(y + 1) * w..(y + 2) * w]);
+            for x in 0..w {
+                let (a, b, c) = sort3(up[x], mid[x], dn[x]);
+                (lo[x], md[x], hi[x]) = (a, b, c);
+            }
+            let dst = &mut out.data[y * w..(y + 1) * w];
+            let flags = &mut general[y * w..(y + 1) * w];
+            for x in 1..w - 1 {
+                let low = max_f32(max_f32(lo[x - 1], lo[x]), lo[x + 1]);
+                let high = min_f32(min_f32(hi[x - 1], hi[x]), hi[x + 1]);
+                let (_, mid3, _) = sort3(md[x - 1], md[x], md[x + 1]);
+                let (_, m, _) = sort3(low, mid3, high);
+                let all = min_f32(min_f32(lo[x - 1], lo[x]), lo[x + 1]) > 0.0;
+                dst[x] = if all { m } else { mid[x] };
+                flags[x] = !all;
+            }
+        }
+    }
     let mut buf = [0f32; 25];
+    let r = r as usize;
     for y in 0..h {
-        let (y0, y1) = ((y - r).max(0), (y + r).min(h - 1));
+        let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
         for x in 0..w {
-            if g.data[(y * w + x) as usize] <= 0.0 {
+            if !general[y * w + x] || g.data[y * w + x] <= 0.0 {
                 continue;
             }
-            // Interior 3×3 windows with every value valid take a branch-free sorting network.
-            if r == 1 && x > 0 && y > 0 && x < w - 1 && y < h - 1 {
-                let at = |dx: i32, dy: i32| g.data[((y + dy) * w + x + dx) as usize];
-                let p = [
-                    at(-1, -1),
-                    at(0, -1),
-                    at(1, -1),
-                    at(-1, 0),
-                    at(0, 0),
-                    at(1, 0),
-                    at(-1, 1),
-                    at(0, 1),
-                    at(1, 1),
-                ];
-                if p.iter().all(|v| *v > 0.0) {
-                    out.data[(y * w + x) as usize] = median9(p);
-                    continue;
-                }
-            }
-            let (x0, x1) = ((x - r).max(0), (x + r).min(w - 1));
+            let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
             let mut n = 0;
             for yy in y0..=y1 {
-                for xx in x0..=x1 {
-                    let v = g.data[(yy * w + xx) as usize];
+                for &v in &g.data[yy * w + x0..=yy * w + x1] {
                     if v > 0.0 {
                         // Insertion into the sorted prefix.
                         let mut j = n;
@@ -152,66 +193,117 @@ pub fn masked_median(g: &Grid<f32>, r: i32) -> Grid<f32> {
                     }
                 }
             }
-            out.data[(y * w + x) as usize] = buf[n / 2];
+            out.data[y * w + x] = buf[n / 2];
         }
     }
     out
 }
 
-/// The median of nine values by the classic 19-exchange sorting network.
-fn median9(mut p: [f32; 9]) -> f32 {
-    let mut s = |a: usize, b: usize| {
-        let (lo, hi) = (p[a].min(p[b]), p[a].max(p[b]));
-        p[a] = lo;
-        p[b] = hi;
-    };
-    for (a, b) in [
-        (1, 2),
-        (4, 5),
-        (7, 8),
-        (0, 1),
-        (3, 4),
-        (6, 7),
-        (1, 2),
-        (4, 5),
-        (7, 8),
-        (0, 3),
-        (5, 8),
-        (4, 7),
-        (3, 6),
-        (1, 4),
-        (2, 5),
-        (4, 7),
-        (4, 2),
-        (6, 4),
-        (4, 2),
-    ] {
-        s(a, b);
-    }
-    p[4]
+/// Three values in ascending order.
+#[inline]
+fn sort3(a: f32, b: f32, c: f32) -> (f32, f32, f32) {
+    let (a, b) = (min_f32(a, b), max_f32(a, b));
+    let (b, c) = (min_f32(b, c), max_f32(b, c));
+    let (a, b) = (min_f32(a, b), max_f32(a, b));
+    (a, b, c)
 }
 
-/// Dilate binary mask by a (2r+1)² square.
+/// Dilate a binary mask (0 / non-zero) by a (2r+1)² square; the result is 0 / 1.
 pub fn dilate_mask(m: &Grid<u8>, r: usize) -> Grid<u8> {
-    let f = Grid { width: m.width, height: m.height, data: m.data.iter().map(|v| f32::from(*v)).collect() };
-    let d = dilate_square(&f, r);
-    Grid { width: m.width, height: m.height, data: d.data.iter().map(|v| u8::from(*v > 0.0)).collect() }
+    let mut d = morph_square(m, r, |a: u8, b: u8| a | b);
+    for v in &mut d.data {
+        *v = u8::from(*v != 0);
+    }
+    d
 }
 
 #[cfg(test)]
 mod tests {
-    #[test]
-    fn median9_is_the_median() {
-        let mut x = 12345u64;
-        for _ in 0..2000 {
-            let mut p = [0f32; 9];
-            for v in &mut p {
+    use super::*;
+
+    /// A random grid with about a third of the values 0 (unknown).
+    fn random_grid(w: usize, h: usize, seed: u64) -> Grid<f32> {
+        let mut x = seed;
+        let data = (0..w * h)
+            .map(|_| {
                 x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                *v = ((x >> 40) % 17) as f32;
+                let v = (x >> 40) % 30;
+                if v < 10 { 0.0 } else { v as f32 }
+            })
+            .collect();
+        Grid { width: w, height: h, data }
+    }
+
+    /// The direct definition: fold over the kernel's in-grid offsets.
+    fn naive(g: &Grid<f32>, kernel: &[(i32, i32)], init: f32, op: fn(f32, f32) -> f32) -> Grid<f32> {
+        let (w, h) = (g.width as i32, g.height as i32);
+        let mut out = g.clone();
+        for y in 0..h {
+            for x in 0..w {
+                let mut m = init;
+                for &(dx, dy) in kernel {
+                    let (xx, yy) = (x + dx, y + dy);
+                    if xx >= 0 && yy >= 0 && xx < w && yy < h {
+                        m = op(m, g.data[(yy * w + xx) as usize]);
+                    }
+                }
+                out.data[(y * w + x) as usize] = m;
             }
-            let mut s = p;
-            s.sort_by(f32::total_cmp);
-            assert_eq!(super::median9(p), s[4], "{p:?}");
+        }
+        out
+    }
+
+    #[test]
+    fn separable_filters_equal_their_definition() {
+        for (w, h, seed) in [(37, 23, 1), (5, 40, 2), (1, 9, 3), (64, 2, 4)] {
+            let g = random_grid(w, h, seed);
+            for r in 0..5 {
+                assert_eq!(dilate_square(&g, r), naive(&g, &square(r as i32), 0.0, f32::max), "{w}×{h} r={r}");
+                assert_eq!(
+                    erode_square(&g, r),
+                    naive(&g, &square(r as i32), f32::INFINITY, f32::min),
+                    "{w}×{h} r={r}"
+                );
+                assert_eq!(dilate_diamond(&g, r), naive(&g, &diamond(r as i32), 0.0, f32::max), "{w}×{h} r={r}");
+                let m = Grid { width: w, height: h, data: g.data.iter().map(|v| u8::from(*v > 25.0)).collect() };
+                let want = naive(&g.clone(), &square(r as i32), 0.0, f32::max);
+                let want: Vec<u8> = want.data.iter().map(|v| u8::from(*v > 25.0)).collect();
+                assert_eq!(dilate_mask(&m, r).data, want, "{w}×{h} r={r}");
+            }
         }
     }
+
+    #[test]
+    fn masked_median_equals_its_definition() {
+        for (w, h, seed) in [(41, 29, 7), (3, 3, 8), (2, 17, 9)] {
+            let mut g = random_grid(w, h, seed);
+            // Some fully valid patches, so the network path is taken too.
+            for v in g.data.iter_mut().take(w * h / 2) {
+                if *v == 0.0 {
+                    *v = 3.0;
+                }
+            }
+            for r in 0..3 {
+                let got = masked_median(&g, r);
+                let ri = r as usize;
+                for y in 0..h {
+                    for x in 0..w {
+                        let i = y * w + x;
+                        if g.data[i] <= 0.0 {
+                            assert_eq!(got.data[i], g.data[i]);
+                            continue;
+                        }
+                        let mut vals: Vec<f32> = (y.saturating_sub(ri)..=(y + ri).min(h - 1))
+                            .flat_map(|yy| (x.saturating_sub(ri)..=(x + ri).min(w - 1)).map(move |xx| (xx, yy)))
+                            .map(|(xx, yy)| g.data[yy * w + xx])
+                            .filter(|v| *v > 0.0)
+                            .collect();
+                        vals.sort_by(f32::total_cmp);
+                        assert_eq!(got.data[i], vals[vals.len() / 2], "{w}×{h} r={r} at ({x}, {y})");
+                    }
+                }
+            }
+        }
+    }
+
 }

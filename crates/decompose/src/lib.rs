@@ -30,6 +30,7 @@ pub mod db;
 pub mod depth;
 pub mod empty;
 pub mod grid;
+mod hash;
 pub mod masks;
 pub mod objects;
 pub mod rectify;

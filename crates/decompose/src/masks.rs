@@ -4,7 +4,7 @@
 //! nearer one.
 
 use crate::grid::Grid;
-use ringaug_geometry::{Box3, PinholeCamera, Pixel, Point3, Vehicle};
+use ringaug_geometry::{Box3, PinholeCamera, Pixel};
 
 /// The image rectangle [u0, u1) × [v0, v1) covered by a box's projection, or `None` when the box
 /// is entirely behind the camera or outside the image.
@@ -62,24 +62,22 @@ pub fn object_masks(
     let (w, h) = (depth.width, depth.height);
     let mut mask = Grid::<u16>::new(w, h);
     let mut best = Grid::<f32>::new(w, h);
-    let vfc = cam.vehicle_from_camera;
     for (k, b) in boxes.iter().enumerate() {
         if seeds[k] == 0 {
             continue;
         }
         let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
-        let box_from_vehicle = b.frame_from_box().inverse();
+        let box_from_camera = b.frame_from_box().inverse() * cam.vehicle_from_camera;
         let (hl, hw, hh) = (b.length / 2.0 + margin_m, b.width / 2.0 + margin_m, b.height / 2.0);
         let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
         for r in v0..v1.min(h) {
-            for c in u0..u1.min(w) {
-                let d = depth.get(c, r);
+            let (u1, row) = (u1.min(w), r * w);
+            for c in u0..u1 {
+                let d = depth.data[row + c];
                 if d <= 0.0 {
                     continue;
                 }
-                let p_cam = cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
-                let p: Point3<Vehicle> = vfc * p_cam;
-                let q = box_from_vehicle * p;
+                let q = box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
                 let inside = q.x().abs() <= hl
                     && q.y().abs() <= hw
                     && q.z() <= hh + margin_m
@@ -87,11 +85,11 @@ pub fn object_masks(
                 if !inside {
                     continue;
                 }
-                let dist = (p - b.center).norm() as f32;
-                let cur = mask.get(c, r);
-                if cur == 0 || dist < best.get(c, r) {
-                    mask.set(c, r, id);
-                    best.set(c, r, dist);
+                // The distance to the box centre is the norm in the box frame.
+                let dist = q.coords.length() as f32;
+                if mask.data[row + c] == 0 || dist < best.data[row + c] {
+                    mask.data[row + c] = id;
+                    best.data[row + c] = dist;
                 }
             }
         }
@@ -112,22 +110,26 @@ pub fn refine_with_colour(
 ) {
     let (w, h) = (mask.width, mask.height);
     let snapshot = mask.clone();
-    let colour = |c: usize, r: usize| image.get_pixel(c as u32, r as u32).0;
+    let rgb = image.as_raw();
+    let colour = |c: usize, r: usize| {
+        let k = 3 * (r * w + c);
+        [rgb[k], rgb[k + 1], rgb[k + 2]]
+    };
     let dist2 =
         |a: [u8; 3], b: [u8; 3]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum::<i32>();
-    let near_edge = |c: usize, r: usize, id: u16| {
-        let inside = snapshot.get(c, r) == id;
-        let (r0, r1) = (r.saturating_sub(band), (r + band).min(h - 1));
-        let (c0, c1) = (c.saturating_sub(band), (c + band).min(w - 1));
-        (r0..=r1).any(|rr| (c0..=c1).any(|cc| (snapshot.get(cc, rr) == id) != inside))
-    };
+    let mut present = vec![false; usize::from(u16::MAX) + 1];
+    for v in &snapshot.data {
+        present[usize::from(*v)] = true;
+    }
     for (k, b) in boxes.iter().enumerate() {
         let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
-        if !snapshot.data.contains(&id) {
+        if !present[usize::from(id)] {
             continue;
         }
         let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
         let (u1, v1) = (u1.min(w), v1.min(h));
+        let near_edge = EdgeBand::new(&snapshot, id, (u0, v0, u1, v1), band);
+        let near_edge = |c: usize, r: usize, _id: u16| near_edge.contains(c, r);
         for r in v0..v1 {
             for c in u0..u1 {
                 let cur = snapshot.get(c, r);
@@ -163,6 +165,41 @@ pub fn refine_with_colour(
                 mask.set(c, r, if best_obj < best_bg { id } else { 0 });
             }
         }
+    }
+}
+
+/// The pixels of a rectangle within `band` px (Chebyshev, clipped to the image) of both a pixel
+/// of the object and a pixel that is not: min and max filters of the object's indicator over
+/// the rectangle grown by the band.
+struct EdgeBand {
+    x0: usize,
+    y0: usize,
+    width: usize,
+    near: Vec<bool>,
+}
+
+impl EdgeBand {
+    fn new(mask: &Grid<u16>, id: u16, rect: (usize, usize, usize, usize), band: usize) -> Self {
+        let (u0, v0, u1, v1) = rect;
+        let (x0, y0) = (u0.saturating_sub(band), v0.saturating_sub(band));
+        let (x1, y1) = ((u1 + band).min(mask.width), (v1 + band).min(mask.height));
+        let (gw, gh) = (x1.saturating_sub(x0), y1.saturating_sub(y0));
+        let mut is_id = Grid::<u8>::new(gw, gh);
+        for r in 0..gh {
+            let row = &mask.data[(y0 + r) * mask.width + x0..][..gw];
+            for (o, v) in is_id.data[r * gw..(r + 1) * gw].iter_mut().zip(row) {
+                *o = u8::from(*v == id);
+            }
+        }
+        let any = crate::grid::morph_square(&is_id, band, |a: u8, b: u8| a | b);
+        let all = crate::grid::morph_square(&is_id, band, |a: u8, b: u8| a & b);
+        let near = any.data.iter().zip(&all.data).map(|(a, b)| *a != 0 && *b == 0).collect();
+        Self { x0, y0, width: gw, near }
+    }
+
+    /// Whether (c, r), inside the rectangle, is in the band.
+    fn contains(&self, c: usize, r: usize) -> bool {
+        self.near[(r - self.y0) * self.width + (c - self.x0)]
     }
 }
 

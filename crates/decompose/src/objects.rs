@@ -10,6 +10,7 @@
 //! |z_anchor − z_i| over the anchor's `n_nb` nearest LiDAR neighbours in 3D.
 
 use crate::grid::{Grid, dilate_mask};
+use crate::hash::IntMap;
 use image::RgbImage;
 use ringaug_geometry::{Box3, BoxFrame, PinholeCamera, Pixel, Point3, Vehicle};
 
@@ -42,7 +43,7 @@ pub struct CameraContribution<'a> {
 /// found through a voxel hash of the object's points.
 struct AnchorScales<'a> {
     points: &'a [(Pixel, f64, Point3<Vehicle>)],
-    voxels: std::collections::HashMap<(i64, i64, i64), Vec<usize>>,
+    voxels: IntMap<(i64, i64, i64), Vec<usize>>,
     voxel_m: f64,
     n_nb: usize,
     memo: Vec<Option<f64>>,
@@ -51,8 +52,7 @@ struct AnchorScales<'a> {
 impl<'a> AnchorScales<'a> {
     fn new(points: &'a [(Pixel, f64, Point3<Vehicle>)], n_nb: usize) -> Self {
         let voxel_m = 0.25;
-        let mut voxels: std::collections::HashMap<(i64, i64, i64), Vec<usize>> =
-            std::collections::HashMap::new();
+        let mut voxels: IntMap<(i64, i64, i64), Vec<usize>> = IntMap::default();
         for (i, (_, _, p)) in points.iter().enumerate() {
             voxels.entry(Self::key(p, voxel_m)).or_default().push(i);
         }
@@ -130,7 +130,7 @@ pub fn build_model(
             .collect();
         let mut scales = AnchorScales::new(&anchors, n_nb);
         // Anchors bucketed by 8-px image cells for the nearest-anchor search.
-        let mut buckets: std::collections::HashMap<(i64, i64), Vec<usize>> = std::collections::HashMap::new();
+        let mut buckets: IntMap<(i64, i64), Vec<usize>> = IntMap::default();
         for (i, (px, _, _)) in anchors.iter().enumerate() {
             buckets.entry(((px.u / 8.0) as i64, (px.v / 8.0) as i64)).or_default().push(i);
         }
@@ -163,56 +163,53 @@ pub fn build_model(
             None
         };
         // Outliers: masked pixels whose point leaves the box, dilated within the mask. The
-        // outlier grid covers only the object's rectangle.
+        // outlier grid covers only the object's rectangle; each masked pixel's point in the box
+        // frame is kept for the second pass.
+        let box_from_camera = box_from_vehicle * vfc;
         let (x0, y0, x1, y1) = cc.rect;
         let (rw, rh) = (x1 - x0, y1 - y0);
         let mut outlier = Grid::<u8>::new(rw, rh);
+        let mut masked: Vec<(usize, usize, f64, Point3<BoxFrame>)> = Vec::new();
         let mut any = false;
         for r in y0..y1 {
+            let (mask_row, depth_row) =
+                (&cc.mask.data[r * cc.mask.width..][..x1], &cc.depth.data[r * cc.depth.width..][..x1]);
             for c in x0..x1 {
-                if cc.mask.get(c, r) != id {
+                let d = f64::from(depth_row[c]);
+                if mask_row[c] != id || d <= 0.0 {
+                    // Not this object, or unknown depth: no point for this pixel.
                     continue;
                 }
-                let d = f64::from(cc.depth.get(c, r));
-                if d <= 0.0 {
-                    continue;
-                }
-                let p = vfc * cc.cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), d);
-                if !inside(&(box_from_vehicle * p)) {
+                let q = box_from_camera * cc.cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), d);
+                if !inside(&q) {
                     outlier.set(c - x0, r - y0, 1);
                     any = true;
                 }
+                masked.push((c, r, d, q));
             }
         }
         if any && outlier_dilation_px > 0 {
             outlier = dilate_mask(&outlier, outlier_dilation_px);
         }
-        for r in y0..y1 {
-            for c in x0..x1 {
-                if cc.mask.get(c, r) != id {
-                    continue;
-                }
+        let rgb = cc.image.as_raw();
+        let width = cc.image.width() as usize;
+        for (c, r, z, mut q) in masked {
+            if any && outlier.get(c - x0, r - y0) != 0 {
                 let px = Pixel::new(c as f64 + 0.5, r as f64 + 0.5);
-                let mut z = f64::from(cc.depth.get(c, r));
-                if z <= 0.0 {
-                    // Unknown depth: no point for this pixel.
-                    continue;
+                let nearest = nearest_anchor(px).map(|i| (anchors[i].1, scales.scale(i)));
+                if let Some((z_anchor, s_anchor)) = nearest {
+                    let z = (2.0 / (1.0 + (-z).exp()) - 1.0) * s_anchor + z_anchor;
+                    model.rectified_pixels += 1;
+                    q = box_from_camera * cc.cam.unproject(px, z);
                 }
-                if outlier.get(c - x0, r - y0) != 0 {
-                    let nearest = nearest_anchor(px).map(|i| (anchors[i].1, scales.scale(i)));
-                    if let Some((z_anchor, s_anchor)) = nearest {
-                        z = (2.0 / (1.0 + (-z).exp()) - 1.0) * s_anchor + z_anchor;
-                        model.rectified_pixels += 1;
-                    }
-                }
-                let q = box_from_vehicle * (vfc * cc.cam.unproject(px, z));
-                // Points still far outside the box are noise, not object.
-                if q.x().abs() > hl * 1.1 || q.y().abs() > hw * 1.1 || q.z().abs() > hh * 1.1 {
-                    continue;
-                }
-                model.points.push([q.x() as f32, q.y() as f32, q.z() as f32]);
-                model.colours.push(cc.image.get_pixel(c as u32, r as u32).0);
             }
+            // Points still far outside the box are noise, not object.
+            if q.x().abs() > hl * 1.1 || q.y().abs() > hw * 1.1 || q.z().abs() > hh * 1.1 {
+                continue;
+            }
+            model.points.push([q.x() as f32, q.y() as f32, q.z() as f32]);
+            let k = 3 * (r * width + c);
+            model.colours.push([rgb[k], rgb[k + 1], rgb[k + 2]]);
         }
     }
     model

@@ -34,6 +34,38 @@ pub struct RectifyMap {
     /// The source model the map was made for (at the resolution it samples).
     pub source: WaymoCameraModel,
     coords: Vec<(f32, f32)>,
+    /// The bilinear taps of every target pixel in an image of the source model's size.
+    taps: Vec<Taps>,
+}
+
+/// Bilinear taps: the byte offset of the top-left source pixel, the offsets to its right and
+/// lower neighbours (0 where clamped at the border), and the fractions in 1/256.
+#[derive(Clone, Copy, Debug)]
+struct Taps {
+    base: u32,
+    right: u32,
+    down: u32,
+    fx: u16,
+    fy: u16,
+}
+
+impl Taps {
+    /// No source pixel (the ray leaves the model): the target pixel stays black.
+    const NONE: Self = Self { base: u32::MAX, right: 0, down: 0, fx: 0, fy: 0 };
+
+    /// The taps of source coordinates (u, v) (pixel centres at i + 0.5) in a `sw × sh` RGB image.
+    fn new(u: f32, v: f32, sw: u32, sh: u32) -> Self {
+        if !(u.is_finite() && v.is_finite()) || sw == 0 || sh == 0 {
+            return Self::NONE;
+        }
+        let (x, y) = (f64::from(u) - 0.5, f64::from(v) - 0.5);
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (((x - x0) * 256.0).round() as u16, ((y - y0) * 256.0).round() as u16);
+        let clamp = |a: f64, n: u32| a.clamp(0.0, f64::from(n - 1)) as u32;
+        let (xa, xb) = (clamp(x0, sw), clamp(x0 + 1.0, sw));
+        let (ya, yb) = (clamp(y0, sh), clamp(y0 + 1.0, sh));
+        Self { base: (ya * sw + xa) * 3, right: (xb - xa) * 3, down: (yb - ya) * sw * 3, fx, fy }
+    }
 }
 
 impl RectifyMap {
@@ -52,7 +84,8 @@ impl RectifyMap {
                 });
             }
         }
-        Self { target: *target, source: *source, coords }
+        let taps = coords.iter().map(|&(u, v)| Taps::new(u, v, source.width_px, source.height_px)).collect();
+        Self { target: *target, source: *source, coords, taps }
     }
 
     /// Resample a label image (nearest neighbour, no blending of ids) given at `scale` times the
@@ -74,38 +107,39 @@ impl RectifyMap {
             .collect()
     }
 
-    /// Resample `src` (which must have the source model's size) into the target camera.
+    /// Resample `src` (which must have the source model's size) into the target camera:
+    /// bilinear, in fixed point (fractions of 1/256).
     pub fn apply(&self, src: &RgbImage) -> RgbImage {
         let (w, h) = (self.target.width_px, self.target.height_px);
-        let mut out = RgbImage::new(w, h);
-        let (sw, sh) = (src.width() as i64, src.height() as i64);
+        if src.dimensions() != (self.source.width_px, self.source.height_px) {
+            return self.with_source(src.width(), src.height()).apply(src);
+        }
         let raw = src.as_raw();
-        for (i, px) in out.pixels_mut().enumerate() {
-            let (u, v) = self.coords[i];
-            if !u.is_finite() {
+        let mut out = vec![0u8; (w * h * 3) as usize];
+        for (px, t) in out.chunks_exact_mut(3).zip(&self.taps) {
+            if t.base == u32::MAX {
                 continue;
             }
-            // Pixel centres are at i + 0.5.
-            let (x, y) = (f64::from(u) - 0.5, f64::from(v) - 0.5);
-            let (x0, y0) = (x.floor() as i64, y.floor() as i64);
-            let (fx, fy) = (x - x0 as f64, y - y0 as f64);
-            let mut acc = [0.0f64; 3];
-            for (dx, dy, wgt) in [
-                (0, 0, (1.0 - fx) * (1.0 - fy)),
-                (1, 0, fx * (1.0 - fy)),
-                (0, 1, (1.0 - fx) * fy),
-                (1, 1, fx * fy),
-            ] {
-                let xx = (x0 + dx).clamp(0, sw - 1);
-                let yy = (y0 + dy).clamp(0, sh - 1);
-                let k = ((yy * sw + xx) * 3) as usize;
-                for ch in 0..3 {
-                    acc[ch] += wgt * f64::from(raw[k + ch]);
-                }
+            let (k00, fx, fy) = (t.base as usize, u32::from(t.fx), u32::from(t.fy));
+            let (k10, k01) = (k00 + t.right as usize, k00 + t.down as usize);
+            let k11 = k01 + t.right as usize;
+            let weights = [(256 - fx) * (256 - fy), fx * (256 - fy), (256 - fx) * fy, fx * fy];
+            for ch in 0..3 {
+                let acc = weights[0] * u32::from(raw[k00 + ch])
+                    + weights[1] * u32::from(raw[k10 + ch])
+                    + weights[2] * u32::from(raw[k01 + ch])
+                    + weights[3] * u32::from(raw[k11 + ch]);
+                px[ch] = ((acc + (1 << 15)) >> 16) as u8;
             }
-            px.0 = acc.map(|a| (a + 0.5).clamp(0.0, 255.0) as u8);
         }
-        out
+        RgbImage::from_raw(w, h, out).unwrap_or_else(|| RgbImage::new(w, h))
+    }
+
+    /// This map's coordinates with taps for a source image of another size (clamped at its
+    /// borders, as the model's size would be).
+    fn with_source(&self, sw: u32, sh: u32) -> Self {
+        let taps = self.coords.iter().map(|&(u, v)| Taps::new(u, v, sw, sh)).collect();
+        Self { target: self.target, source: self.source, coords: self.coords.clone(), taps }
     }
 }
 
