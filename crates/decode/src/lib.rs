@@ -26,7 +26,9 @@ mod summary;
 pub mod tfrecord;
 
 pub use frame::{CameraView, FrameError, Label2d, Label3d, RingFrame};
-pub use lidar::{LidarCalibration, LidarError, LidarPoint, point_cloud, point_cloud_without_projections};
+pub use lidar::{
+    LidarCalibration, LidarError, LidarPoint, point_cloud, point_cloud_without_projections, point_positions,
+};
 pub use names::{CameraName, LaserName, ObjectClass};
 pub use reader::{DecodeError, FrameReader};
 pub use summary::{CameraSummary, FrameSummary};

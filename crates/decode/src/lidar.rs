@@ -250,9 +250,10 @@ pub(crate) fn scans(lasers: Vec<proto::Laser>) -> Result<BTreeMap<LaserName, Lid
     Ok(out)
 }
 
-/// Vehicle pose of a TOP pixel from the pose image: R = Rz(yaw)·Ry(pitch)·Rx(roll).
-fn pixel_pose(pose: &Matrix<f32>, row: usize, col: usize) -> Rigid3<Global, Vehicle> {
-    let v = |c| f64::from(pose.at(row, col, c));
+/// Vehicle pose of a TOP pixel from its pose-image values (roll, pitch, yaw, x, y, z):
+/// R = Rz(yaw)·Ry(pitch)·Rx(roll).
+fn pixel_pose(values: &[f32; 6]) -> Rigid3<Global, Vehicle> {
+    let v = |c: usize| f64::from(values[c]);
     let rotation = DMat3::from_rotation_z(v(2)) * DMat3::from_rotation_y(v(1)) * DMat3::from_rotation_x(v(0));
     Rigid3::from_parts(rotation, DVec3::new(v(3), v(4), v(5)))
 }
@@ -272,26 +273,81 @@ pub fn decode_return(
     return_index: u8,
     out: &mut Vec<LidarPoint>,
 ) -> Result<(), LidarError> {
-    decode_return_with(
-        calibration,
-        range_image,
-        pose_image,
-        frame_vehicle_from_global,
-        return_index,
-        true,
-        out,
-    )
+    let src = ReturnSource { calibration, range_image, pose_image, frame_vehicle_from_global, return_index };
+    decode_return_with(&src, true, out, lidar_point)
 }
 
-fn decode_return_with(
-    calibration: &LidarCalibration,
-    range_image: &proto::RangeImage,
-    pose_image: Option<&Matrix<f32>>,
-    frame_vehicle_from_global: &Rigid3<Vehicle, Global>,
+/// What one return is decoded from.
+struct ReturnSource<'a> {
+    calibration: &'a LidarCalibration,
+    range_image: &'a proto::RangeImage,
+    pose_image: Option<&'a Matrix<f32>>,
+    frame_vehicle_from_global: &'a Rigid3<Vehicle, Global>,
     return_index: u8,
+}
+
+/// One decoded range-image pixel, handed to the function that makes the output item.
+struct Decoded<'a> {
+    row: usize,
+    col: usize,
+    position: Point3<Vehicle>,
+    range_image: &'a Matrix<f32>,
+    projections: Option<&'a Matrix<i32>>,
+    laser: LaserName,
+    return_index: u8,
+}
+
+fn lidar_point(d: &Decoded<'_>) -> LidarPoint {
+    let (ri, row, col) = (d.range_image, d.row, d.col);
+    LidarPoint {
+        position: d.position,
+        range: ri.at(row, col, 0),
+        intensity: ri.at(row, col, 1),
+        elongation: ri.at(row, col, 2),
+        in_no_label_zone: ri.at(row, col, 3) == 1.0,
+        laser: d.laser,
+        return_index: d.return_index,
+        row: row as u16,
+        col: col as u16,
+        camera_projections: [projection(d.projections, row, col, 0), projection(d.projections, row, col, 1)],
+    }
+}
+
+/// Vehicle-frame positions of the pose image's pixels, cached per column: Waymo's TOP pose image
+/// holds one pose per firing, so the rows of a column almost always share it (each pixel is
+/// still checked against the cached values).
+struct PoseCache<'a> {
+    pose: &'a Matrix<f32>,
+    frame_vehicle_from_global: Rigid3<Vehicle, Global>,
+    columns: Vec<Option<([f32; 6], Rigid3<Vehicle, Vehicle>)>>,
+}
+
+impl<'a> PoseCache<'a> {
+    fn new(pose: &'a Matrix<f32>, frame_vehicle_from_global: Rigid3<Vehicle, Global>, width: usize) -> Self {
+        Self { pose, frame_vehicle_from_global, columns: vec![None; width] }
+    }
+
+    /// The frame's vehicle frame from the vehicle frame when pixel (row, col) was measured.
+    fn at(&mut self, row: usize, col: usize) -> Rigid3<Vehicle, Vehicle> {
+        let values: [f32; 6] = std::array::from_fn(|c| self.pose.at(row, col, c));
+        match &self.columns[col] {
+            Some((v, t)) if *v == values => *t,
+            _ => {
+                let t = self.frame_vehicle_from_global * pixel_pose(&values);
+                self.columns[col] = Some((values, t));
+                t
+            }
+        }
+    }
+}
+
+fn decode_return_with<T>(
+    src: &ReturnSource<'_>,
     with_projections: bool,
-    out: &mut Vec<LidarPoint>,
+    out: &mut Vec<T>,
+    make: impl Fn(&Decoded<'_>) -> T,
 ) -> Result<(), LidarError> {
+    let (calibration, range_image, return_index) = (src.calibration, src.range_image, src.return_index);
     let err =
         |message: String| LidarError { laser: calibration.name, return_number: return_index + 1, message };
     let ri = match (&range_image.range_image_compressed, &range_image.range_image) {
@@ -314,44 +370,41 @@ fn decode_return_with(
     {
         return Err(err(format!("camera projection {:?} does not match range image {h}x{w}", cp.dims)));
     }
-    if let Some(p) = pose_image
+    if let Some(p) = src.pose_image
         && (p.dims[0], p.dims[1]) != (h, w)
     {
         return Err(err(format!("pose image {:?} does not match range image {h}x{w}", p.dims)));
     }
+    let valid = |range: f32| range > 0.0 && range.is_finite();
+    out.reserve(ri.data.iter().step_by(4).filter(|r| valid(**r)).count());
     let inclinations = calibration.row_inclinations(h).map_err(err)?;
     let azimuths = calibration.column_azimuths(w);
     let az_trig: Vec<(f64, f64)> = azimuths.iter().map(|a| a.sin_cos()).collect();
     let vehicle_from_sensor = calibration.vehicle_from_sensor;
+    let mut poses = src.pose_image.map(|p| PoseCache::new(p, *src.frame_vehicle_from_global, w));
     for (row, incl) in inclinations.iter().enumerate() {
         let (sin_i, cos_i) = incl.sin_cos();
         for (col, (sin_a, cos_a)) in az_trig.iter().enumerate() {
             let range = ri.at(row, col, 0);
-            if range <= 0.0 || !range.is_finite() {
+            if !valid(range) {
                 continue;
             }
             let r = f64::from(range);
             let p_sensor = Point3::<LidarSensor>::new(r * cos_i * cos_a, r * cos_i * sin_a, r * sin_i);
             let p_vehicle = vehicle_from_sensor * p_sensor;
-            let position = match pose_image {
-                Some(pose) => *frame_vehicle_from_global * (pixel_pose(pose, row, col) * p_vehicle),
+            let position = match &mut poses {
+                Some(cache) => cache.at(row, col) * p_vehicle,
                 None => p_vehicle,
             };
-            out.push(LidarPoint {
+            out.push(make(&Decoded {
+                row,
+                col,
                 position,
-                range,
-                intensity: ri.at(row, col, 1),
-                elongation: ri.at(row, col, 2),
-                in_no_label_zone: ri.at(row, col, 3) == 1.0,
+                range_image: &ri,
+                projections: cp.as_ref(),
                 laser: calibration.name,
                 return_index,
-                row: row as u16,
-                col: col as u16,
-                camera_projections: [
-                    projection(cp.as_ref(), row, col, 0),
-                    projection(cp.as_ref(), row, col, 1),
-                ],
-            });
+            }));
         }
     }
     Ok(())
@@ -359,16 +412,26 @@ fn decode_return_with(
 
 /// All points of a frame: every LiDAR (TOP first), both returns, row-major within each.
 pub fn point_cloud(frame: &crate::RingFrame) -> Result<Vec<LidarPoint>, LidarError> {
-    decode_points(frame, true)
+    decode_points(frame, true, lidar_point)
 }
 
 /// The same points as [`point_cloud`] without their camera-projection channels (which are then
 /// not inflated): the fast path for stages that need positions only.
 pub fn point_cloud_without_projections(frame: &crate::RingFrame) -> Result<Vec<LidarPoint>, LidarError> {
-    decode_points(frame, false)
+    decode_points(frame, false, lidar_point)
 }
 
-fn decode_points(frame: &crate::RingFrame, with_projections: bool) -> Result<Vec<LidarPoint>, LidarError> {
+/// Only the vehicle-frame positions of [`point_cloud`]'s points, in the same order (24 bytes a
+/// point instead of a whole [`LidarPoint`]).
+pub fn point_positions(frame: &crate::RingFrame) -> Result<Vec<Point3<Vehicle>>, LidarError> {
+    decode_points(frame, false, |d| d.position)
+}
+
+fn decode_points<T>(
+    frame: &crate::RingFrame,
+    with_projections: bool,
+    make: impl Fn(&Decoded<'_>) -> T + Copy,
+) -> Result<Vec<T>, LidarError> {
     let mut out = Vec::new();
     let vehicle_from_global = frame.global_from_vehicle.inverse();
     for (name, scan) in &frame.lidar_scans {
@@ -385,16 +448,15 @@ fn decode_points(frame: &crate::RingFrame, with_projections: bool) -> Result<Vec
             None => None,
         };
         for (i, ri) in scan.returns.iter().enumerate() {
-            if let Some(ri) = ri {
-                decode_return_with(
+            if let Some(range_image) = ri {
+                let src = ReturnSource {
                     calibration,
-                    ri,
-                    pose_image.as_ref(),
-                    &vehicle_from_global,
-                    i as u8,
-                    with_projections,
-                    &mut out,
-                )?;
+                    range_image,
+                    pose_image: pose_image.as_ref(),
+                    frame_vehicle_from_global: &vehicle_from_global,
+                    return_index: i as u8,
+                };
+                decode_return_with(&src, with_projections, &mut out, make)?;
             }
         }
     }

@@ -2,7 +2,7 @@
 
 use crate::config::BuildConfig;
 use crate::db::{Blob, DbError, Manifest, PackWriter, SegmentEntry, npy, write_json};
-use crate::depth::{CompletionParams, complete, ground_depth, sparse_depth};
+use crate::depth::{CompletionParams, PointColumns, complete, ground_depth, sparse_depth};
 use crate::empty::{empty_depth, inpaint};
 use crate::grid::{Grid, dilate_mask};
 use crate::masks::{object_masks, projected_areas};
@@ -12,7 +12,7 @@ use image::RgbImage;
 use rayon::prelude::*;
 use ringaug_decode::encode::{EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray16};
 use ringaug_decode::{
-    CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_cloud_without_projections,
+    CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_positions,
 };
 use ringaug_freespace::{FreespaceConfig, GroundConfig, GroundPlane, fit_ground};
 use ringaug_geometry::{Box3, PinholeCamera, Point3, Vehicle};
@@ -405,11 +405,7 @@ pub fn process_frame(
     maps: &MapCache,
 ) -> Result<FrameProducts, String> {
     let cfg = &stages.build;
-    let points: Vec<Point3<Vehicle>> = point_cloud_without_projections(frame)
-        .map_err(|e| e.to_string())?
-        .into_iter()
-        .map(|p| p.position)
-        .collect();
+    let points: Vec<Point3<Vehicle>> = point_positions(frame).map_err(|e| e.to_string())?;
     let labels: Vec<(usize, Box3)> = frame
         .labels
         .iter()
@@ -423,6 +419,7 @@ pub fn process_frame(
     // LiDAR points inside each movable box (the masks' seeds and the anchors of eq. 1–2).
     let in_box = points_in_boxes(&points, &boxes);
     let seeds: Vec<usize> = in_box.iter().map(Vec::len).collect();
+    let columns = PointColumns::from_points(&points);
     let params = CompletionParams {
         max_depth_m: cfg.max_depth_m as f32,
         dilation_radius_px: cfg.dilation_radius_px as i32,
@@ -442,7 +439,7 @@ pub fn process_frame(
             let ground_d = ground_depth(&target, &ground, params.max_depth_m);
             let depth = match &cfg.import.depth {
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
-                None => complete(&sparse_depth(&points, &target), &image, Some(&ground_d), &params),
+                None => complete(&sparse_depth(&columns, &target), &image, Some(&ground_d), &params),
             };
             let mask = match &cfg.import.masks {
                 Some(dir) => {

@@ -20,25 +20,74 @@ use crate::grid::{Grid, dilate_diamond, dilate_square, masked_median};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{PinholeCamera, Pixel, Point3, Vehicle};
 
-/// Sparse depth: the nearest LiDAR return per pixel (0 where none).
-pub fn sparse_depth(points: &[Point3<Vehicle>], cam: &PinholeCamera) -> Grid<f32> {
+/// LiDAR positions (vehicle frame, m) as f32 columns: the layout the per-camera projection
+/// streams through (12 bytes a point; f32 keeps ~10 µm at 100 m).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PointColumns {
+    /// x (m).
+    pub x: Vec<f32>,
+    /// y (m).
+    pub y: Vec<f32>,
+    /// z (m).
+    pub z: Vec<f32>,
+}
+
+impl PointColumns {
+    /// The columns of `points`.
+    pub fn from_points(points: &[Point3<Vehicle>]) -> Self {
+        Self {
+            x: points.iter().map(|p| p.x() as f32).collect(),
+            y: points.iter().map(|p| p.y() as f32).collect(),
+            z: points.iter().map(|p| p.z() as f32).collect(),
+        }
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
+
+/// Sparse depth: the nearest LiDAR return per pixel (0 where none), for returns at least 0.5 m
+/// in front of the camera.
+pub fn sparse_depth(points: &PointColumns, cam: &PinholeCamera) -> Grid<f32> {
+    const CHUNK: usize = 1024;
     let (w, h) = (cam.width_px as usize, cam.height_px as usize);
     let mut g = Grid::new(w, h);
-    let camera_from_vehicle = cam.camera_from_vehicle();
-    for p in points {
-        let q = camera_from_vehicle * *p;
-        if q.z() < 0.5 {
-            continue;
+    let t = cam.camera_from_vehicle();
+    let (m, o) = (t.rotation(), t.translation());
+    let row = |k: usize| [m.row(k).x as f32, m.row(k).y as f32, m.row(k).z as f32, o[k] as f32];
+    let (rx, ry, rz) = (row(0), row(1), row(2));
+    let i = &cam.intrinsics;
+    let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
+    let (wf, hf) = (w as f32, h as f32);
+    // Per chunk: a vectorisable pass to pixel and depth, then the scalar nearest-per-pixel merge.
+    let (mut cell, mut depth) = ([u32::MAX; CHUNK], [0f32; CHUNK]);
+    let n = points.len();
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let (xs, ys, zs) = (&points.x[start..end], &points.y[start..end], &points.z[start..end]);
+        for (k, ((x, y), z)) in xs.iter().zip(ys).zip(zs).enumerate() {
+            let qx = rx[0] * x + rx[1] * y + rx[2] * z + rx[3];
+            let qy = ry[0] * x + ry[1] * y + ry[2] * z + ry[3];
+            let qz = rz[0] * x + rz[1] * y + rz[2] * z + rz[3];
+            let (u, v) = (fx * qx / qz + cx, fy * qy / qz + cy);
+            let inside = qz >= 0.5 && u >= 0.0 && v >= 0.0 && u < wf && v < hf;
+            cell[k] = if inside { v as u32 * w as u32 + u as u32 } else { u32::MAX };
+            depth[k] = qz;
         }
-        let Some(px) = cam.project_camera_point(q) else { continue };
-        if !cam.contains(px) {
-            continue;
-        }
-        let (c, r) = (px.u as usize, px.v as usize);
-        let d = q.z() as f32;
-        let cur = g.get(c, r);
-        if cur == 0.0 || d < cur {
-            g.set(c, r, d);
+        for (c, d) in cell[..end - start].iter().zip(&depth) {
+            if *c != u32::MAX {
+                let cur = &mut g.data[*c as usize];
+                if *cur == 0.0 || *d < *cur {
+                    *cur = *d;
+                }
+            }
         }
     }
     g

@@ -69,25 +69,32 @@ impl<'a> AnchorScales<'a> {
         }
         let (_, z, p) = self.points[i];
         let (kx, ky, kz) = Self::key(&p, self.voxel_m);
+        // (squared distance, z) of the points in the cube of `reach` voxels around p, grown one
+        // shell at a time until it holds enough neighbours (or covers 2 m).
         let mut found: Vec<(f64, f64)> = Vec::new();
-        // Grow the searched cube until it holds enough neighbours (or covers 2 m).
-        for reach in 1..=8i64 {
-            found.clear();
+        for reach in 0..=8i64 {
             for dx in -reach..=reach {
                 for dy in -reach..=reach {
-                    for dz in -reach..=reach {
+                    let on_shell = dx.abs() == reach || dy.abs() == reach;
+                    let dzs: &[i64] = if on_shell { &[] } else { &[-reach, reach] };
+                    let mut visit = |dz: i64| {
                         if let Some(ids) = self.voxels.get(&(kx + dx, ky + dy, kz + dz)) {
                             for &j in ids {
                                 if j != i {
                                     let (_, zj, q) = self.points[j];
-                                    found.push(((q - p).norm(), zj));
+                                    found.push(((q - p).norm_squared(), zj));
                                 }
                             }
                         }
+                    };
+                    if on_shell {
+                        (-reach..=reach).for_each(&mut visit);
+                    } else {
+                        dzs.iter().copied().for_each(&mut visit);
                     }
                 }
             }
-            if found.len() >= self.n_nb {
+            if reach >= 1 && found.len() >= self.n_nb {
                 break;
             }
         }

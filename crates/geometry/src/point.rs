@@ -73,6 +73,10 @@ impl<F: Frame> Vector3<F> {
     pub fn norm(&self) -> f64 {
         self.coords.length()
     }
+    /// Squared Euclidean length (no square root: for comparisons).
+    pub fn norm_squared(&self) -> f64 {
+        self.coords.length_squared()
+    }
     /// Dot product.
     pub fn dot(&self, other: Self) -> f64 {
         self.coords.dot(other.coords)
