@@ -3,7 +3,7 @@
 //! `<segment>_<timestamp>_freespace_states.png`).
 
 use anyhow::Context as _;
-use ringaug_decode::{ReaderOptions, RingFrame, point_cloud};
+use ringaug_decode::{PointColumns, ReaderOptions, RingFrame, point_positions};
 use ringaug_freespace::{
     BuilderCache, CellState, FreespaceConfig, GroundConfig, fit_ground, movable_boxes, render_png_bytes,
 };
@@ -44,7 +44,8 @@ fn one_frame(
     ground_cfg: &GroundConfig,
 ) -> anyhow::Result<String> {
     let stem = format!("{}_{}", frame.segment, frame.timestamp_micros);
-    let points = point_cloud(frame).with_context(|| format!("LiDAR of {stem}"))?;
+    let points =
+        PointColumns::from_positions(&point_positions(frame).with_context(|| format!("LiDAR of {stem}"))?);
     let labels: Vec<_> = frame.labels.iter().map(|l| l.box3).collect();
     let ground = fit_ground(&points, &labels, ground_cfg);
     let rig = cameras(frame);

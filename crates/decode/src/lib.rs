@@ -27,7 +27,8 @@ pub mod tfrecord;
 
 pub use frame::{CameraView, FrameError, Label2d, Label3d, RingFrame};
 pub use lidar::{
-    LidarCalibration, LidarError, LidarPoint, point_cloud, point_cloud_without_projections, point_positions,
+    LidarCalibration, LidarError, LidarPoint, PointColumns, point_cloud, point_cloud_without_projections,
+    point_positions,
 };
 pub use names::{CameraName, LaserName, ObjectClass};
 pub use reader::{DecodeError, FrameReader};

@@ -192,6 +192,55 @@ pub struct LidarPoint {
     pub camera_projections: [Option<CameraProjection>; 2],
 }
 
+/// Point positions (vehicle frame, m) as f32 columns: the compact layout that per-point passes
+/// over a whole frame stream through (12 bytes a point; f32 keeps ~10 µm at 100 m).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct PointColumns {
+    /// x (m).
+    pub x: Vec<f32>,
+    /// y (m).
+    pub y: Vec<f32>,
+    /// z (m).
+    pub z: Vec<f32>,
+}
+
+impl PointColumns {
+    /// The columns of `positions`.
+    pub fn from_positions(positions: &[Point3<Vehicle>]) -> Self {
+        Self {
+            x: positions.iter().map(|p| p.x() as f32).collect(),
+            y: positions.iter().map(|p| p.y() as f32).collect(),
+            z: positions.iter().map(|p| p.z() as f32).collect(),
+        }
+    }
+
+    /// The columns of the points' positions.
+    pub fn from_points(points: &[LidarPoint]) -> Self {
+        Self {
+            x: points.iter().map(|p| p.position.x() as f32).collect(),
+            y: points.iter().map(|p| p.position.y() as f32).collect(),
+            z: points.iter().map(|p| p.position.z() as f32).collect(),
+        }
+    }
+
+    /// Number of points.
+    #[inline]
+    pub fn len(&self) -> usize {
+        self.x.len().min(self.y.len()).min(self.z.len())
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Point `i` (f64).
+    #[inline]
+    pub fn position(&self, i: usize) -> Point3<Vehicle> {
+        Point3::new(f64::from(self.x[i]), f64::from(self.y[i]), f64::from(self.z[i]))
+    }
+}
+
 /// Why a LiDAR could not be decoded.
 #[derive(Debug, thiserror::Error)]
 #[error("LiDAR {laser} return {return_number}: {message}")]
@@ -319,8 +368,11 @@ fn lidar_point(d: &Decoded<'_>) -> LidarPoint {
 struct PoseCache<'a> {
     pose: &'a Matrix<f32>,
     frame_vehicle_from_global: Rigid3<Vehicle, Global>,
-    columns: Vec<Option<([f32; 6], Rigid3<Vehicle, Vehicle>)>>,
+    columns: Vec<Option<CachedPose>>,
 }
+
+/// A pixel's pose-image values and the transform they give.
+type CachedPose = ([f32; 6], Rigid3<Vehicle, Vehicle>);
 
 impl<'a> PoseCache<'a> {
     fn new(pose: &'a Matrix<f32>, frame_vehicle_from_global: Rigid3<Vehicle, Global>, width: usize) -> Self {

@@ -2,7 +2,7 @@
 
 use crate::config::BuildConfig;
 use crate::db::{Blob, DbError, Manifest, PackWriter, SegmentEntry, npy, write_json};
-use crate::depth::{CompletionParams, PointColumns, complete, ground_depth, sparse_depth};
+use crate::depth::{CompletionParams, complete, ground_depth, sparse_depth};
 use crate::empty::{empty_depth, inpaint};
 use crate::grid::{Grid, dilate_mask};
 use crate::masks::{object_masks, projected_areas};
@@ -12,7 +12,7 @@ use image::RgbImage;
 use rayon::prelude::*;
 use ringaug_decode::encode::{EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray16};
 use ringaug_decode::{
-    CameraName, FrameReader, ObjectClass, ReaderOptions, RingFrame, point_positions,
+    CameraName, FrameReader, ObjectClass, PointColumns, ReaderOptions, RingFrame, point_positions,
 };
 use ringaug_freespace::{FreespaceConfig, GroundConfig, GroundPlane, fit_ground};
 use ringaug_geometry::{Box3, PinholeCamera, Point3, Vehicle};
@@ -334,7 +334,8 @@ fn points_in_boxes(points: &[Point3<Vehicle>], boxes: &[Box3]) -> Vec<Vec<Point3
     const CELL_M: f64 = 2.0;
     const MAX_CELLS: f64 = 1.0e6;
     let reach = |b: &Box3| b.length.hypot(b.width) / 2.0 + 0.1;
-    let finite: Vec<&Box3> = boxes.iter().filter(|b| b.center.coords.is_finite() && reach(b).is_finite()).collect();
+    let finite: Vec<&Box3> =
+        boxes.iter().filter(|b| b.center.coords.is_finite() && reach(b).is_finite()).collect();
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for b in &finite {
         let r = reach(b);
@@ -419,7 +420,7 @@ pub fn process_frame(
     // LiDAR points inside each movable box (the masks' seeds and the anchors of eq. 1–2).
     let in_box = points_in_boxes(&points, &boxes);
     let seeds: Vec<usize> = in_box.iter().map(Vec::len).collect();
-    let columns = PointColumns::from_points(&points);
+    let columns = PointColumns::from_positions(&points);
     let params = CompletionParams {
         max_depth_m: cfg.max_depth_m as f32,
         dilation_radius_px: cfg.dilation_radius_px as i32,
@@ -547,7 +548,7 @@ pub fn process_frame(
         let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
         let builder =
             maps.freespace(&stages.freespace, &cameras, &ground).map_err(|e| format!("freespace: {e}"))?;
-        Some(builder.build(&points, &ground, &boxes).to_png_bytes().map_err(|e| format!("freespace: {e}"))?)
+        Some(builder.build(&columns, &ground, &boxes).to_png_bytes().map_err(|e| format!("freespace: {e}"))?)
     };
     Ok(FrameProducts { cameras, ground, objects, rejected, freespace_png })
 }

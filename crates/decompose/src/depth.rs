@@ -17,41 +17,9 @@
 //! Depth is the OpenCV z (along the optical axis), in metres; 0 means unknown.
 
 use crate::grid::{Grid, dilate_diamond, dilate_square, masked_median};
+use ringaug_decode::PointColumns;
 use ringaug_freespace::GroundPlane;
-use ringaug_geometry::{PinholeCamera, Pixel, Point3, Vehicle};
-
-/// LiDAR positions (vehicle frame, m) as f32 columns: the layout the per-camera projection
-/// streams through (12 bytes a point; f32 keeps ~10 µm at 100 m).
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct PointColumns {
-    /// x (m).
-    pub x: Vec<f32>,
-    /// y (m).
-    pub y: Vec<f32>,
-    /// z (m).
-    pub z: Vec<f32>,
-}
-
-impl PointColumns {
-    /// The columns of `points`.
-    pub fn from_points(points: &[Point3<Vehicle>]) -> Self {
-        Self {
-            x: points.iter().map(|p| p.x() as f32).collect(),
-            y: points.iter().map(|p| p.y() as f32).collect(),
-            z: points.iter().map(|p| p.z() as f32).collect(),
-        }
-    }
-
-    /// Number of points.
-    pub fn len(&self) -> usize {
-        self.x.len()
-    }
-
-    /// Whether there are no points.
-    pub fn is_empty(&self) -> bool {
-        self.x.is_empty()
-    }
-}
+use ringaug_geometry::{PinholeCamera, Pixel};
 
 /// Sparse depth: the nearest LiDAR return per pixel (0 where none), for returns at least 0.5 m
 /// in front of the camera.
@@ -398,11 +366,16 @@ mod tests {
             x >> 33
         };
         for (w, h) in [(61, 47), (1, 30), (30, 1), (7, 7)] {
-            let data =
-                (0..w * h).map(|_| if next() % 4 == 0 { 1.0 + (next() % 400) as f32 * 0.1 } else { 0.0 }).collect();
+            let data = (0..w * h)
+                .map(|_| if next() % 4 == 0 { 1.0 + (next() % 400) as f32 * 0.1 } else { 0.0 })
+                .collect();
             let sparse = Grid { width: w, height: h, data };
             for (rh, rv) in [(3, 6), (1, 1), (0, 2), (4, 0)] {
-                assert_eq!(remove_see_through(&sparse, rh, rv), naive_see_through(&sparse, rh, rv), "{w}×{h}");
+                assert_eq!(
+                    remove_see_through(&sparse, rh, rv),
+                    naive_see_through(&sparse, rh, rv),
+                    "{w}×{h}"
+                );
             }
         }
     }

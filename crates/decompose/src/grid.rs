@@ -258,14 +258,23 @@ mod tests {
         for (w, h, seed) in [(37, 23, 1), (5, 40, 2), (1, 9, 3), (64, 2, 4)] {
             let g = random_grid(w, h, seed);
             for r in 0..5 {
-                assert_eq!(dilate_square(&g, r), naive(&g, &square(r as i32), 0.0, f32::max), "{w}×{h} r={r}");
+                assert_eq!(
+                    dilate_square(&g, r),
+                    naive(&g, &square(r as i32), 0.0, f32::max),
+                    "{w}×{h} r={r}"
+                );
                 assert_eq!(
                     erode_square(&g, r),
                     naive(&g, &square(r as i32), f32::INFINITY, f32::min),
                     "{w}×{h} r={r}"
                 );
-                assert_eq!(dilate_diamond(&g, r), naive(&g, &diamond(r as i32), 0.0, f32::max), "{w}×{h} r={r}");
-                let m = Grid { width: w, height: h, data: g.data.iter().map(|v| u8::from(*v > 25.0)).collect() };
+                assert_eq!(
+                    dilate_diamond(&g, r),
+                    naive(&g, &diamond(r as i32), 0.0, f32::max),
+                    "{w}×{h} r={r}"
+                );
+                let m =
+                    Grid { width: w, height: h, data: g.data.iter().map(|v| u8::from(*v > 25.0)).collect() };
                 let want = naive(&g.clone(), &square(r as i32), 0.0, f32::max);
                 let want: Vec<u8> = want.data.iter().map(|v| u8::from(*v > 25.0)).collect();
                 assert_eq!(dilate_mask(&m, r).data, want, "{w}×{h} r={r}");
@@ -294,7 +303,9 @@ mod tests {
                             continue;
                         }
                         let mut vals: Vec<f32> = (y.saturating_sub(ri)..=(y + ri).min(h - 1))
-                            .flat_map(|yy| (x.saturating_sub(ri)..=(x + ri).min(w - 1)).map(move |xx| (xx, yy)))
+                            .flat_map(|yy| {
+                                (x.saturating_sub(ri)..=(x + ri).min(w - 1)).map(move |xx| (xx, yy))
+                            })
                             .map(|(xx, yy)| g.data[yy * w + xx])
                             .filter(|v| *v > 0.0)
                             .collect();
@@ -305,5 +316,4 @@ mod tests {
             }
         }
     }
-
 }

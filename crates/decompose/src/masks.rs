@@ -77,7 +77,8 @@ pub fn object_masks(
                 if d <= 0.0 {
                     continue;
                 }
-                let q = box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
+                let q =
+                    box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
                 let inside = q.x().abs() <= hl
                     && q.y().abs() <= hw
                     && q.z() <= hh + margin_m

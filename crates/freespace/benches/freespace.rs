@@ -1,12 +1,14 @@
 //! Freespace map generation per frame on one core, on a synthetic frame (~600k LiDAR points,
-//! five LiDARs, both returns, ~100 labels).
+//! five LiDARs, both returns, ~100 labels), from the f32 point columns that `ringaug build` and
+//! `ringaug freespace` pass.
 //!
 //! Run: `cargo bench -p ringaug-freespace --bench freespace`. The library uses no threads;
-//! divan runs each benchmark on one thread.
+//! divan runs each benchmark on one thread. `stream_points` (one pass summing the columns) is
+//! the floor any per-point pass pays on this machine: compare the others with it.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use divan::{Bencher, black_box};
-use ringaug_decode::{FrameReader, LidarPoint, ReaderOptions, point_cloud};
+use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_positions};
 use ringaug_freespace::{
     FreespaceBuilder, FreespaceConfig, GroundConfig, GroundPlane, fit_ground, movable_boxes,
 };
@@ -15,7 +17,7 @@ use ringaug_synth::{SynthConfig, generate_segment};
 use std::sync::OnceLock;
 
 struct Frame {
-    points: Vec<LidarPoint>,
+    points: PointColumns,
     labels: Vec<Box3<Vehicle>>,
     movable: Vec<Box3<Vehicle>>,
     cameras: Vec<WaymoCameraModel>,
@@ -30,7 +32,7 @@ fn frame() -> &'static Frame {
             SynthConfig { frames: 1, seed: 1, scale: 0.1, write_truth: false, ..SynthConfig::default() };
         let out = generate_segment(dir.path(), &cfg).unwrap();
         let f = FrameReader::open(&out.tfrecord, ReaderOptions::default()).unwrap().next().unwrap().unwrap();
-        let points = point_cloud(&f).unwrap();
+        let points = PointColumns::from_positions(&point_positions(&f).unwrap());
         let labels: Vec<_> = f.labels.iter().map(|l| l.box3).collect();
         let ground = fit_ground(&points, &labels, &GroundConfig::default());
         Frame {
@@ -52,11 +54,12 @@ fn builder() -> &'static FreespaceBuilder {
 }
 
 fn main() {
+    println!("{} points, {} movable boxes", frame().points.len(), frame().movable.len());
     divan::main();
 }
 
 /// The whole per-frame cost: ground fit, classification, polar completion, visibility.
-#[divan::bench(sample_count = 30)]
+#[divan::bench(sample_count = 50)]
 fn frame_ground_and_map(b: Bencher) {
     let (f, builder, cfg) = (frame(), builder(), GroundConfig::default());
     b.bench(|| {
@@ -66,40 +69,41 @@ fn frame_ground_and_map(b: Bencher) {
 }
 
 /// The map alone (given the ground plane).
-#[divan::bench(sample_count = 30)]
+#[divan::bench(sample_count = 50)]
 fn map_only(b: Bencher) {
     let (f, builder) = (frame(), builder());
     b.bench(|| black_box(builder.build(&f.points, &f.ground, &f.movable)));
 }
 
 /// Classification alone (the pass over the points).
-#[divan::bench(sample_count = 30)]
+#[divan::bench(sample_count = 50)]
 fn classify_only(b: Bencher) {
     let (f, builder) = (frame(), builder());
     b.bench(|| black_box(builder.classify(&f.points, &f.ground, &f.movable)));
 }
 
 /// Polar completion and visibility alone.
-#[divan::bench(sample_count = 30)]
+#[divan::bench(sample_count = 50)]
 fn complete_only(b: Bencher) {
     let (f, builder) = (frame(), builder());
     let raw = builder.classify(&f.points, &f.ground, &f.movable);
     b.bench(|| black_box(builder.complete(&raw).unwrap()));
 }
 
-/// The map from bare positions (24 bytes a point instead of a whole `LidarPoint`).
-#[divan::bench(sample_count = 30)]
-fn map_from_positions(b: Bencher) {
-    let (f, builder) = (frame(), builder());
-    let positions: Vec<_> = f.points.iter().map(|p| p.position).collect();
-    b.bench(|| black_box(builder.build(&positions, &f.ground, &f.movable)));
-}
-
 /// The ground fit alone.
-#[divan::bench(sample_count = 30)]
+#[divan::bench(sample_count = 50)]
 fn ground_only(b: Bencher) {
     let (f, cfg) = (frame(), GroundConfig::default());
     b.bench(|| black_box(fit_ground(&f.points, &f.labels, &cfg)));
+}
+
+/// The floor: one pass reading every point's three coordinates.
+#[divan::bench(sample_count = 50)]
+fn stream_points(b: Bencher) {
+    let p = &frame().points;
+    b.bench(|| {
+        black_box(p.x.iter().zip(&p.y).zip(&p.z).fold(0.0f32, |a, ((x, y), z)| a + x.max(*y).max(*z)))
+    });
 }
 
 /// Once per rig: visibility mask and polar look-up tables.

@@ -37,6 +37,11 @@ impl GrownBox {
             && (-self.sin * dx + self.cos * dy).abs() <= self.half.y
     }
 
+    /// Whether height `z` is within the grown box's vertical extent.
+    pub(crate) fn contains_z(&self, z: f64) -> bool {
+        (z - self.center.z).abs() <= self.half.z
+    }
+
     /// Radius of the footprint's circumscribed circle.
     fn radius_xy(&self) -> f64 {
         self.half.x.hypot(self.half.y)

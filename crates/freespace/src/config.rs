@@ -149,8 +149,11 @@ impl FreespaceConfig {
                 self.obstacle_max_height_m, self.overhang_max_height_m
             ),
         )?;
-        check(T, "min_ground_points", self.min_ground_points >= 1, "must be at least 1, got 0".into())?;
-        check(T, "min_obstacle_points", self.min_obstacle_points >= 1, "must be at least 1, got 0".into())?;
+        for (key, v) in
+            [("min_ground_points", self.min_ground_points), ("min_obstacle_points", self.min_obstacle_points)]
+        {
+            check(T, key, (1..=255).contains(&v), format!("must be in 1..=255, got {v}"))?;
+        }
         finite_in(T, "box_margin_m", self.box_margin_m, 0.0, 5.0)?;
         check(
             T,
@@ -180,6 +183,9 @@ pub struct GroundConfig {
     pub iterations: u32,
     /// A point within this distance of a plane supports it (m).
     pub inlier_threshold_m: f64,
+    /// At most this many input points are examined (an even stride over them): a plane needs
+    /// far fewer points than a frame holds.
+    pub max_examined_points: usize,
     /// Candidates have |z| at most this in the vehicle frame (m; z = 0 is about road level).
     pub candidate_max_abs_z_m: f64,
     /// Candidates lie at least this far from the vehicle origin in x–y (m).
@@ -206,6 +212,7 @@ impl Default for GroundConfig {
             seed: 0x6772_6f75_6e64,
             iterations: 128,
             inlier_threshold_m: 0.08,
+            max_examined_points: 32_768,
             candidate_max_abs_z_m: 0.6,
             candidate_min_range_m: 3.0,
             candidate_max_range_m: 40.0,
@@ -230,6 +237,12 @@ impl GroundConfig {
             format!("must be in 1..=100000, got {}", self.iterations),
         )?;
         finite_in(T, "inlier_threshold_m", self.inlier_threshold_m, 1e-4, 2.0)?;
+        check(
+            T,
+            "max_examined_points",
+            (100..=100_000_000).contains(&self.max_examined_points),
+            format!("must be in 100..=100000000, got {}", self.max_examined_points),
+        )?;
         finite_in(T, "candidate_max_abs_z_m", self.candidate_max_abs_z_m, 1e-3, 10.0)?;
         finite_in(T, "candidate_min_range_m", self.candidate_min_range_m, 0.0, 1000.0)?;
         finite_in(T, "candidate_max_range_m", self.candidate_max_range_m, 0.0, 1000.0)?;

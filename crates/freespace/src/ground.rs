@@ -8,7 +8,7 @@
 
 use crate::boxes::BoxIndex;
 use crate::config::GroundConfig;
-use ringaug_decode::LidarPoint;
+use ringaug_decode::{LidarPoint, PointColumns};
 use ringaug_geometry::{Box3, DVec3, Point3, Vehicle};
 
 /// Anything with a position in the vehicle frame: the inputs of [`fit_ground`] and of the
@@ -30,6 +30,42 @@ impl VehiclePosition for LidarPoint {
     }
 }
 
+/// Points in the vehicle frame with random access: what [`fit_ground`] samples from. Slices and
+/// vectors of [`VehiclePosition`] items implement it, and so do [`PointColumns`].
+pub trait PointSet {
+    /// Number of points.
+    fn point_count(&self) -> usize;
+    /// Coordinates of point `i < point_count()` (m, vehicle frame).
+    fn coords_at(&self, i: usize) -> DVec3;
+}
+
+impl<P: VehiclePosition> PointSet for [P] {
+    fn point_count(&self) -> usize {
+        self.len()
+    }
+    fn coords_at(&self, i: usize) -> DVec3 {
+        self[i].vehicle_position().coords
+    }
+}
+
+impl<P: VehiclePosition> PointSet for Vec<P> {
+    fn point_count(&self) -> usize {
+        self.len()
+    }
+    fn coords_at(&self, i: usize) -> DVec3 {
+        self[i].vehicle_position().coords
+    }
+}
+
+impl PointSet for PointColumns {
+    fn point_count(&self) -> usize {
+        self.len()
+    }
+    fn coords_at(&self, i: usize) -> DVec3 {
+        self.position(i).coords
+    }
+}
+
 /// A ground plane `a·x + b·y + c·z + d = 0` in the vehicle frame, unit normal, `c > 0`.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GroundPlane {
@@ -42,7 +78,7 @@ pub struct GroundPlane {
     /// Offset: the vehicle origin is `d` above the plane.
     pub d: f64,
     /// Candidates within the inlier threshold of the returned plane (among the points examined:
-    /// at most [`MAX_EXAMINED`], an even stride over the input).
+    /// at most [`GroundConfig::max_examined_points`], an even stride over the input).
     pub inliers: usize,
     /// The fit failed (too few candidates or inliers, normal too tilted, origin too far from
     /// the plane) and this is the flat plane z = 0.
@@ -169,12 +205,41 @@ fn count_inliers(pts: &[DVec3], n: DVec3, d: f64, thr: f64) -> usize {
     pts.iter().filter(|p| (n.dot(**p) + d).abs() <= thr).count()
 }
 
-/// At most this many input points are examined by [`fit_ground`] (an even stride over them).
-pub const MAX_EXAMINED: usize = 65_536;
+/// Points as f32 columns, for the hypothesis scoring loop (which then vectorises; f32 keeps the
+/// distance to a plane within ~10 µm at 100 m, far below any inlier threshold).
+struct Columns32 {
+    x: Vec<f32>,
+    y: Vec<f32>,
+    z: Vec<f32>,
+}
+
+impl Columns32 {
+    fn new(pts: &[DVec3]) -> Self {
+        Self {
+            x: pts.iter().map(|p| p.x as f32).collect(),
+            y: pts.iter().map(|p| p.y as f32).collect(),
+            z: pts.iter().map(|p| p.z as f32).collect(),
+        }
+    }
+
+    /// How many points lie within `thr` of the plane `n·p + d = 0`.
+    fn count_within(&self, n: DVec3, d: f64, thr: f64) -> usize {
+        let (a, b, c, d, thr) = (n.x as f32, n.y as f32, n.z as f32, d as f32, thr as f32);
+        let within = self
+            .x
+            .iter()
+            .zip(&self.y)
+            .zip(&self.z)
+            .map(|((x, y), z)| u32::from((a * x + b * y + c * z + d).abs() <= thr))
+            .sum::<u32>();
+        within as usize
+    }
+}
 
 /// Fit the ground plane to `points` (vehicle frame).
 ///
-/// Of at most [`MAX_EXAMINED`] points (an even stride over the input), candidates are the finite points with |z| ≤ `candidate_max_abs_z_m`, horizontal range in
+/// Of at most `max_examined_points` points (an even stride over the input), candidates are the
+/// finite points with |z| ≤ `candidate_max_abs_z_m`, horizontal range in
 /// [`candidate_min_range_m`, `candidate_max_range_m`], and outside every box of `boxes` grown by
 /// `box_margin_m` (pass the frame's labelled boxes). RANSAC scores `iterations` three-point
 /// hypotheses on at most `max_candidates` of them (an even stride), rejecting normals tilted
@@ -184,8 +249,8 @@ pub const MAX_EXAMINED: usize = 65_536;
 /// Never fails: when no acceptable plane is found, the result is [`GroundPlane::flat`] with
 /// `fallback = true` (and `inliers` counted against z = 0). Validate `cfg` first
 /// ([`GroundConfig::validate`]); out-of-range values only make the fallback more likely.
-pub fn fit_ground<P: VehiclePosition>(
-    points: &[P],
+pub fn fit_ground<S: PointSet + ?Sized>(
+    points: &S,
     boxes: &[Box3<Vehicle>],
     cfg: &GroundConfig,
 ) -> GroundPlane {
@@ -193,12 +258,11 @@ pub fn fit_ground<P: VehiclePosition>(
     let r_hi2 = cfg.candidate_max_range_m.powi(2);
     let index = BoxIndex::new(boxes, cfg.box_margin_m, cfg.candidate_max_range_m);
     // A plane needs far fewer points than a frame has: examine an even stride of at most
-    // MAX_EXAMINED of them (all of them for small inputs).
-    let point_stride = points.len().div_ceil(MAX_EXAMINED).max(1);
-    let candidates: Vec<DVec3> = points
-        .iter()
+    // max_examined_points of them (all of them for small inputs).
+    let point_stride = points.point_count().div_ceil(cfg.max_examined_points.max(1)).max(1);
+    let candidates: Vec<DVec3> = (0..points.point_count())
         .step_by(point_stride)
-        .map(|p| p.vehicle_position().coords)
+        .map(|i| points.coords_at(i))
         .filter(|p| {
             let r2 = p.x * p.x + p.y * p.y;
             p.is_finite() && p.z.abs() <= cfg.candidate_max_abs_z_m && r2 >= r_lo2 && r2 <= r_hi2
@@ -216,6 +280,7 @@ pub fn fit_ground<P: VehiclePosition>(
     }
     let stride = candidates.len().div_ceil(cfg.max_candidates.max(3));
     let scored: Vec<DVec3> = candidates.iter().step_by(stride).copied().collect();
+    let scored_columns = Columns32::new(&scored);
     let cos_tilt = cfg.max_tilt_deg.to_radians().cos();
     let acceptable = |n: DVec3, d: f64| n.z >= cos_tilt && d.abs() <= cfg.max_offset_m;
     let mut rng = SplitMix64::new(cfg.seed);
@@ -231,7 +296,7 @@ pub fn fit_ground<P: VehiclePosition>(
         if !acceptable(n, d) {
             continue;
         }
-        let count = count_inliers(&scored, n, d, thr);
+        let count = scored_columns.count_within(n, d, thr);
         if best.is_none_or(|(c, _, _)| count > c) {
             best = Some((count, n, d));
         }
@@ -310,7 +375,7 @@ mod tests {
 
     #[test]
     fn falls_back_on_empty_input_and_on_a_steep_plane() {
-        let g = fit_ground::<Point3<Vehicle>>(&[], &[], &GroundConfig::default());
+        let g = fit_ground::<[Point3<Vehicle>]>(&[], &[], &GroundConfig::default());
         assert!(g.fallback);
         assert_eq!(g.to_array(), [0.0, 0.0, 1.0, 0.0]);
         // A 30° slope is no road.

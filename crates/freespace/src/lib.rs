@@ -64,13 +64,13 @@
 //!
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! use ringaug_decode::{FrameReader, ReaderOptions, point_cloud};
+//! use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_positions};
 //! use ringaug_freespace::{FreespaceBuilder, FreespaceConfig, GroundConfig, fit_ground, movable_boxes};
 //! let (fs_cfg, ground_cfg) = (FreespaceConfig::default(), GroundConfig::default());
 //! let mut builder = None;
 //! for frame in FrameReader::open("segment.tfrecord".as_ref(), ReaderOptions::default())? {
 //!     let frame = frame?;
-//!     let points = point_cloud(&frame)?;
+//!     let points = PointColumns::from_positions(&point_positions(&frame)?);
 //!     let all_boxes: Vec<_> = frame.labels.iter().map(|l| l.box3).collect();
 //!     let ground = fit_ground(&points, &all_boxes, &ground_cfg);
 //!     let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
@@ -94,7 +94,7 @@ mod png;
 
 pub use config::{ConfigError, FootprintMode, FreespaceConfig, GroundConfig};
 pub use error::FreespaceError;
-pub use ground::{GroundPlane, VehiclePosition, fit_ground};
+pub use ground::{GroundPlane, PointSet, VehiclePosition, fit_ground};
 pub use map::{
     BuilderCache, CellState, FreespaceBuilder, FreespaceMap, Grid, RawGrid, RawState, VisibilityMask,
 };

@@ -1,9 +1,11 @@
 //! The grid, the raw classification, the polar completion and the final map.
 
-use crate::boxes::{BoxIndex, GrownBox};
+use crate::boxes::GrownBox;
 use crate::config::{FootprintMode, FreespaceConfig};
 use crate::error::FreespaceError;
-use crate::ground::{GroundPlane, VehiclePosition};
+use crate::ground::GroundPlane;
+use ringaug_decode::PointColumns;
+use ringaug_geometry::DVec3;
 use ringaug_geometry::{Box3, Vehicle, WaymoCameraModel};
 use std::f64::consts::PI;
 
@@ -335,53 +337,92 @@ impl FreespaceBuilder {
     /// obstacle returns, anything else is ignored. Points inside `movable` boxes grown by
     /// `box_margin_m` are ignored; the footprints (cell centre inside the box) are ground or
     /// obstacle as `footprints` says. An obstacle return beats ground and footprint.
-    pub fn classify<P: VehiclePosition>(
+    pub fn classify(
         &self,
-        points: &[P],
+        points: &PointColumns,
         ground: &GroundPlane,
         movable: &[Box3<Vehicle>],
     ) -> RawGrid {
         let cfg = &self.cfg;
         let n = self.grid.cells;
-        let mut ground_count = vec![0u16; n * n];
-        let mut obstacle_count = vec![0u16; n * n];
-        let mut high_count = vec![0u16; n * n];
-        let index = BoxIndex::new(movable, cfg.box_margin_m, self.grid.half_extent_m());
-        // Cells that a grown box may reach: only points there take the exact box test.
-        let mut near_box = vec![false; n * n];
-        for b in movable.iter().filter_map(|b| GrownBox::new(b, cfg.box_margin_m + self.grid.cell_m)) {
-            self.rasterize(&b, &mut near_box);
-        }
+        let nn = n * n;
+        // Per cell: returns counted as [ground, obstacle, overhang, ignored]; one extra cell at
+        // the end gathers the points outside the grid, so the loop below has no early exits.
+        let mut counts = vec![[0u8; 4]; nn + 1];
+        let mut counts_odd = vec![[0u8; 4]; nn + 1];
+        // Per cell, the grown boxes that may reach it: only points there take the box test.
+        let cell_boxes = self.cell_boxes(movable, cfg.box_margin_m);
+        let near_box: Vec<bool> = (0..=nn).map(|i| cell_boxes.any(i)).collect();
         let half = self.grid.half_extent_m();
         let inv_cell = 1.0 / self.grid.cell_m;
         let nf = n as f64;
-        for p in points {
-            let p = p.vehicle_position().coords;
-            let (fr, fc) = ((half - p.x) * inv_cell, (half - p.y) * inv_cell);
-            if !(fr >= 0.0 && fc >= 0.0 && fr < nf && fc < nf) {
-                continue;
+        let [a, b, c, d] = ground.to_array();
+        let (tol, o_lo, o_hi, h_hi) = (
+            cfg.ground_tolerance_m,
+            cfg.obstacle_min_height_m,
+            cfg.obstacle_max_height_m,
+            cfg.overhang_max_height_m,
+        );
+        // In chunks: a branch-free (vectorisable) pass to (cell, class) in f32, then the
+        // counting pass.
+        const CHUNK: usize = 512;
+        let (mut cells, mut classes, mut waiting) = ([0u32; CHUNK], [0u8; CHUNK], [0u16; CHUNK]);
+        let (half, inv_cell, nf) = (half as f32, inv_cell as f32, nf as f32);
+        let [a, b, c, d] = [a as f32, b as f32, c as f32, d as f32];
+        let (tol, o_lo, o_hi, h_hi) = (tol as f32, o_lo as f32, o_hi as f32, h_hi as f32);
+        let count = points.len();
+        for start in (0..count).step_by(CHUNK) {
+            let end = (start + CHUNK).min(count);
+            let (xs, ys, zs) = (&points.x[start..end], &points.y[start..end], &points.z[start..end]);
+            let outputs = cells.iter_mut().zip(classes.iter_mut());
+            for (((x, y), z), (cell, class)) in xs.iter().zip(ys).zip(zs).zip(outputs) {
+                let (fr, fc) = ((half - x) * inv_cell, (half - y) * inv_cell);
+                let in_grid = (fr >= 0.0) & (fc >= 0.0) & (fr < nf) & (fc < nf);
+                let index = floor_index(fr).wrapping_mul(n as u32).wrapping_add(floor_index(fc));
+                *cell = if in_grid { index } else { nn as u32 };
+                let h = a * x + b * y + c * z + d;
+                // Ground first, then obstacle, then overhang; 3 = ignored.
+                let is_ground = h.abs() <= tol;
+                let is_obstacle = !is_ground & (h >= o_lo) & (h <= o_hi);
+                let is_high = !is_ground & !is_obstacle & (h > o_hi) & (h <= h_hi);
+                *class = 3 - 3 * u8::from(is_ground) - 2 * u8::from(is_obstacle) - u8::from(is_high);
             }
-            let cell = fr as usize * n + fc as usize;
-            let h = ground.height_above_coords(p);
-            // Ground returns skip the box test: inside a footprint the footprint rule decides
-            // the cell anyway, and in the margin around it the ground is real ground.
-            let counts = if h.abs() <= cfg.ground_tolerance_m {
-                &mut ground_count
-            } else if h >= cfg.obstacle_min_height_m && h <= cfg.obstacle_max_height_m {
-                if near_box[cell] && index.contains(p) {
-                    continue;
-                }
-                &mut obstacle_count
-            } else if h > cfg.obstacle_max_height_m && h <= cfg.overhang_max_height_m {
-                if near_box[cell] && index.contains(p) {
-                    continue;
-                }
-                &mut high_count
-            } else {
-                continue;
+            // Obstacle and overhang returns in cells a box may reach wait for the exact box test
+            // (ground returns skip it: inside a footprint the footprint rule decides the cell
+            // anyway, and in the margin around it the ground is real ground). Branch-free: a
+            // deferred return is counted as ignored for now.
+            let mut deferred = 0;
+            // Two count arrays, alternating, so that runs of returns in one cell (consecutive
+            // in a scan) do not chain every increment on the previous one.
+            let mut count = |k: usize, counts: &mut [[u8; 4]]| {
+                let (cell, class) = (cells[k] as usize, classes[k]);
+                let defer = near_box[cell] & ((class == 1) | (class == 2));
+                waiting[deferred] = k as u16;
+                deferred += usize::from(defer);
+                let slot = if defer { 3 } else { usize::from(class) };
+                let v = &mut counts[cell][slot];
+                *v = v.saturating_add(1);
             };
-            let v = &mut counts[cell];
-            *v = v.saturating_add(1);
+            let len = end - start;
+            for k in (0..len & !1).step_by(2) {
+                count(k, &mut counts);
+                count(k + 1, &mut counts_odd);
+            }
+            if len % 2 == 1 {
+                count(len - 1, &mut counts);
+            }
+            for &k in &waiting[..deferred] {
+                let k = usize::from(k);
+                if !cell_boxes.contains(cells[k] as usize, points.position(start + k).coords) {
+                    let v = &mut counts[cells[k] as usize][usize::from(classes[k])];
+                    *v = v.saturating_add(1);
+                }
+            }
+        }
+        for (c, o) in counts.iter_mut().zip(&counts_odd) {
+            for (a, b) in c.iter_mut().zip(o) {
+                *a = a.saturating_add(*b);
+            }
         }
         let mut footprint = vec![false; n * n];
         for b in movable.iter().filter_map(|b| GrownBox::new(b, 0.0)) {
@@ -394,9 +435,10 @@ impl FreespaceBuilder {
         let (min_g, min_o) = (cfg.min_ground_points, cfg.min_obstacle_points);
         let states = (0..n * n)
             .map(|i| {
-                let grounded = u32::from(ground_count[i]) >= min_g;
-                let s = if u32::from(obstacle_count[i]) >= min_o
-                    || (!grounded && !footprint[i] && u32::from(high_count[i]) >= min_o)
+                let [ground_count, obstacle_count, high_count, _] = counts[i];
+                let grounded = u32::from(ground_count) >= min_g;
+                let s = if u32::from(obstacle_count) >= min_o
+                    || (!grounded && !footprint[i] && u32::from(high_count) >= min_o)
                 {
                     RawState::Obstacle
                 } else if footprint[i] {
@@ -412,8 +454,49 @@ impl FreespaceBuilder {
         RawGrid { grid: self.grid, states }
     }
 
+    /// Per cell, the boxes of `movable` grown by `margin` whose footprint may reach it (its
+    /// centre within `margin` + one cell of the box), flagged when the whole cell lies inside
+    /// the grown footprint (then only the height decides).
+    fn cell_boxes(&self, movable: &[Box3<Vehicle>], margin: f64) -> CellBoxes {
+        let nn = self.grid.cells * self.grid.cells;
+        let grown: Vec<GrownBox> = movable.iter().filter_map(|b| GrownBox::new(b, margin)).collect();
+        // (cell, box, whole cell inside), sorted by cell: a counting sort into CSR.
+        let mut found: Vec<(u32, u32, bool)> = Vec::new();
+        let h = self.grid.cell_m / 2.0;
+        for (k, b) in movable.iter().filter_map(|b| GrownBox::new(b, margin + self.grid.cell_m)).enumerate() {
+            self.for_cells_in(&b, |r, c| {
+                let (x, y) = self.grid.cell_center(r, c);
+                let full = [(-h, -h), (-h, h), (h, -h), (h, h)]
+                    .iter()
+                    .all(|(dx, dy)| grown[k].contains_xy(x + dx, y + dy));
+                found.push(((r * self.grid.cells + c) as u32, k as u32, full));
+            });
+        }
+        // One extra cell (for points outside the grid) without boxes.
+        let mut start = vec![0u32; nn + 2];
+        for (cell, _, _) in &found {
+            start[*cell as usize + 1] += 1;
+        }
+        for i in 0..=nn {
+            start[i + 1] += start[i];
+        }
+        let mut fill = start.clone();
+        let mut entries = vec![(0u32, false); found.len()];
+        for (cell, k, full) in found {
+            entries[fill[cell as usize] as usize] = (k, full);
+            fill[cell as usize] += 1;
+        }
+        CellBoxes { boxes: grown, start, entries }
+    }
+
     /// Mark the cells whose centre is inside the footprint of `b`.
     fn rasterize(&self, b: &GrownBox, out: &mut [bool]) {
+        let n = self.grid.cells;
+        self.for_cells_in(b, |r, c| out[r * n + c] = true);
+    }
+
+    /// Call `f(r, c)` for the cells whose centre is inside the footprint of `b`.
+    fn for_cells_in(&self, b: &GrownBox, mut f: impl FnMut(usize, usize)) {
         let g = self.grid;
         let n = g.cells;
         let half = g.half_extent_m();
@@ -428,7 +511,7 @@ impl FreespaceBuilder {
             for c in c0 as usize..=c1 as usize {
                 let (x, y) = g.cell_center(r, c);
                 if b.contains_xy(x, y) {
-                    out[r * n + c] = true;
+                    f(r, c);
                 }
             }
         }
@@ -466,6 +549,9 @@ impl FreespaceBuilder {
             (RawState::Ground as u8, RawState::Footprint as u8, RawState::Obstacle as u8);
         let max_gap = (self.cfg.max_fill_gap_m / self.cfg.radial_step_m).floor() as usize;
         let ratio = self.cfg.max_fill_gap_ratio;
+        // Bins free ground may be carried past an observation at radius bin k.
+        let carry: Vec<usize> =
+            (0..self.radial_bins).map(|k| max_gap.min(((k as f64 + 0.5) * ratio).floor() as usize)).collect();
         let max_shadow = (self.cfg.max_shadow_fill_m / self.cfg.radial_step_m).floor() as usize;
         for ray in polar.chunks_exact_mut(self.radial_bins) {
             // The carried state, bins since the last observation, and the most bins allowed.
@@ -486,7 +572,7 @@ impl FreespaceBuilder {
                 } else {
                     prev = *v;
                     gap = 0;
-                    allowed = max_gap.min(((k as f64 + 0.5) * ratio).floor() as usize);
+                    allowed = carry[k];
                 }
             }
         }
@@ -500,9 +586,9 @@ impl FreespaceBuilder {
     }
 
     /// [`Self::classify`] then [`Self::complete`].
-    pub fn build<P: VehiclePosition>(
+    pub fn build(
         &self,
-        points: &[P],
+        points: &PointColumns,
         ground: &GroundPlane,
         movable: &[Box3<Vehicle>],
     ) -> FreespaceMap {
@@ -510,9 +596,9 @@ impl FreespaceBuilder {
     }
 
     /// [`Self::build`], also returning the raw classification.
-    pub fn build_with_raw<P: VehiclePosition>(
+    pub fn build_with_raw(
         &self,
-        points: &[P],
+        points: &PointColumns,
         ground: &GroundPlane,
         movable: &[Box3<Vehicle>],
     ) -> (RawGrid, FreespaceMap) {
@@ -526,31 +612,68 @@ impl FreespaceBuilder {
     }
 }
 
-/// Grow `Obstacle` cells by `d` cells in every direction (separable max filter).
+/// The grown boxes that may reach each cell (CSR), for the point-in-box test of classification.
+struct CellBoxes {
+    boxes: Vec<GrownBox>,
+    start: Vec<u32>,
+    entries: Vec<(u32, bool)>,
+}
+
+impl CellBoxes {
+    fn list(&self, cell: usize) -> &[(u32, bool)] {
+        &self.entries[self.start[cell] as usize..self.start[cell + 1] as usize]
+    }
+
+    /// Whether some box may reach `cell`.
+    fn any(&self, cell: usize) -> bool {
+        self.start[cell + 1] > self.start[cell]
+    }
+
+    /// Whether `p`, in `cell`, is inside one of the grown boxes.
+    fn contains(&self, cell: usize, p: DVec3) -> bool {
+        self.list(cell).iter().any(|&(k, full)| {
+            let b = &self.boxes[k as usize];
+            if full { b.contains_z(p.z) } else { b.contains(p) }
+        })
+    }
+}
+
+/// ⌊v⌋ for 0 ≤ v < 2²² with float operations only (vectorisable, unlike a saturating cast):
+/// adding and removing 2²³ rounds to the nearest integer, one less when that rounded up, and
+/// the bits of the result plus 2²³ hold it. Other inputs give an unspecified value.
+#[inline]
+fn floor_index(v: f32) -> u32 {
+    const M: f32 = 8_388_608.0;
+    let r = (v + M) - M;
+    let f = if r > v { r - 1.0 } else { r };
+    (f + M).to_bits().wrapping_sub(M.to_bits())
+}
+
+/// Grow `Obstacle` cells by `d` cells in every direction (separable max filter on a 0/1 mask:
+/// shifted-row ORs, then whole-row ORs, both vectorisable).
 fn dilate_obstacles(states: &[u8], n: usize, d: usize) -> Vec<u8> {
     let obstacle = RawState::Obstacle as u8;
-    if d == 0 {
+    if d == 0 || n == 0 {
         return states.to_vec();
     }
-    // Rows, then columns, of a boolean mask; then overlay.
-    let mask: Vec<bool> = states.iter().map(|v| *v == obstacle).collect();
-    let mut rows = vec![false; n * n];
-    for r in 0..n {
-        for c in 0..n {
-            let (lo, hi) = (c.saturating_sub(d), (c + d).min(n - 1));
-            rows[r * n + c] = mask[r * n + lo..=r * n + hi].iter().any(|v| *v);
+    let mask: Vec<u8> = states.iter().map(|v| u8::from(*v == obstacle)).collect();
+    let or_into = |dst: &mut [u8], src: &[u8]| dst.iter_mut().zip(src).for_each(|(a, b)| *a |= *b);
+    let mut rows = mask.clone();
+    for (src, dst) in mask.chunks_exact(n).zip(rows.chunks_exact_mut(n)) {
+        for k in 1..=d.min(n - 1) {
+            or_into(&mut dst[k..], &src[..n - k]);
+            or_into(&mut dst[..n - k], &src[k..]);
         }
     }
-    let mut out = states.to_vec();
-    for r in 0..n {
-        let (lo, hi) = (r.saturating_sub(d), (r + d).min(n - 1));
-        for c in 0..n {
-            if (lo..=hi).any(|rr| rows[rr * n + c]) {
-                out[r * n + c] = obstacle;
+    let mut grown = rows.clone();
+    for (r, dst) in grown.chunks_exact_mut(n).enumerate() {
+        for rr in r.saturating_sub(d)..=(r + d).min(n - 1) {
+            if rr != r {
+                or_into(dst, &rows[rr * n..(rr + 1) * n]);
             }
         }
     }
-    out
+    states.iter().zip(&grown).map(|(s, g)| if *g != 0 { obstacle } else { *s }).collect()
 }
 
 /// A completed freespace map: one [`CellState`] per cell, row-major, on a [`Grid`].
@@ -564,8 +687,8 @@ impl FreespaceMap {
     /// Build a map in one call: visibility from `cameras`, then classify and complete. For many
     /// frames of one rig, make a [`FreespaceBuilder`] once instead (the visibility mask and the
     /// polar tables are the expensive part).
-    pub fn build<P: VehiclePosition>(
-        points: &[P],
+    pub fn build(
+        points: &PointColumns,
         ground: &GroundPlane,
         movable: &[Box3<Vehicle>],
         cameras: &[WaymoCameraModel],
@@ -655,5 +778,21 @@ impl FreespaceMap {
             .enumerate()
             .filter(|(_, v)| **v == CellState::Valid as u8)
             .map(move |(i, _)| (i / n, i % n))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn floor_index_is_the_floor() {
+        for v in [0.0f32, 0.25, 0.5, 0.999_999, 1.0, 1.5, 2.5, 3.0, 127.999, 255.5, 4_000_000.5] {
+            assert_eq!(super::floor_index(v), v.floor() as u32, "{v}");
+        }
+        let mut x = 1u32;
+        for _ in 0..100_000 {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let v = (x >> 8) as f32 / 256.0 * 3.7;
+            assert_eq!(super::floor_index(v), v.floor() as u32, "{v}");
+        }
     }
 }

@@ -10,7 +10,7 @@
 //! footprint); with footprints occupied (the raw-scene map) it is truth 0 only.
 #![allow(clippy::unwrap_used, missing_docs)]
 
-use ringaug_decode::{FrameReader, ReaderOptions, point_cloud};
+use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_cloud};
 use ringaug_freespace::{
     CellState, FootprintMode, FreespaceBuilder, FreespaceConfig, FreespaceMap, GroundConfig, fit_ground,
     movable_boxes, render_png,
@@ -148,8 +148,9 @@ fn check_segment(seed: u64, frames: usize) {
             )
         });
         let movable = movable_boxes(&frame.labels);
-        let empty_map = empty_b.build(&points, &ground, &movable);
-        let raw_map = raw_b.build(&points, &ground, &movable);
+        let columns = PointColumns::from_points(&points);
+        let empty_map = empty_b.build(&columns, &ground, &movable);
+        let raw_map = raw_b.build(&columns, &ground, &movable);
         let truth =
             image::open(truth_dir.join(format!("frame_{i:04}/bev_occupancy.png"))).unwrap().to_luma8();
         let truth = truth.into_raw();

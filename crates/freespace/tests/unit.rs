@@ -1,6 +1,7 @@
 //! Completion on hand-made grids, storage, configuration.
 #![allow(clippy::unwrap_used, missing_docs)]
 
+use ringaug_decode::PointColumns;
 use ringaug_freespace::{
     CellState, FootprintMode, FreespaceBuilder, FreespaceConfig, FreespaceError, FreespaceMap, GroundConfig,
     GroundPlane, RawGrid, RawState, VisibilityMask, render_png,
@@ -155,7 +156,7 @@ fn classify_uses_heights_boxes_and_footprints() {
         Point3::new(50.0, 0.0, 0.0),             // off the grid
     ];
     let builder = FreespaceBuilder::new(&cfg, VisibilityMask::all_visible(20)).unwrap();
-    let raw = builder.classify(&pts, &ground, &[car]);
+    let raw = builder.classify(&PointColumns::from_positions(&pts), &ground, &[car]);
     let g = raw.grid();
     let at = |x: f64, y: f64| {
         let (r, c) = g.cell_of(x, y).unwrap();
@@ -174,7 +175,7 @@ fn classify_uses_heights_boxes_and_footprints() {
 
     let occupied = FreespaceConfig { footprints: FootprintMode::Occupied, ..cfg.clone() };
     let builder = FreespaceBuilder::new(&occupied, VisibilityMask::all_visible(20)).unwrap();
-    let raw = builder.classify(&pts, &ground, &[car]);
+    let raw = builder.classify(&PointColumns::from_positions(&pts), &ground, &[car]);
     let (r, c) = g.cell_of(5.5, -4.5).unwrap();
     assert_eq!(raw.state(r, c), RawState::Obstacle);
 }
@@ -221,7 +222,7 @@ fn high_returns_are_obstacles_only_without_ground() {
         Point3::new(-5.5, 3.5, 7.0), // above overhang_max_height_m: ignored
     ];
     let builder = FreespaceBuilder::new(&cfg, VisibilityMask::all_visible(20)).unwrap();
-    let raw = builder.classify(&pts, &GroundPlane::flat(), &[]);
+    let raw = builder.classify(&PointColumns::from_positions(&pts), &GroundPlane::flat(), &[]);
     let at = |x: f64, y: f64| {
         let (r, c) = raw.grid().cell_of(x, y).unwrap();
         raw.state(r, c)
