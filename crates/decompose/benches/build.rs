@@ -2,33 +2,82 @@
 //! ground, masks, object models, empty scenes, freespace) on one core.
 //!
 //! Run: `cargo bench -p ringaug-decompose --bench build`. Frames per second per core = 1 / time.
+//! Two inputs: the synthetic frame at half the Waymo camera size (960 px wide, the default of
+//! `ringaug synth`) and at full size (1920 × 1280 and 1920 × 886, as real frames): the full-size
+//! JPEGs cost more to decode, everything after rectification is the same work. `jpeg_decode_only`
+//! is plain decoding of the full-size frame's five JPEGs, for a ratio measured in the same run.
+//! `segment_one_core` is the whole `ringaug build` of a 4-frame half-size segment on one thread,
+//! from its file to a finished database: reading, the per-rig set-up (rectification maps,
+//! freespace tables), every stage, encoding and atomic writes.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use divan::{Bencher, black_box};
-use ringaug_decode::{FrameReader, ReaderOptions, RingFrame};
-use ringaug_decompose::build::MapCache;
-use ringaug_decompose::{Stages, process_frame};
+use ringaug_decode::{FrameReader, ReaderOptions, RingFrame, jpeg};
+use ringaug_decompose::build::{MapCache, NoProgress};
+use ringaug_decompose::{Stages, build_segment, process_frame};
 use ringaug_synth::{SynthConfig, generate_segment};
+use std::sync::OnceLock;
 
 fn main() {
     divan::main();
 }
 
-fn frame() -> (tempfile::TempDir, RingFrame) {
+fn frame(scale: f64) -> RingFrame {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = SynthConfig { frames: 1, seed: 5, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+    let cfg = SynthConfig { frames: 1, seed: 5, scale, write_truth: false, ..SynthConfig::default() };
     let out = generate_segment(dir.path(), &cfg).unwrap();
-    let f = FrameReader::open(&out.tfrecord, ReaderOptions::default()).unwrap().next().unwrap().unwrap();
-    (dir, f)
+    FrameReader::open(&out.tfrecord, ReaderOptions::default()).unwrap().next().unwrap().unwrap()
+}
+
+fn full_size() -> &'static RingFrame {
+    static F: OnceLock<RingFrame> = OnceLock::new();
+    F.get_or_init(|| frame(1.0))
 }
 
 /// One frame on a single thread (the rectification maps cached, as within a segment).
-#[divan::bench(sample_count = 5)]
-fn ring_frame_one_core(b: Bencher) {
-    let (_dir, f) = frame();
+fn one_core(b: Bencher, f: &RingFrame) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
     let stages = Stages::default();
     let maps = MapCache::default();
-    pool.install(|| process_frame(&f, 0, &stages, &maps).unwrap());
-    b.bench(|| pool.install(|| black_box(process_frame(&f, 0, &stages, &maps).unwrap())));
+    pool.install(|| process_frame(f, 0, &stages, &maps).unwrap());
+    b.bench(|| pool.install(|| black_box(process_frame(f, 0, &stages, &maps).unwrap())));
+}
+
+/// Half-size cameras (960 px wide).
+#[divan::bench(sample_count = 10)]
+fn ring_frame_one_core(b: Bencher) {
+    one_core(b, &frame(0.5));
+}
+
+/// Full-size cameras (1920 px wide), as real Waymo frames.
+#[divan::bench(sample_count = 10)]
+fn ring_frame_full_size_one_core(b: Bencher) {
+    one_core(b, full_size());
+}
+
+/// Plain full decoding of the full-size frame's five camera JPEGs.
+#[divan::bench(sample_count = 10)]
+fn jpeg_decode_only(b: Bencher) {
+    let f = full_size();
+    b.bench(|| {
+        for view in f.cameras.values() {
+            black_box(jpeg::decode(&view.jpeg).unwrap());
+        }
+    });
+}
+
+/// The whole build of a 4-frame half-size segment on one thread (time / 4 = time per frame).
+#[divan::bench(sample_count = 5)]
+fn segment_one_core(b: Bencher) {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = SynthConfig { frames: 4, seed: 5, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+    let out = generate_segment(dir.path(), &cfg).unwrap();
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let stages = Stages::default();
+    let mut run = 0;
+    b.bench_local(|| {
+        run += 1;
+        let db = dir.path().join(format!("db{run}"));
+        pool.install(|| black_box(build_segment(&out.tfrecord, &db, &stages, false, &NoProgress).unwrap()))
+    });
 }

@@ -596,9 +596,8 @@ fn write_camera(
     let rgb = pack
         .put(&jpeg_rgb(w, h, c.image.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
         .map_err(db)?;
-    let depth = pack
-        .put(&depth_png(w, h, &c.depth.data, PngLevel::Default).map_err(enc)?, "image/png")
-        .map_err(db)?;
+    let depth =
+        pack.put(&depth_png(w, h, &c.depth.data, PngLevel::Fast).map_err(enc)?, "image/png").map_err(db)?;
     let mask = pack
         .put(&png_gray16(w, h, &c.mask.data, PngLevel::Default).map_err(enc)?, "image/png")
         .map_err(db)?;
@@ -625,9 +624,8 @@ fn write_camera(
                     d.set(col, r, c.empty_depth.get(x0 + col, y0 + r));
                 }
             }
-            let depth = pack
-                .put(&depth_png(w, h, &d.data, PngLevel::Default).map_err(enc)?, "image/png")
-                .map_err(db)?;
+            let depth =
+                pack.put(&depth_png(w, h, &d.data, PngLevel::Fast).map_err(enc)?, "image/png").map_err(db)?;
             Some(EmptyPatch { x: x0 as u32, y: y0 as u32, width: w, height: h, rgb, depth })
         }
     };
