@@ -6,9 +6,11 @@
 //! 3. Drop see-through returns (nearer returns on both sides: the LiDAR saw past an edge the
 //!    camera sees), then fill the gaps between beams guided by the image: interpolate when the
 //!    returns above and below (or left and right) agree, else take the one of closest colour.
-//! 4. What is still empty takes IP-Basic's nearest-surface fills: a diamond sized to the beam
-//!    spacing at the working resolution (TOP's rows land ≈ 4–5 px apart at 800 px wide), a 7×7
-//!    square, a square of `hole_fill_radius_px`.
+//! 4. What is still empty takes, within a diamond sized to the beam spacing at the working
+//!    resolution (TOP's rows land ≈ 4–5 px apart at 800 px wide), the known value of closest
+//!    colour; then IP-Basic's nearest-surface fills, a 7×7 square and a square of
+//!    `hole_fill_radius_px`. (Nearest-surface in the diamond too carried object depth a few
+//!    pixels onto the background around every silhouette, and the masks with it.)
 //! 5. No extrapolation to the top: above each column's first LiDAR pixel nothing is invented.
 //! 6. Masked 3×3 median to remove outliers; re-invert.
 //! 7. Pixels still empty whose ray meets the ground plane in front of the camera take the plane's
@@ -16,7 +18,7 @@
 //!
 //! Depth is the OpenCV z (along the optical axis), in metres; 0 means unknown.
 
-use crate::grid::{Grid, dilate_diamond, dilate_square, masked_median};
+use crate::grid::{Grid, dilate_diamond, dilate_square, erode_diamond, masked_median};
 use ringaug_decode::PointColumns;
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{PinholeCamera, Pixel};
@@ -128,6 +130,76 @@ pub struct CompletionParams {
     pub dilation_radius_px: i32,
     /// Square radius of the large-hole fill (px).
     pub hole_fill_radius_px: usize,
+}
+
+/// Each empty pixel where `allowed` is set takes, of the values known before this pass within
+/// a diamond of `radius` (|dx| + |dy| ≤ radius), the one whose pixel is closest in colour: the
+/// squared RGB distance plus 4 per pixel of distance, the weighing of [`guided_fill`]. IP-Basic's
+/// nearest-surface rule here would carry foreground depth across silhouettes onto the
+/// background (which then joins the foreground object's mask).
+///
+/// `g` holds inverted depth (`max_depth − d`, 0 = unknown). Where the known values of the window
+/// agree (depths within 2%) there is no edge to get wrong and the nearest surface is taken
+/// directly; only pixels at depth edges search by colour.
+fn guided_window_fill(
+    g: &mut Grid<f32>,
+    allowed: &Grid<u8>,
+    image: &image::RgbImage,
+    radius: usize,
+    max_depth: f32,
+) {
+    let (w, h) = (g.width, g.height);
+    let before = g.data.clone();
+    let nearest = dilate_diamond(g, radius);
+    let known = Grid {
+        width: w,
+        height: h,
+        data: g.data.iter().map(|v| if *v > 0.0 { *v } else { f32::INFINITY }).collect(),
+    };
+    let farthest = erode_diamond(&known, radius);
+    let rgb = image.as_raw();
+    let colour = |i: usize| [i32::from(rgb[3 * i]), i32::from(rgb[3 * i + 1]), i32::from(rgb[3 * i + 2])];
+    let r = radius as i64;
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if before[i] != 0.0 || allowed.data[i] == 0 || nearest.data[i] <= 0.0 {
+                continue;
+            }
+            // Inverted: the window's depths run from max_depth − nearest to max_depth − farthest.
+            let (hi, lo) = (nearest.data[i], farthest.data[i]);
+            if hi - lo < 0.02 * (max_depth - hi) {
+                g.data[i] = hi;
+                continue;
+            }
+            let own = colour(i);
+            let mut best = (i32::MAX, 0.0f32);
+            for dy in -r..=r {
+                let yy = y as i64 + dy;
+                if yy < 0 || yy >= h as i64 {
+                    continue;
+                }
+                let span = r - dy.abs();
+                let (x0, x1) = ((x as i64 - span).max(0), (x as i64 + span).min(w as i64 - 1));
+                for xx in x0..=x1 {
+                    let j = yy as usize * w + xx as usize;
+                    let v = before[j];
+                    if v <= 0.0 {
+                        continue;
+                    }
+                    let c = colour(j);
+                    let steps = (dy.abs() + (xx - x as i64).abs()) as i32;
+                    let cost = (0..3).map(|k| (c[k] - own[k]).pow(2)).sum::<i32>() + 4 * steps;
+                    if cost < best.0 {
+                        best = (cost, v);
+                    }
+                }
+            }
+            if best.0 < i32::MAX {
+                g.data[i] = best.1;
+            }
+        }
+    }
 }
 
 /// Each empty pixel where `allowed` is set takes the value of `window_max` (the maximum over a
@@ -267,12 +339,11 @@ pub fn complete(
             *v = 0.0;
         }
     }
-    // IP-Basic's fills for what is left, nearest surface first (max of the inverted depth):
-    // a diamond, then 7×7, then the large square. They visit only the still-empty pixels below
+    // What is left: the diamond (beam spacing) guided by colour, then IP-Basic's nearest-surface
+    // fills (max of the inverted depth), 7×7, then the large square. They visit only the still-empty pixels below
     // the top of the coverage, and never overwrite a measured or guided value.
     let mut d = g;
-    let diamond = dilate_diamond(&d, p.dilation_radius_px.max(0) as usize);
-    fill_from_window(&mut d, &below_top, &diamond);
+    guided_window_fill(&mut d, &below_top, image, p.dilation_radius_px.max(0) as usize, p.max_depth_m);
     let square = dilate_square(&d, 3);
     fill_from_window(&mut d, &below_top, &square);
     let large = dilate_square(&d, p.hole_fill_radius_px);
@@ -419,6 +490,34 @@ mod tests {
             }
         }
         out
+    }
+
+    #[test]
+    fn window_fill_follows_colour_not_nearness() {
+        // Left: a near red surface (inverted depth 40), right: a far blue one (10), an empty
+        // band between whose colours say which side each pixel belongs to.
+        let (w, h) = (12, 5);
+        let image = image::RgbImage::from_fn(w as u32, h as u32, |x, _| {
+            image::Rgb(if x < 6 { [200, 30, 30] } else { [30, 30, 200] })
+        });
+        let data = (0..w * h)
+            .map(|i| match i % w {
+                0..=3 => 40.0,
+                8.. => 10.0,
+                _ => 0.0,
+            })
+            .collect();
+        let mut g = Grid { width: w, height: h, data };
+        let allowed = Grid { width: w, height: h, data: vec![1u8; w * h] };
+        guided_window_fill(&mut g, &allowed, &image, 3, 80.0);
+        for r in 0..h {
+            assert_eq!([g.get(4, r), g.get(5, r), g.get(6, r), g.get(7, r)], [40.0, 40.0, 10.0, 10.0]);
+        }
+        // Not allowed: left empty.
+        let mut g2 = Grid { width: w, height: h, data: vec![0.0; w * h] };
+        g2.set(0, 0, 5.0);
+        guided_window_fill(&mut g2, &Grid { width: w, height: h, data: vec![0u8; w * h] }, &image, 3, 80.0);
+        assert_eq!(g2.data.iter().filter(|v| **v > 0.0).count(), 1);
     }
 
     #[test]

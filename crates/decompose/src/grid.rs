@@ -104,8 +104,8 @@ pub fn erode_square(g: &Grid<f32>, r: usize) -> Grid<f32> {
     morph_square(g, r, min_f32)
 }
 
-/// Max filter over the 5-pixel cross (the pixel and its 4-neighbours).
-fn dilate_cross(g: &Grid<f32>) -> Grid<f32> {
+/// A filter folding `op` over the 5-pixel cross (the pixel and its 4-neighbours).
+fn morph_cross(g: &Grid<f32>, op: impl Fn(f32, f32) -> f32 + Copy) -> Grid<f32> {
     let (w, h) = (g.width, g.height);
     let mut out = g.clone();
     if w == 0 || h == 0 {
@@ -113,27 +113,38 @@ fn dilate_cross(g: &Grid<f32>) -> Grid<f32> {
     }
     for (y, dst) in out.data.chunks_exact_mut(w).enumerate() {
         let row = &g.data[y * w..(y + 1) * w];
-        fold_into(&mut dst[1..], &row[..w - 1], max_f32);
-        fold_into(&mut dst[..w - 1], &row[1..], max_f32);
+        fold_into(&mut dst[1..], &row[..w - 1], op);
+        fold_into(&mut dst[..w - 1], &row[1..], op);
         if y > 0 {
-            fold_into(dst, &g.data[(y - 1) * w..y * w], max_f32);
+            fold_into(dst, &g.data[(y - 1) * w..y * w], op);
         }
         if y + 1 < h {
-            fold_into(dst, &g.data[(y + 1) * w..(y + 2) * w], max_f32);
+            fold_into(dst, &g.data[(y + 1) * w..(y + 2) * w], op);
         }
     }
     out
 }
 
-/// Max filter over a diamond (|dx| + |dy| ≤ r, clipped at the borders): r cross filters, since
-/// the diamond is the r-fold Minkowski sum of the cross (and a rectangle holds every monotone
-/// path between two of its pixels, so clipping commutes with the composition).
-pub fn dilate_diamond(g: &Grid<f32>, r: usize) -> Grid<f32> {
+/// A filter folding `op` (associative, idempotent) over a diamond (|dx| + |dy| ≤ r, clipped at
+/// the borders): r cross filters, since the diamond is the r-fold Minkowski sum of the cross
+/// (and a rectangle holds every monotone path between two of its pixels, so clipping commutes
+/// with the composition).
+fn morph_diamond(g: &Grid<f32>, r: usize, op: impl Fn(f32, f32) -> f32 + Copy) -> Grid<f32> {
     let mut d = g.clone();
     for _ in 0..r {
-        d = dilate_cross(&d);
+        d = morph_cross(&d, op);
     }
     d
+}
+
+/// Max filter over a diamond (|dx| + |dy| ≤ r, clipped at the borders).
+pub fn dilate_diamond(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    morph_diamond(g, r, max_f32)
+}
+
+/// Min filter over a diamond (|dx| + |dy| ≤ r, clipped at the borders).
+pub fn erode_diamond(g: &Grid<f32>, r: usize) -> Grid<f32> {
+    morph_diamond(g, r, min_f32)
 }
 
 /// Median of the valid (> 0) values in a (2r+1)² window (r ≤ 2), applied to valid pixels only.
