@@ -207,20 +207,12 @@ pub struct PointColumns {
 impl PointColumns {
     /// The columns of `positions`.
     pub fn from_positions(positions: &[Point3<Vehicle>]) -> Self {
-        Self {
-            x: positions.iter().map(|p| p.x() as f32).collect(),
-            y: positions.iter().map(|p| p.y() as f32).collect(),
-            z: positions.iter().map(|p| p.z() as f32).collect(),
-        }
+        positions.iter().copied().collect()
     }
 
     /// The columns of the points' positions.
     pub fn from_points(points: &[LidarPoint]) -> Self {
-        Self {
-            x: points.iter().map(|p| p.position.x() as f32).collect(),
-            y: points.iter().map(|p| p.position.y() as f32).collect(),
-            z: points.iter().map(|p| p.position.z() as f32).collect(),
-        }
+        points.iter().map(|p| p.position).collect()
     }
 
     /// Number of points.
@@ -238,6 +230,20 @@ impl PointColumns {
     #[inline]
     pub fn position(&self, i: usize) -> Point3<Vehicle> {
         Point3::new(f64::from(self.x[i]), f64::from(self.y[i]), f64::from(self.z[i]))
+    }
+}
+
+impl FromIterator<Point3<Vehicle>> for PointColumns {
+    fn from_iter<I: IntoIterator<Item = Point3<Vehicle>>>(iter: I) -> Self {
+        let iter = iter.into_iter();
+        let n = iter.size_hint().0;
+        let mut c = Self { x: Vec::with_capacity(n), y: Vec::with_capacity(n), z: Vec::with_capacity(n) };
+        for p in iter {
+            c.x.push(p.x() as f32);
+            c.y.push(p.y() as f32);
+            c.z.push(p.z() as f32);
+        }
+        c
     }
 }
 

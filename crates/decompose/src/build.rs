@@ -334,8 +334,8 @@ fn points_in_boxes(points: &[Point3<Vehicle>], boxes: &[Box3]) -> Vec<Vec<Point3
     const CELL_M: f64 = 2.0;
     const MAX_CELLS: f64 = 1.0e6;
     let reach = |b: &Box3| b.length.hypot(b.width) / 2.0 + 0.1;
-    let finite: Vec<&Box3> =
-        boxes.iter().filter(|b| b.center.coords.is_finite() && reach(b).is_finite()).collect();
+    let usable = |b: &Box3| b.center.coords.is_finite() && reach(b).is_finite();
+    let finite: Vec<&Box3> = boxes.iter().filter(|b| usable(b)).collect();
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
     for b in &finite {
         let r = reach(b);
@@ -372,10 +372,10 @@ fn points_in_boxes(points: &[Point3<Vehicle>], boxes: &[Box3]) -> Vec<Vec<Point3
     boxes
         .par_iter()
         .map(|b| {
-            let r = reach(b);
-            if !r.is_finite() || !b.center.coords.is_finite() {
+            if !usable(b) {
                 return Vec::new();
             }
+            let r = reach(b);
             let cell = |v: f64, lo: f64, n: usize| (((v - lo) / cell_m).floor().max(0.0) as usize).min(n - 1);
             let (cx0, cx1) = (cell(b.center.x() - r, x0, nx), cell(b.center.x() + r, x0, nx));
             let (cy0, cy1) = (cell(b.center.y() - r, y0, ny), cell(b.center.y() + r, y0, ny));

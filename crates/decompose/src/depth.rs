@@ -18,7 +18,9 @@
 //!
 //! Depth is the OpenCV z (along the optical axis), in metres; 0 means unknown.
 
-use crate::grid::{Grid, dilate_diamond, dilate_square, erode_diamond, masked_median};
+use crate::grid::{
+    Grid, dilate_diamond, dilate_square, erode_diamond, fold_into, masked_median, min_f32, rgb_at, rgb_dist2,
+};
 use ringaug_decode::PointColumns;
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{PinholeCamera, Pixel};
@@ -79,8 +81,8 @@ pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) 
     let (mut hl, mut hr) = (vec![inf; w * h], vec![inf; w * h]);
     for ((row, l), rr) in pm.chunks_exact(w).zip(hl.chunks_exact_mut(w)).zip(hr.chunks_exact_mut(w)) {
         for d in 1..=radius_h.min(w - 1) {
-            fold_min(&mut l[d..], &row[..w - d]);
-            fold_min(&mut rr[..w - d], &row[d..]);
+            fold_into(&mut l[d..], &row[..w - d], min_f32);
+            fold_into(&mut rr[..w - d], &row[d..], min_f32);
         }
     }
     let full: Vec<f32> = pm.iter().zip(&hl).zip(&hr).map(|((p, l), r)| p.min(*l).min(*r)).collect();
@@ -92,12 +94,12 @@ pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) 
         }
         for rr in r0..=r1 {
             let span = rr * w..(rr + 1) * w;
-            fold_min(&mut left, &hl[span.clone()]);
-            fold_min(&mut right, &hr[span.clone()]);
+            fold_into(&mut left, &hl[span.clone()], min_f32);
+            fold_into(&mut right, &hr[span.clone()], min_f32);
             if rr < r {
-                fold_min(&mut up, &full[span]);
+                fold_into(&mut up, &full[span], min_f32);
             } else if rr > r {
-                fold_min(&mut down, &full[span]);
+                fold_into(&mut down, &full[span], min_f32);
             }
         }
         for c in 0..w {
@@ -112,13 +114,6 @@ pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) 
         }
     }
     out
-}
-
-/// `dst[i] = min(dst[i], src[i])` (vectorisable; no NaNs here).
-fn fold_min(dst: &mut [f32], src: &[f32]) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = if *s < *d { *s } else { *d };
-    }
 }
 
 /// Settings of the completion.
@@ -158,7 +153,6 @@ fn guided_window_fill(
     };
     let farthest = erode_diamond(&known, radius);
     let rgb = image.as_raw();
-    let colour = |i: usize| [i32::from(rgb[3 * i]), i32::from(rgb[3 * i + 1]), i32::from(rgb[3 * i + 2])];
     let r = radius as i64;
     for y in 0..h {
         for x in 0..w {
@@ -172,7 +166,7 @@ fn guided_window_fill(
                 g.data[i] = hi;
                 continue;
             }
-            let own = colour(i);
+            let own = rgb_at(rgb, i);
             let mut best = (i32::MAX, 0.0f32);
             for dy in -r..=r {
                 let yy = y as i64 + dy;
@@ -187,9 +181,8 @@ fn guided_window_fill(
                     if v <= 0.0 {
                         continue;
                     }
-                    let c = colour(j);
                     let steps = (dy.abs() + (xx - x as i64).abs()) as i32;
-                    let cost = (0..3).map(|k| (c[k] - own[k]).pow(2)).sum::<i32>() + 4 * steps;
+                    let cost = rgb_dist2(rgb_at(rgb, j), own) + 4 * steps;
                     if cost < best.0 {
                         best = (cost, v);
                     }
@@ -198,16 +191,6 @@ fn guided_window_fill(
             if best.0 < i32::MAX {
                 g.data[i] = best.1;
             }
-        }
-    }
-}
-
-/// Each empty pixel where `allowed` is set takes the value of `window_max` (the maximum over a
-/// window of the values known before this pass).
-fn fill_from_window(g: &mut Grid<f32>, allowed: &Grid<u8>, window_max: &Grid<f32>) {
-    for ((v, a), m) in g.data.iter_mut().zip(&allowed.data).zip(&window_max.data) {
-        if *v == 0.0 && *a != 0 {
-            *v = *m;
         }
     }
 }
@@ -239,9 +222,7 @@ pub fn guided_fill(
     let radius = radius.min(usize::from(u16::MAX) - 1);
     let s = &sparse.data;
     let rgb = image.as_raw();
-    let colour = |i: usize| [rgb[3 * i], rgb[3 * i + 1], rgb[3 * i + 2]];
-    let dist2 =
-        |a: [u8; 3], b: [u8; 3]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum::<i32>();
+    let colour = |i: usize| rgb_at(rgb, i);
     // Distance (px, ≤ radius; 0 = none) to the nearest return below each pixel, bottom-up; the
     // one above is carried row by row, left and right are scanned per row.
     let step = |next_valid: bool, next: u16| {
@@ -295,8 +276,10 @@ pub fn guided_fill(
                 continue;
             }
             let own = colour(i);
-            let best =
-                cand.into_iter().flatten().min_by_key(|(j, k)| dist2(colour(*j), own) + i32::from(*k) * 4);
+            let best = cand
+                .into_iter()
+                .flatten()
+                .min_by_key(|(j, k)| rgb_dist2(colour(*j), own) + i32::from(*k) * 4);
             if let Some((j, _)) = best {
                 out.data[i] = s[j];
             }
@@ -345,9 +328,9 @@ pub fn complete(
     let mut d = g;
     guided_window_fill(&mut d, &below_top, image, p.dilation_radius_px.max(0) as usize, p.max_depth_m);
     let square = dilate_square(&d, 3);
-    fill_from_window(&mut d, &below_top, &square);
+    fill_empty(&mut d, &square, Some(&below_top));
     let large = dilate_square(&d, p.hole_fill_radius_px);
-    fill_from_window(&mut d, &below_top, &large);
+    fill_empty(&mut d, &large, Some(&below_top));
     for i in 0..d.data.len() {
         if below_top.data[i] == 0 {
             d.data[i] = 0.0;
@@ -396,6 +379,7 @@ pub fn ground_depth(cam: &PinholeCamera, plane: &GroundPlane, max_depth: f32) ->
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::{lcg, random_image};
 
     /// The direct definition of [`remove_see_through`].
     fn naive_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) -> Grid<f32> {
@@ -431,14 +415,10 @@ mod tests {
 
     #[test]
     fn see_through_equals_its_definition() {
-        let mut x = 5u64;
-        let mut next = move || {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            x >> 33
-        };
+        let mut next = lcg(5);
         for (w, h) in [(61, 47), (1, 30), (30, 1), (7, 7)] {
             let data = (0..w * h)
-                .map(|_| if next() % 4 == 0 { 1.0 + (next() % 400) as f32 * 0.1 } else { 0.0 })
+                .map(|_| if next().is_multiple_of(4) { 1.0 + (next() % 400) as f32 * 0.1 } else { 0.0 })
                 .collect();
             let sparse = Grid { width: w, height: h, data };
             for (rh, rv) in [(3, 6), (1, 1), (0, 2), (4, 0)] {
@@ -522,19 +502,13 @@ mod tests {
 
     #[test]
     fn guided_fill_equals_its_definition() {
-        let mut x = 99u64;
-        let mut next = move || {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            x >> 33
-        };
+        let mut next = lcg(99);
         for (w, h) in [(53, 31), (1, 12), (9, 1), (20, 20)] {
             let data = (0..w * h)
-                .map(|_| if next() % 7 == 0 { 5.0 + (next() % 100) as f32 * 0.1 } else { 0.0 })
+                .map(|_| if next().is_multiple_of(7) { 5.0 + (next() % 100) as f32 * 0.1 } else { 0.0 })
                 .collect();
             let sparse = Grid { width: w, height: h, data };
-            let image = image::RgbImage::from_fn(w as u32, h as u32, |_, _| {
-                image::Rgb([(next() % 256) as u8, (next() % 256) as u8, (next() % 256) as u8])
-            });
+            let image = random_image(w, h, &mut next);
             for radius in [1, 3, 8] {
                 assert_eq!(
                     guided_fill(&sparse, &image, radius, None),

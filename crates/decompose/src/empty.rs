@@ -124,6 +124,7 @@ pub fn empty_depth(depth: &Grid<f32>, mask: &Grid<u8>, ground: &Grid<f32>) -> Gr
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testing::{lcg, random_image};
 
     /// The direct definition of [`inpaint`] (column passes, per-pixel look-ups).
     fn naive_inpaint(image: &RgbImage, mask: &Grid<u8>) -> RgbImage {
@@ -210,16 +211,10 @@ mod tests {
 
     #[test]
     fn inpaint_equals_its_definition() {
-        let mut x = 17u64;
-        let mut next = move || {
-            x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-            x >> 33
-        };
+        let mut next = lcg(17);
         for (w, h) in [(45, 33), (1, 8), (8, 1), (6, 6)] {
-            let image = RgbImage::from_fn(w as u32, h as u32, |_, _| {
-                image::Rgb([(next() % 256) as u8, (next() % 256) as u8, (next() % 256) as u8])
-            });
-            let data = (0..w * h).map(|_| u8::from(next() % 3 != 0)).collect();
+            let image = random_image(w, h, &mut next);
+            let data = (0..w * h).map(|_| u8::from(!next().is_multiple_of(3))).collect();
             let mask = Grid { width: w, height: h, data };
             assert_eq!(inpaint(&image, &mask), naive_inpaint(&image, &mask), "{w}×{h}");
         }

@@ -48,9 +48,21 @@ pub fn square(r: i32) -> Vec<(i32, i32)> {
     (-r..=r).flat_map(|dy| (-r..=r).map(move |dx| (dx, dy))).collect()
 }
 
+/// The colour of pixel `i` (row-major) of a packed RGB buffer.
+#[inline]
+pub(crate) fn rgb_at(raw: &[u8], i: usize) -> [u8; 3] {
+    [raw[3 * i], raw[3 * i + 1], raw[3 * i + 2]]
+}
+
+/// Squared RGB distance of two colours.
+#[inline]
+pub(crate) fn rgb_dist2(a: [u8; 3], b: [u8; 3]) -> i32 {
+    (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum()
+}
+
 /// `dst[i] = op(dst[i], src[i])` over the common length (a vectorisable inner loop).
 #[inline]
-fn fold_into<T: Copy>(dst: &mut [T], src: &[T], op: impl Fn(T, T) -> T) {
+pub(crate) fn fold_into<T: Copy>(dst: &mut [T], src: &[T], op: impl Fn(T, T) -> T) {
     for (d, s) in dst.iter_mut().zip(src) {
         *d = op(*d, *s);
     }
@@ -64,7 +76,7 @@ fn max_f32(a: f32, b: f32) -> f32 {
 
 /// `min` counterpart of [`max_f32`].
 #[inline]
-fn min_f32(a: f32, b: f32) -> f32 {
+pub(crate) fn min_f32(a: f32, b: f32) -> f32 {
     if a < b { a } else { b }
 }
 
@@ -234,11 +246,10 @@ mod tests {
 
     /// A random grid with about a third of the values 0 (unknown).
     fn random_grid(w: usize, h: usize, seed: u64) -> Grid<f32> {
-        let mut x = seed;
+        let mut next = crate::testing::lcg(seed);
         let data = (0..w * h)
             .map(|_| {
-                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                let v = (x >> 40) % 30;
+                let v = next() % 30;
                 if v < 10 { 0.0 } else { v as f32 }
             })
             .collect();

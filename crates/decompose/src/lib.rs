@@ -34,6 +34,8 @@ mod hash;
 pub mod masks;
 pub mod objects;
 pub mod rectify;
+#[cfg(test)]
+mod testing;
 
 pub use build::{BuildError, Progress, Stages, already_built, build_segment, process_frame};
 pub use config::BuildConfig;

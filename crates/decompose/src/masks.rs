@@ -3,7 +3,7 @@
 //! (slightly grown) box and above its ground clearance. A pixel claimed by two boxes goes to the
 //! nearer one.
 
-use crate::grid::Grid;
+use crate::grid::{Grid, morph_square, rgb_at, rgb_dist2};
 use ringaug_geometry::{Box3, PinholeCamera, Pixel};
 
 /// The image rectangle [u0, u1) × [v0, v1) covered by a box's projection, or `None` when the box
@@ -112,12 +112,7 @@ pub fn refine_with_colour(
     let (w, h) = (mask.width, mask.height);
     let snapshot = mask.clone();
     let rgb = image.as_raw();
-    let colour = |c: usize, r: usize| {
-        let k = 3 * (r * w + c);
-        [rgb[k], rgb[k + 1], rgb[k + 2]]
-    };
-    let dist2 =
-        |a: [u8; 3], b: [u8; 3]| (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum::<i32>();
+    let colour = |c: usize, r: usize| rgb_at(rgb, r * w + c);
     let mut present = vec![false; usize::from(u16::MAX) + 1];
     for v in &snapshot.data {
         present[usize::from(*v)] = true;
@@ -129,12 +124,11 @@ pub fn refine_with_colour(
         }
         let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
         let (u1, v1) = (u1.min(w), v1.min(h));
-        let near_edge = EdgeBand::new(&snapshot, id, (u0, v0, u1, v1), band);
-        let near_edge = |c: usize, r: usize, _id: u16| near_edge.contains(c, r);
+        let edge_band = EdgeBand::new(&snapshot, id, (u0, v0, u1, v1), band);
         for r in v0..v1 {
             for c in u0..u1 {
                 let cur = snapshot.get(c, r);
-                if (cur != 0 && cur != id) || !near_edge(c, r, id) {
+                if (cur != 0 && cur != id) || !edge_band.contains(c, r) {
                     continue;
                 }
                 let own = colour(c, r);
@@ -148,10 +142,10 @@ pub fn refine_with_colour(
                             break;
                         }
                         let (ccu, rru) = (cc as usize, rr as usize);
-                        if step <= band as i64 && near_edge(ccu, rru, id) {
+                        if step <= band as i64 && edge_band.contains(ccu, rru) {
                             continue;
                         }
-                        let d = dist2(colour(ccu, rru), own);
+                        let d = rgb_dist2(colour(ccu, rru), own);
                         if snapshot.get(ccu, rru) == id {
                             best_obj = best_obj.min(d);
                         } else if snapshot.get(ccu, rru) == 0 {
@@ -192,8 +186,8 @@ impl EdgeBand {
                 *o = u8::from(*v == id);
             }
         }
-        let any = crate::grid::morph_square(&is_id, band, |a: u8, b: u8| a | b);
-        let all = crate::grid::morph_square(&is_id, band, |a: u8, b: u8| a & b);
+        let any = morph_square(&is_id, band, |a: u8, b: u8| a | b);
+        let all = morph_square(&is_id, band, |a: u8, b: u8| a & b);
         let near = any.data.iter().zip(&all.data).map(|(a, b)| *a != 0 && *b == 0).collect();
         Self { x0, y0, width: gw, near }
     }

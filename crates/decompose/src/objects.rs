@@ -9,7 +9,7 @@
 //! depth `z_rect = (2 / (1 + e^(−z)) − 1) · s_anchor + z_anchor`, where `s_anchor` is the mean
 //! |z_anchor − z_i| over the anchor's `n_nb` nearest LiDAR neighbours in 3D.
 
-use crate::grid::{Grid, dilate_mask};
+use crate::grid::{Grid, dilate_mask, rgb_at};
 use crate::hash::IntMap;
 use image::RgbImage;
 use ringaug_geometry::{Box3, BoxFrame, PinholeCamera, Pixel, Point3, Vehicle};
@@ -75,9 +75,11 @@ impl<'a> AnchorScales<'a> {
         for reach in 0..=8i64 {
             for dx in -reach..=reach {
                 for dy in -reach..=reach {
-                    let on_shell = dx.abs() == reach || dy.abs() == reach;
-                    let dzs: &[i64] = if on_shell { &[] } else { &[-reach, reach] };
-                    let mut visit = |dz: i64| {
+                    for dz in -reach..=reach {
+                        // Only the voxels of this shell: the inner ones were visited before.
+                        if dx.abs().max(dy.abs()).max(dz.abs()) != reach {
+                            continue;
+                        }
                         if let Some(ids) = self.voxels.get(&(kx + dx, ky + dy, kz + dz)) {
                             for &j in ids {
                                 if j != i {
@@ -86,11 +88,6 @@ impl<'a> AnchorScales<'a> {
                                 }
                             }
                         }
-                    };
-                    if on_shell {
-                        (-reach..=reach).for_each(&mut visit);
-                    } else {
-                        dzs.iter().copied().for_each(&mut visit);
                     }
                 }
             }
@@ -215,8 +212,7 @@ pub fn build_model(
                 continue;
             }
             model.points.push([q.x() as f32, q.y() as f32, q.z() as f32]);
-            let k = 3 * (r * width + c);
-            model.colours.push([rgb[k], rgb[k + 1], rgb[k + 2]]);
+            model.colours.push(rgb_at(rgb, r * width + c));
         }
     }
     model

@@ -107,16 +107,23 @@ impl RectifyMap {
             .collect()
     }
 
-    /// Resample `src` (which must have the source model's size) into the target camera:
-    /// bilinear, in fixed point (fractions of 1/256).
+    /// Resample `src` into the target camera: bilinear, in fixed point (fractions of 1/256).
+    /// `src` should have the source model's size; another size is sampled clamped at its own
+    /// borders (with taps made for it on the spot).
     pub fn apply(&self, src: &RgbImage) -> RgbImage {
-        let (w, h) = (self.target.width_px, self.target.height_px);
-        if src.dimensions() != (self.source.width_px, self.source.height_px) {
-            return self.with_source(src.width(), src.height()).apply(src);
+        let (sw, sh) = src.dimensions();
+        if (sw, sh) == (self.source.width_px, self.source.height_px) {
+            return self.resample(src, &self.taps);
         }
+        let taps: Vec<Taps> = self.coords.iter().map(|&(u, v)| Taps::new(u, v, sw, sh)).collect();
+        self.resample(src, &taps)
+    }
+
+    fn resample(&self, src: &RgbImage, taps: &[Taps]) -> RgbImage {
+        let (w, h) = (self.target.width_px, self.target.height_px);
         let raw = src.as_raw();
         let mut out = vec![0u8; (w * h * 3) as usize];
-        for (px, t) in out.chunks_exact_mut(3).zip(&self.taps) {
+        for (px, t) in out.chunks_exact_mut(3).zip(taps) {
             if t.base == u32::MAX {
                 continue;
             }
@@ -133,13 +140,6 @@ impl RectifyMap {
             }
         }
         RgbImage::from_raw(w, h, out).unwrap_or_else(|| RgbImage::new(w, h))
-    }
-
-    /// This map's coordinates with taps for a source image of another size (clamped at its
-    /// borders, as the model's size would be).
-    fn with_source(&self, sw: u32, sh: u32) -> Self {
-        let taps = self.coords.iter().map(|&(u, v)| Taps::new(u, v, sw, sh)).collect();
-        Self { target: self.target, source: self.source, coords: self.coords.clone(), taps }
     }
 }
 

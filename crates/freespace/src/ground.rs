@@ -11,8 +11,8 @@ use crate::config::GroundConfig;
 use ringaug_decode::{LidarPoint, PointColumns};
 use ringaug_geometry::{Box3, DVec3, Point3, Vehicle};
 
-/// Anything with a position in the vehicle frame: the inputs of [`fit_ground`] and of the
-/// freespace builder ([`LidarPoint`] and `Point3<Vehicle>` implement it).
+/// Anything with a position in the vehicle frame: slices of them are inputs of [`fit_ground`]
+/// ([`LidarPoint`] and `Point3<Vehicle>` implement it).
 pub trait VehiclePosition {
     /// The position (m, vehicle frame).
     fn vehicle_position(&self) -> Point3<Vehicle>;
@@ -50,10 +50,10 @@ impl<P: VehiclePosition> PointSet for [P] {
 
 impl<P: VehiclePosition> PointSet for Vec<P> {
     fn point_count(&self) -> usize {
-        self.len()
+        self.as_slice().point_count()
     }
     fn coords_at(&self, i: usize) -> DVec3 {
-        self[i].vehicle_position().coords
+        self.as_slice().coords_at(i)
     }
 }
 
@@ -205,35 +205,19 @@ fn count_inliers(pts: &[DVec3], n: DVec3, d: f64, thr: f64) -> usize {
     pts.iter().filter(|p| (n.dot(**p) + d).abs() <= thr).count()
 }
 
-/// Points as f32 columns, for the hypothesis scoring loop (which then vectorises; f32 keeps the
-/// distance to a plane within ~10 µm at 100 m, far below any inlier threshold).
-struct Columns32 {
-    x: Vec<f32>,
-    y: Vec<f32>,
-    z: Vec<f32>,
-}
-
-impl Columns32 {
-    fn new(pts: &[DVec3]) -> Self {
-        Self {
-            x: pts.iter().map(|p| p.x as f32).collect(),
-            y: pts.iter().map(|p| p.y as f32).collect(),
-            z: pts.iter().map(|p| p.z as f32).collect(),
-        }
-    }
-
-    /// How many points lie within `thr` of the plane `n·p + d = 0`.
-    fn count_within(&self, n: DVec3, d: f64, thr: f64) -> usize {
-        let (a, b, c, d, thr) = (n.x as f32, n.y as f32, n.z as f32, d as f32, thr as f32);
-        let within = self
-            .x
-            .iter()
-            .zip(&self.y)
-            .zip(&self.z)
-            .map(|((x, y), z)| u32::from((a * x + b * y + c * z + d).abs() <= thr))
-            .sum::<u32>();
-        within as usize
-    }
+/// How many of `pts` lie within `thr` of the plane `n·p + d = 0`, in f32 over columns (the
+/// hypothesis scoring loop, which then vectorises; f32 keeps the distance to a plane within
+/// ~10 µm at 100 m, far below any inlier threshold).
+fn count_within(pts: &PointColumns, n: DVec3, d: f64, thr: f64) -> usize {
+    let (a, b, c, d, thr) = (n.x as f32, n.y as f32, n.z as f32, d as f32, thr as f32);
+    let within = pts
+        .x
+        .iter()
+        .zip(&pts.y)
+        .zip(&pts.z)
+        .map(|((x, y), z)| u32::from((a * x + b * y + c * z + d).abs() <= thr))
+        .sum::<u32>();
+    within as usize
 }
 
 /// Fit the ground plane to `points` (vehicle frame).
@@ -280,7 +264,7 @@ pub fn fit_ground<S: PointSet + ?Sized>(
     }
     let stride = candidates.len().div_ceil(cfg.max_candidates.max(3));
     let scored: Vec<DVec3> = candidates.iter().step_by(stride).copied().collect();
-    let scored_columns = Columns32::new(&scored);
+    let scored_columns: PointColumns = scored.iter().map(|p| Point3::from_coords(*p)).collect();
     let cos_tilt = cfg.max_tilt_deg.to_radians().cos();
     let acceptable = |n: DVec3, d: f64| n.z >= cos_tilt && d.abs() <= cfg.max_offset_m;
     let mut rng = SplitMix64::new(cfg.seed);
@@ -296,7 +280,7 @@ pub fn fit_ground<S: PointSet + ?Sized>(
         if !acceptable(n, d) {
             continue;
         }
-        let count = scored_columns.count_within(n, d, thr);
+        let count = count_within(&scored_columns, n, d, thr);
         if best.is_none_or(|(c, _, _)| count > c) {
             best = Some((count, n, d));
         }

@@ -353,23 +353,20 @@ impl FreespaceBuilder {
         // Per cell, the grown boxes that may reach it: only points there take the box test.
         let cell_boxes = self.cell_boxes(movable, cfg.box_margin_m);
         let near_box: Vec<bool> = (0..=nn).map(|i| cell_boxes.any(i)).collect();
-        let half = self.grid.half_extent_m();
-        let inv_cell = 1.0 / self.grid.cell_m;
-        let nf = n as f64;
-        let [a, b, c, d] = ground.to_array();
-        let (tol, o_lo, o_hi, h_hi) = (
-            cfg.ground_tolerance_m,
-            cfg.obstacle_min_height_m,
-            cfg.obstacle_max_height_m,
-            cfg.overhang_max_height_m,
-        );
         // In chunks: a branch-free (vectorisable) pass to (cell, class) in f32, then the
         // counting pass.
         const CHUNK: usize = 512;
         let (mut cells, mut classes, mut waiting) = ([0u32; CHUNK], [0u8; CHUNK], [0u16; CHUNK]);
-        let (half, inv_cell, nf) = (half as f32, inv_cell as f32, nf as f32);
-        let [a, b, c, d] = [a as f32, b as f32, c as f32, d as f32];
-        let (tol, o_lo, o_hi, h_hi) = (tol as f32, o_lo as f32, o_hi as f32, h_hi as f32);
+        let half = self.grid.half_extent_m() as f32;
+        let inv_cell = (1.0 / self.grid.cell_m) as f32;
+        let nf = n as f32;
+        let [a, b, c, d] = ground.to_array().map(|v| v as f32);
+        let (tol, o_lo, o_hi, h_hi) = (
+            cfg.ground_tolerance_m as f32,
+            cfg.obstacle_min_height_m as f32,
+            cfg.obstacle_max_height_m as f32,
+            cfg.overhang_max_height_m as f32,
+        );
         let count = points.len();
         for start in (0..count).step_by(CHUNK) {
             let end = (start + CHUNK).min(count);
