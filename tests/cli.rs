@@ -214,3 +214,63 @@ fn build_db_info_resume_and_freespace() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert_eq!(std::fs::read_dir(&png).unwrap().count(), 1);
 }
+
+#[test]
+fn sample_is_the_same_bytes_in_two_processes_and_reports_bad_input() {
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join("seg");
+    let out =
+        ringaug(&["synth", "--out", seg.to_str().unwrap(), "--frames", "2", "--scale", "0.3", "--no-truth"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let db = dir.path().join("db");
+    let out = ringaug(&["build", "--input", seg.to_str().unwrap(), "--out", db.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let run = |png: &std::path::Path, threads: &str, index: &str| {
+        Command::new(env!("CARGO_BIN_EXE_ringaug"))
+            .env("RAYON_NUM_THREADS", threads)
+            .args(["sample", "--db", db.to_str().unwrap(), "--index", index, "--epoch", "3", "--seed", "9"])
+            .args(["--json", "--png", png.to_str().unwrap()])
+            .output()
+            .unwrap()
+    };
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    let (out_a, out_b) = (run(&a, "1", "1"), run(&b, "2", "1"));
+    assert!(out_a.status.success(), "{}", String::from_utf8_lossy(&out_a.stderr));
+    assert_eq!(out_a.stdout, out_b.stdout, "JSON differs between processes and thread counts");
+    let mut names: Vec<String> = std::fs::read_dir(&a)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    assert_eq!(names.len(), 17, "{names:?}");
+    for n in &names {
+        assert_eq!(std::fs::read(a.join(n)).unwrap(), std::fs::read(b.join(n)).unwrap(), "{n} differs");
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out_a.stdout).unwrap();
+    for key in ["key", "scene", "rig", "cameras", "objects", "stats"] {
+        assert!(v.get(key).is_some(), "sample JSON lacks {key}");
+    }
+    assert_eq!(v["key"]["epoch"], 3);
+    assert_eq!(v["cameras"].as_array().unwrap().len(), 5);
+    assert_eq!(v["rig"]["pitch_deg"], 0.0);
+    let objects = v["objects"].as_array().unwrap();
+    assert!(!objects.is_empty());
+    for o in objects {
+        assert_eq!(o["box"].as_array().unwrap().len(), 7);
+        assert_eq!(o["inserted"].as_bool().unwrap(), o["source"].is_object());
+    }
+    // The ids image holds 1 + the object's index, never more.
+    let ids = image::open(a.join("FRONT_ids.png")).unwrap().into_luma16();
+    assert!(ids.pixels().all(|p| usize::from(p[0]) <= objects.len()));
+    // Bad input: an index out of range, a folder that is not a database.
+    let out = run(&a, "1", "99");
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("out of range"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = ringaug(&["sample", "--db", seg.to_str().unwrap(), "--index", "0"]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no db.json"));
+}

@@ -6,6 +6,7 @@ mod cmd_demo;
 mod cmd_eval;
 mod cmd_freespace;
 mod cmd_inspect;
+mod cmd_sample;
 mod cmd_synth;
 mod frames;
 mod settings;
@@ -38,6 +39,8 @@ enum Command {
     /// Inspect a database.
     #[command(subcommand)]
     Db(DbCommand),
+    /// Recompose one training sample: a scene with objects inserted into all five cameras.
+    Sample(cmd_sample::SampleArgs),
     /// Draw freespace maps (valid, invalid, not visible, boxes) of segments' frames.
     Freespace(cmd_freespace::FreespaceArgs),
     /// NDS* of predictions against ground truth (nuScenes detection results format).
@@ -71,6 +74,10 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Db(DbCommand::Info(args)) => {
             cmd_build::run_info(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Sample(args) => {
+            cmd_sample::run(args, &settings)?;
             Ok(ExitCode::SUCCESS)
         }
         Command::Freespace(args) => {

@@ -48,6 +48,8 @@ pub struct Settings {
     pub freespace: ringaug_freespace::FreespaceConfig,
     /// `ringaug build`.
     pub build: ringaug_decompose::BuildConfig,
+    /// Recomposition (`ringaug sample`).
+    pub recompose: ringaug_recompose::RecomposeConfig,
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {
@@ -103,6 +105,7 @@ impl Settings {
         self.ground.validate()?;
         self.freespace.validate()?;
         self.build.validate().map_err(anyhow::Error::msg)?;
+        self.recompose.validate()?;
         Ok(())
     }
 }

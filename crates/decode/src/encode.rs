@@ -23,6 +23,10 @@ pub enum PngLevel {
     Fast,
     /// The encoder's default (stored databases).
     Default,
+    /// Quick to write and to read: fast deflate and the `Up` filter on every row, whose
+    /// unfiltering is a fraction of adaptive (Paeth) filtering's cost; ~14% larger than
+    /// `Fast` on depth maps (what samples decode on line).
+    FastDecode,
 }
 
 fn png(
@@ -32,18 +36,16 @@ fn png(
     colour: image::ExtendedColorType,
     level: PngLevel,
 ) -> Result<Vec<u8>, EncodeError> {
-    let compression = match level {
-        PngLevel::Fast => image::codecs::png::CompressionType::Fast,
-        PngLevel::Default => image::codecs::png::CompressionType::Default,
+    use image::codecs::png::{CompressionType, FilterType};
+    let (compression, filter) = match level {
+        PngLevel::Fast => (CompressionType::Fast, FilterType::Adaptive),
+        PngLevel::Default => (CompressionType::Default, FilterType::Adaptive),
+        PngLevel::FastDecode => (CompressionType::Fast, FilterType::Up),
     };
     let mut out = Vec::new();
-    image::codecs::png::PngEncoder::new_with_quality(
-        &mut out,
-        compression,
-        image::codecs::png::FilterType::Adaptive,
-    )
-    .write_image(bytes, w, h, colour)
-    .map_err(|e| EncodeError { what: "PNG", message: e.to_string() })?;
+    image::codecs::png::PngEncoder::new_with_quality(&mut out, compression, filter)
+        .write_image(bytes, w, h, colour)
+        .map_err(|e| EncodeError { what: "PNG", message: e.to_string() })?;
     Ok(out)
 }
 

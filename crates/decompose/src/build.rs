@@ -6,7 +6,7 @@ use crate::depth::{CompletionParams, complete, ground_depth, sparse_depth};
 use crate::empty::{empty_depth, inpaint};
 use crate::grid::{Grid, dilate_mask};
 use crate::masks::{object_masks, projected_areas};
-use crate::objects::{CameraContribution, ObjectModel, build_model};
+use crate::objects::{CameraContribution, ModelParams, ObjectModel, build_model};
 use crate::rectify::{RectifyMap, decode_for, working_camera};
 use image::RgbImage;
 use rayon::prelude::*;
@@ -127,6 +127,8 @@ pub struct SceneIndex {
     pub source: String,
     /// Working width (px).
     pub working_width_px: u32,
+    /// Cell side of the freespace maps (m).
+    pub freespace_cell_m: f64,
     /// Frames.
     pub frames: Vec<FrameRecord>,
 }
@@ -167,6 +169,11 @@ pub struct ObjectRecord {
     pub points: Blob,
     /// uint8 N×3 sRGB colours (.npy).
     pub colours: Blob,
+    /// float32 N: side of each point's source pixel at its depth (m) (.npy).
+    pub footprints: Blob,
+    /// uint16 N×3: each point's source pixel [camera index (0 = FRONT), column, row] at the
+    /// working resolution, from which the mesh is rebuilt (.npy).
+    pub pixels: Blob,
 }
 
 /// `objects/<segment>.json`.
@@ -176,6 +183,8 @@ pub struct ObjectIndex {
     pub segment: String,
     /// Sparse supervision: whether this segment keeps all annotations.
     pub fully_annotated: bool,
+    /// `build.mesh_max_depth_step` the models' meshes are rebuilt with.
+    pub mesh_max_depth_step: f64,
     /// Objects that passed the quality filters.
     pub objects: Vec<ObjectRecord>,
 }
@@ -241,6 +250,11 @@ const REMOVAL_DILATION_PX: usize = 4;
 
 /// Mask edges are re-decided by colour within this band (px at the working resolution).
 const MASK_EDGE_BAND_PX: usize = 2;
+
+/// Mask edges are first re-decided by the LiDAR returns within this radius (px), over this band
+/// (px) around the depth-based edge: the completed depth bleeds up to ~4 px across silhouettes.
+const LIDAR_EDGE_BAND_PX: usize = 4;
+const LIDAR_EDGE_RADIUS_PX: usize = 8;
 
 /// Rectification maps per camera and the freespace builder, reused across the frames of a
 /// segment.
@@ -438,9 +452,10 @@ pub fn process_frame(
             let image = map.apply(&src);
             let (w, h) = (target.width_px as usize, target.height_px as usize);
             let ground_d = ground_depth(&target, &ground, params.max_depth_m);
+            let sparse = sparse_depth(&columns, &target);
             let depth = match &cfg.import.depth {
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
-                None => complete(&sparse_depth(&columns, &target), &image, Some(&ground_d), &params),
+                None => complete(&sparse, &image, Some(&ground_d), &params),
             };
             let mask = match &cfg.import.masks {
                 Some(dir) => {
@@ -452,6 +467,18 @@ pub fn process_frame(
                         &depth,
                         &boxes,
                         &seeds,
+                        cfg.mask_box_margin_m,
+                        cfg.mask_ground_clearance_m,
+                    );
+                    let seen = crate::depth::remove_see_through(&sparse, 3, 6);
+                    crate::masks::refine_with_lidar(
+                        &mut m,
+                        &image,
+                        &seen,
+                        &target,
+                        &boxes,
+                        LIDAR_EDGE_BAND_PX,
+                        LIDAR_EDGE_RADIUS_PX,
                         cfg.mask_box_margin_m,
                         cfg.mask_ground_clearance_m,
                     );
@@ -501,6 +528,7 @@ pub fn process_frame(
         let contributions: Vec<CameraContribution<'_>> = seen
             .iter()
             .map(|(c, rect, _)| CameraContribution {
+                camera: c.name.index() as u8,
                 cam: &c.cam,
                 image: &c.image,
                 depth: &c.depth,
@@ -508,8 +536,12 @@ pub fn process_frame(
                 rect: *rect,
             })
             .collect();
+        let mesh = ModelParams {
+            max_depth_step: cfg.mesh_max_depth_step as f32,
+            edge_clean_px: cfg.edge_clean_px as usize,
+        };
         let model =
-            build_model(id, b, &contributions, &in_box[k], cfg.n_nb, cfg.outlier_dilation_px as usize);
+            build_model(id, b, &contributions, &in_box[k], cfg.n_nb, cfg.outlier_dilation_px as usize, &mesh);
         // Figures from the camera with the largest mask.
         let (best, area) =
             seen.iter().map(|(c, _, n)| (*c, *n)).max_by_key(|(_, a)| *a).unwrap_or((seen[0].0, 0));
@@ -596,8 +628,9 @@ fn write_camera(
     let rgb = pack
         .put(&jpeg_rgb(w, h, c.image.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
         .map_err(db)?;
-    let depth =
-        pack.put(&depth_png(w, h, &c.depth.data, PngLevel::Fast).map_err(enc)?, "image/png").map_err(db)?;
+    let depth = pack
+        .put(&depth_png(w, h, &c.depth.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
+        .map_err(db)?;
     let mask = pack
         .put(&png_gray16(w, h, &c.mask.data, PngLevel::Default).map_err(enc)?, "image/png")
         .map_err(db)?;
@@ -624,8 +657,9 @@ fn write_camera(
                     d.set(col, r, c.empty_depth.get(x0 + col, y0 + r));
                 }
             }
-            let depth =
-                pack.put(&depth_png(w, h, &d.data, PngLevel::Fast).map_err(enc)?, "image/png").map_err(db)?;
+            let depth = pack
+                .put(&depth_png(w, h, &d.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
+                .map_err(db)?;
             Some(EmptyPatch { x: x0 as u32, y: y0 as u32, width: w, height: h, rgb, depth })
         }
     };
@@ -721,6 +755,8 @@ pub fn build_segment(
             for o in &p.objects {
                 let pts: Vec<u8> = o.model.points.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
                 let cols: Vec<u8> = o.model.colours.iter().flatten().copied().collect();
+                let feet: Vec<u8> = o.model.footprints_m.iter().flat_map(|v| v.to_le_bytes()).collect();
+                let pix: Vec<u8> = o.model.pixels.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
                 let n = o.model.points.len();
                 let l = &f.labels[o.label];
                 let b = &l.box3;
@@ -734,6 +770,8 @@ pub fn build_segment(
                     sparse_keep: true,
                     points: op.put(&npy("<f4", &[n, 3], &pts), "application/x-npy")?,
                     colours: op.put(&npy("|u1", &[n, 3], &cols), "application/x-npy")?,
+                    footprints: op.put(&npy("<f4", &[n], &feet), "application/x-npy")?,
+                    pixels: op.put(&npy("<u2", &[n, 3], &pix), "application/x-npy")?,
                 });
             }
             frames.push(FrameRecord {
@@ -777,6 +815,7 @@ pub fn build_segment(
             segment: name.clone(),
             source: source.clone(),
             working_width_px: cfg.working_width_px,
+            freespace_cell_m: stages.freespace.cell_m,
             frames,
         },
     )?;
@@ -788,7 +827,12 @@ pub fn build_segment(
     let n_frames = index;
     bytes += write_json(
         &db.join("objects").join(format!("{name}.json")),
-        &ObjectIndex { segment: name.clone(), fully_annotated: !sparse || full, objects },
+        &ObjectIndex {
+            segment: name.clone(),
+            fully_annotated: !sparse || full,
+            mesh_max_depth_step: cfg.mesh_max_depth_step,
+            objects,
+        },
     )?;
     let entry = SegmentEntry {
         segment: name,

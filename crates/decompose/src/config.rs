@@ -23,6 +23,12 @@ pub struct BuildConfig {
     pub n_nb: usize,
     /// Edge rectification: dilation of the outlier mask (px).
     pub outlier_dilation_px: u32,
+    /// Object meshes: largest depth difference inside one triangle of neighbouring source
+    /// pixels, relative to the nearest (a larger one is a depth discontinuity).
+    pub mesh_max_depth_step: f64,
+    /// Object models: mask pixels within this many pixels of the mask edge take the depth of
+    /// the nearest interior pixel (0 = off).
+    pub edge_clean_px: u32,
     /// Quality filter: objects farther than this from the ego are not kept (m).
     pub max_object_depth_m: f64,
     /// Quality filter: A'_box / A_box (share of the projected box inside the image).
@@ -65,6 +71,8 @@ impl Default for BuildConfig {
             mask_ground_clearance_m: 0.04,
             n_nb: 5,
             outlier_dilation_px: 3,
+            mesh_max_depth_step: 0.05,
+            edge_clean_px: 2,
             max_object_depth_m: 50.0,
             min_truncation: 0.9,
             min_occlusion_vehicle: 0.5,
@@ -80,7 +88,7 @@ impl Default for BuildConfig {
 impl BuildConfig {
     /// Check every value; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(bool, &str); 12] = [
+        let checks: [(bool, &str); 14] = [
             ((64..=4096).contains(&self.working_width_px), "build.working_width_px must be in 64..=4096"),
             (self.max_depth_m > 1.0 && self.max_depth_m < 1000.0, "build.max_depth_m must be in (1, 1000)"),
             ((1..=15).contains(&self.dilation_radius_px), "build.dilation_radius_px must be in 1..=15"),
@@ -92,6 +100,11 @@ impl BuildConfig {
             ),
             ((1..=50).contains(&self.n_nb), "build.n_nb must be in 1..=50"),
             (self.max_object_depth_m > 0.0, "build.max_object_depth_m must be positive"),
+            (
+                self.mesh_max_depth_step > 0.0 && self.mesh_max_depth_step <= 1.0,
+                "build.mesh_max_depth_step must be in (0, 1]",
+            ),
+            (self.edge_clean_px <= 10, "build.edge_clean_px must be in 0..=10"),
             ((0.0..=1.0).contains(&self.min_truncation), "build.min_truncation must be in [0, 1]"),
             (
                 (0.0..=1.0).contains(&self.min_occlusion_vehicle)

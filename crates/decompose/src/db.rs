@@ -7,8 +7,9 @@
 //!                                 PNG freespace maps, cropped empty-scene patches (JPEG + PNG)
 //! DB/scenes/<segment>.json        index: per frame pose, ground plane, labels, per camera the
 //!                                 working pinhole and the blobs (offset, length, CRC32C, type)
-//! DB/objects/<segment>.pack       blobs: .npy point models (float32 N×3, box frame) and colours
-//!                                 (uint8 N×3)
+//! DB/objects/<segment>.pack       blobs: .npy point models (float32 N×3, box frame), colours
+//!                                 (uint8 N×3), footprints (float32 N, m) and source pixels
+//!                                 (uint16 N×3: camera, column, row; the mesh is rebuilt from them)
 //! DB/objects/<segment>.json       index: per object class, box, source frame and cameras, track
 //!                                 id, quality figures, sparse-supervision flag, blobs
 //! ```
@@ -42,6 +43,29 @@ pub enum DbError {
         /// The file.
         path: PathBuf,
         /// Why.
+        message: String,
+    },
+    /// The database was written in another format version.
+    #[error(
+        "{path}: database format version {found}, but this ringaug reads version {expected}; rebuild it with `ringaug build` into a new folder",
+        path = path.display()
+    )]
+    Version {
+        /// The manifest.
+        path: PathBuf,
+        /// Version found.
+        found: u32,
+        /// Version this build reads and writes.
+        expected: u32,
+    },
+    /// A `.npy` blob is not what the index says it is.
+    #[error("{path}: blob at offset {offset}: {message}", path = path.display())]
+    Npy {
+        /// The pack file.
+        path: PathBuf,
+        /// Offset of the blob.
+        offset: u64,
+        /// What is wrong.
         message: String,
     },
     /// A blob's checksum does not match.
@@ -160,6 +184,75 @@ pub fn npy(descr: &str, shape: &[usize], data: &[u8]) -> Vec<u8> {
     out
 }
 
+/// A parsed `.npy` (format 1.0 or 2.0, C order): its dtype, shape and raw little-endian data.
+#[derive(Debug, PartialEq)]
+pub struct Npy<'a> {
+    /// NumPy dtype string, e.g. `<f4`.
+    pub descr: String,
+    /// Shape.
+    pub shape: Vec<usize>,
+    /// Row-major element bytes.
+    pub data: &'a [u8],
+}
+
+/// Parse a `.npy` written by [`npy`] (or NumPy): the header's dtype, order and shape are checked
+/// against the data length.
+pub fn parse_npy(bytes: &[u8]) -> Result<Npy<'_>, String> {
+    if bytes.len() < 10 || &bytes[..6] != b"\x93NUMPY" {
+        return Err("not a .npy file".into());
+    }
+    let (header_len, start) = match bytes[6] {
+        1 => (usize::from(u16::from_le_bytes([bytes[8], bytes[9]])), 10),
+        2 | 3 if bytes.len() >= 12 => {
+            (u32::from_le_bytes([bytes[8], bytes[9], bytes[10], bytes[11]]) as usize, 12)
+        }
+        v => return Err(format!("unsupported .npy version {v}")),
+    };
+    let header = bytes
+        .get(start..start + header_len)
+        .and_then(|h| std::str::from_utf8(h).ok())
+        .ok_or("truncated or non-text .npy header")?;
+    let field = |key: &str| -> Option<&str> {
+        let at = header.find(&format!("'{key}'"))? + key.len() + 2;
+        Some(header[at..].trim_start().strip_prefix(':')?.trim_start())
+    };
+    let descr = field("descr")
+        .and_then(|v| v.strip_prefix('\''))
+        .and_then(|v| v.split('\'').next())
+        .ok_or("no dtype in .npy header")?
+        .to_string();
+    if field("fortran_order").is_some_and(|v| v.starts_with("True")) {
+        return Err("Fortran-order .npy is not supported".into());
+    }
+    let shape_text = field("shape")
+        .and_then(|v| v.strip_prefix('('))
+        .and_then(|v| v.split(')').next())
+        .ok_or("no shape in .npy header")?;
+    let shape = shape_text
+        .split(',')
+        .map(str::trim)
+        .filter(|t| !t.is_empty())
+        .map(|t| t.parse::<usize>().map_err(|_| format!("bad .npy dimension {t:?}")))
+        .collect::<Result<Vec<_>, _>>()?;
+    let item = match descr.as_str() {
+        "|u1" | "<u1" | "|i1" => 1,
+        "<u2" | "<i2" => 2,
+        "<f4" | "<u4" | "<i4" => 4,
+        "<f8" | "<u8" | "<i8" => 8,
+        d => return Err(format!("unsupported .npy dtype {d}")),
+    };
+    let n = shape.iter().try_fold(item, |a: usize, d| a.checked_mul(*d)).ok_or(".npy shape overflows")?;
+    let data = &bytes[start + header_len..];
+    if data.len() != n {
+        return Err(format!("shape {shape:?} of {descr} needs {n} bytes, the blob holds {}", data.len()));
+    }
+    Ok(Npy { descr, shape, data })
+}
+
+/// The database format version this build reads and writes. Version 2 added the object
+/// models' footprints and source pixels.
+pub const FORMAT_VERSION: u32 = 2;
+
 /// One finished segment in the manifest.
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct SegmentEntry {
@@ -198,10 +291,22 @@ impl Manifest {
         db.join("db.json")
     }
 
-    /// Load, or an empty manifest for a new database.
+    /// Load, or an empty manifest for a new database. A database of another format version
+    /// is refused.
     pub fn load(db: &Path) -> Result<Self, DbError> {
         let p = Self::path(db);
-        if p.exists() { read_json(&p) } else { Ok(Self { version: 1, ..Self::default() }) }
+        if !p.exists() {
+            return Ok(Self { version: FORMAT_VERSION, ..Self::default() });
+        }
+        #[derive(Deserialize)]
+        struct VersionOnly {
+            version: u32,
+        }
+        let v: VersionOnly = read_json(&p)?;
+        if v.version != FORMAT_VERSION {
+            return Err(DbError::Version { path: p, found: v.version, expected: FORMAT_VERSION });
+        }
+        read_json(&p)
     }
 
     /// Add or replace a segment, keep the list sorted, write atomically.
@@ -255,4 +360,35 @@ pub fn info(db: &Path) -> Result<DbInfo, DbError> {
         bytes: m.segments.iter().map(|s| s.bytes).sum::<u64>() + manifest_bytes,
         freespace_maps: m.segments.iter().map(|s| s.freespace_maps).sum(),
     })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn npy_round_trips_and_rejects_lies() {
+        let data: Vec<u8> =
+            [1.5f32, -2.0, 3.25, 4.0, 5.0, 6.0].iter().flat_map(|v| v.to_le_bytes()).collect();
+        let bytes = npy("<f4", &[2, 3], &data);
+        let n = parse_npy(&bytes).unwrap();
+        assert_eq!((n.descr.as_str(), n.shape.as_slice(), n.data), ("<f4", &[2usize, 3][..], &data[..]));
+        let one = npy("<f4", &[6], &data);
+        assert_eq!(parse_npy(&one).unwrap().shape, vec![6]);
+        // A header claiming more than the blob holds, and garbage.
+        let lie = npy("<f4", &[3, 3], &data);
+        assert!(parse_npy(&lie).unwrap_err().contains("needs 36 bytes"));
+        assert!(parse_npy(b"hello world").is_err());
+        assert!(parse_npy(&bytes[..20]).is_err());
+    }
+
+    #[test]
+    fn an_older_format_is_refused_by_name() {
+        let dir = tempfile::tempdir().unwrap();
+        std::fs::write(dir.path().join("db.json"), br#"{"version": 1, "sparse": false, "segments": []}"#)
+            .unwrap();
+        let e = Manifest::load(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("format version 1") && e.contains("db.json"), "{e}");
+    }
 }

@@ -163,6 +163,140 @@ pub fn refine_with_colour(
     }
 }
 
+/// LiDAR-guided refinement of mask edges. Completed depth bleeds an object's depth a few
+/// pixels onto the background (and the ground's onto its feet), so membership by depth alone is
+/// wrong near silhouettes. The LiDAR returns themselves are not: each return near the object
+/// is labelled *object* (it lies in the box) or *not* (it does not). Every pixel within `band`
+/// px of the mask edge, inside the box's projected rectangle, goes to the side whose returns
+/// within `radius` px look most like it: the smallest squared colour distance plus
+/// `spatial_weight` × squared pixel distance. Pixels without returns of both sides nearby keep
+/// their label; other objects' pixels are never taken.
+#[allow(clippy::too_many_arguments)]
+pub fn refine_with_lidar(
+    mask: &mut Grid<u16>,
+    image: &image::RgbImage,
+    sparse: &Grid<f32>,
+    cam: &PinholeCamera,
+    boxes: &[Box3],
+    band: usize,
+    radius: usize,
+    margin_m: f64,
+    ground_clearance_m: f64,
+) {
+    const SPATIAL_WEIGHT: i64 = 6;
+    let (w, h) = (mask.width, mask.height);
+    let snapshot = mask.clone();
+    let rgb = image.as_raw();
+    let mut present = vec![false; usize::from(u16::MAX) + 1];
+    for v in &snapshot.data {
+        present[usize::from(*v)] = true;
+    }
+    for (k, b) in boxes.iter().enumerate() {
+        let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
+        if !present[usize::from(id)] {
+            continue;
+        }
+        let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
+        let (u1, v1) = (u1.min(w), v1.min(h));
+        if u1 <= u0 || v1 <= v0 {
+            continue;
+        }
+        let box_from_camera = b.frame_from_box().inverse() * cam.vehicle_from_camera;
+        let (hl, hw, hh) = (b.length / 2.0 + margin_m, b.width / 2.0 + margin_m, b.height / 2.0);
+        // Returns around the rectangle, labelled, bucketed in cells of `radius` px.
+        let (gx0, gy0) = (u0.saturating_sub(radius), v0.saturating_sub(radius));
+        let (gx1, gy1) = ((u1 + radius).min(w), (v1 + radius).min(h));
+        let cell = radius.max(1);
+        let (nx, ny) = ((gx1 - gx0).div_ceil(cell), (gy1 - gy0).div_ceil(cell));
+        let mut buckets: Vec<Vec<(i64, i64, [u8; 3], bool)>> = vec![Vec::new(); nx * ny];
+        let (mut n_obj, mut n_bg) = (0usize, 0usize);
+        for r in gy0..gy1 {
+            for c in gx0..gx1 {
+                let d = sparse.data[r * w + c];
+                if d <= 0.0 {
+                    continue;
+                }
+                let q =
+                    box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
+                let inside = q.x().abs() <= hl
+                    && q.y().abs() <= hw
+                    && q.z() <= hh + margin_m
+                    && q.z() >= -hh + ground_clearance_m;
+                if inside {
+                    n_obj += 1
+                } else {
+                    n_bg += 1
+                }
+                buckets[((r - gy0) / cell) * nx + (c - gx0) / cell].push((
+                    c as i64,
+                    r as i64,
+                    rgb_at(rgb, r * w + c),
+                    inside,
+                ));
+            }
+        }
+        if n_obj == 0 || n_bg == 0 {
+            continue;
+        }
+        let edge_band = EdgeBand::new(&snapshot, id, (u0, v0, u1, v1), band);
+        let r2 = (radius * radius) as i64;
+        // Rays that enter the box within its lowest FOOT_BAND_M see the object's feet or wheels,
+        // or the ground under it; completed depth often gives them the ground's depth, so they
+        // are candidates too.
+        const FOOT_BAND_M: f64 = 0.5;
+        let origin = box_from_camera.translation();
+        let low_ray = |c: usize, r: usize| -> bool {
+            let d = box_from_camera.rotation()
+                * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), 1.0).coords;
+            let (lo, hi) = (glam::DVec3::new(-hl, -hw, -hh), glam::DVec3::new(hl, hw, -hh + FOOT_BAND_M));
+            let (mut t0, mut t1) = (0.0f64, f64::MAX);
+            for a in 0..3 {
+                if d[a].abs() < 1e-12 {
+                    if origin[a] < lo[a] || origin[a] > hi[a] {
+                        return false;
+                    }
+                    continue;
+                }
+                let (ta, tb) = ((lo[a] - origin[a]) / d[a], (hi[a] - origin[a]) / d[a]);
+                t0 = t0.max(ta.min(tb));
+                t1 = t1.min(ta.max(tb));
+            }
+            t0 <= t1
+        };
+        for r in v0..v1 {
+            for c in u0..u1 {
+                let cur = snapshot.get(c, r);
+                if (cur != 0 && cur != id) || !(edge_band.contains(c, r) || (cur == 0 && low_ray(c, r))) {
+                    continue;
+                }
+                let own = rgb_at(rgb, r * w + c);
+                let (bx, by) = ((c - gx0) / cell, (r - gy0) / cell);
+                let (mut best_obj, mut best_bg) = (i64::MAX, i64::MAX);
+                for yy in by.saturating_sub(1)..(by + 2).min(ny) {
+                    for xx in bx.saturating_sub(1)..(bx + 2).min(nx) {
+                        for &(sc, sr, col, is_obj) in &buckets[yy * nx + xx] {
+                            let d2 = (sc - c as i64).pow(2) + (sr - r as i64).pow(2);
+                            if d2 > r2 {
+                                continue;
+                            }
+                            let score = i64::from(rgb_dist2(col, own)) + SPATIAL_WEIGHT * d2;
+                            if is_obj {
+                                best_obj = best_obj.min(score);
+                            } else {
+                                best_bg = best_bg.min(score);
+                            }
+                        }
+                    }
+                }
+                if best_obj == i64::MAX || best_bg == i64::MAX {
+                    continue;
+                }
+                mask.set(c, r, if best_obj < best_bg { id } else { 0 });
+            }
+        }
+    }
+}
+
 /// The pixels of a rectangle within `band` px (Chebyshev, clipped to the image) of both a pixel
 /// of the object and a pixel that is not: min and max filters of the object's indicator over
 /// the rectangle grown by the band.

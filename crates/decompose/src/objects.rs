@@ -8,6 +8,12 @@
 //! outlier pixel takes the nearest (in the image) LiDAR point of the object as its anchor and the
 //! depth `z_rect = (2 / (1 + e^(−z)) − 1) · s_anchor + z_anchor`, where `s_anchor` is the mean
 //! |z_anchor − z_i| over the anchor's `n_nb` nearest LiDAR neighbours in 3D.
+//!
+//! What a renderer needs is kept with the points: each point's **footprint** (the side of its
+//! source pixel in metres at its depth, `z / f`), and the **source-pixel grid connectivity** as
+//! triangles (two per 2×2 quad of kept pixels of one camera, the diagonal chosen so that more
+//! survive; a triangle whose vertices' depths differ by more than `max_depth_step` relative to
+//! the nearest is a depth discontinuity and is dropped).
 
 use crate::grid::{Grid, dilate_mask, rgb_at};
 use crate::hash::IntMap;
@@ -21,12 +27,139 @@ pub struct ObjectModel {
     pub points: Vec<[f32; 3]>,
     /// sRGB colour per point.
     pub colours: Vec<[u8; 3]>,
+    /// Side of each point's source pixel at its depth (m): source depth / focal length.
+    pub footprints_m: Vec<f32>,
+    /// Source pixel of each point: [camera index in Waymo's order, column, row] at the
+    /// working resolution (or, in a decimated level, on its coarser grid).
+    pub pixels: Vec<[u16; 3]>,
+    /// Triangles of the source-pixel grid, as indices into `points` (a triangle never joins
+    /// pixels of two cameras). Derived from `pixels` and `footprints_m` by [`mesh_from_pixels`].
+    pub triangles: Vec<[u32; 3]>,
     /// Pixels rectified by eq. 1–2.
     pub rectified_pixels: usize,
 }
 
+/// How a model's source pixels become points and triangles.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModelParams {
+    /// Largest depth difference inside one triangle, relative to its nearest vertex.
+    pub max_depth_step: f32,
+    /// Mask pixels within this many pixels of the mask's edge take the depth of the nearest
+    /// interior pixel (completed depth bleeds across silhouettes; 0 = off).
+    pub edge_clean_px: usize,
+}
+
+impl Default for ModelParams {
+    fn default() -> Self {
+        Self { max_depth_step: 0.05, edge_clean_px: 2 }
+    }
+}
+
+/// Depths of object `id` over `rect` (row-major, 0 where not the object) with the outer
+/// `ring_px` pixels of its mask replaced by the depth of the nearest interior pixel (by
+/// 4-connected steps through the mask; the first reached in scan order on ties). Pixels no
+/// interior pixel reaches, and masks without an interior, keep their depth.
+pub fn clean_edge_depth(
+    mask: &Grid<u16>,
+    depth: &Grid<f32>,
+    id: u16,
+    rect: (usize, usize, usize, usize),
+    ring_px: usize,
+) -> Vec<f32> {
+    let (x0, y0, x1, y1) = rect;
+    let (w, h) = (x1 - x0, y1 - y0);
+    let mut out = vec![0f32; w * h];
+    let mut inside = Grid::<u8>::new(w, h);
+    for r in 0..h {
+        for c in 0..w {
+            let (i, d) = ((y0 + r) * mask.width + x0 + c, depth.data[(y0 + r) * depth.width + x0 + c]);
+            if mask.data[i] == id && d > 0.0 {
+                inside.set(c, r, 1);
+                out[r * w + c] = d;
+            }
+        }
+    }
+    if ring_px == 0 {
+        return out;
+    }
+    // Interior: inside pixels whose whole (2·ring+1)² window is inside (the rectangle's border
+    // counts as outside).
+    let outside = Grid { width: w, height: h, data: inside.data.iter().map(|v| 1 - v).collect() };
+    let near_edge = dilate_mask(&outside, ring_px);
+    let mut queue = std::collections::VecDeque::new();
+    let mut done = vec![false; w * h];
+    for r in 0..h {
+        for c in 0..w {
+            let border = r < ring_px || c < ring_px || r + ring_px >= h || c + ring_px >= w;
+            if inside.get(c, r) != 0 && near_edge.get(c, r) == 0 && !border {
+                done[r * w + c] = true;
+                queue.push_back((c, r));
+            }
+        }
+    }
+    while let Some((c, r)) = queue.pop_front() {
+        let d = out[r * w + c];
+        for (dc, dr) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
+            let (nc, nr) = (c as i64 + dc, r as i64 + dr);
+            if nc < 0 || nr < 0 || nc >= w as i64 || nr >= h as i64 {
+                continue;
+            }
+            let k = nr as usize * w + nc as usize;
+            if !done[k] && inside.data[k] != 0 {
+                done[k] = true;
+                out[k] = d;
+                queue.push_back((nc as usize, nr as usize));
+            }
+        }
+    }
+    out
+}
+
+/// Whether three source depths lie on one surface.
+fn continuous(z: [f32; 3], max_step: f32) -> bool {
+    let lo = z[0].min(z[1]).min(z[2]);
+    let hi = z[0].max(z[1]).max(z[2]);
+    hi - lo <= max_step * lo
+}
+
+/// The triangles of one camera's kept pixels: `index` holds, over the object's rectangle
+/// (`width` columns), the point index of each kept pixel or `u32::MAX`, and `depth` its depth.
+pub fn grid_triangles(index: &[u32], depth: &[f32], width: usize, params: &ModelParams) -> Vec<[u32; 3]> {
+    let mut out = Vec::new();
+    if width < 2 {
+        return out;
+    }
+    let height = index.len() / width;
+    let ok = |t: [usize; 3]| {
+        t.iter().all(|&i| index[i] != u32::MAX)
+            && continuous([depth[t[0]], depth[t[1]], depth[t[2]]], params.max_depth_step)
+    };
+    for r in 0..height.saturating_sub(1) {
+        for c in 0..width - 1 {
+            // a b
+            // d e   (rows grow downwards)
+            let (a, b, d, e) =
+                (r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1);
+            let main = [[a, d, e], [a, e, b]];
+            let anti = [[a, d, b], [b, d, e]];
+            let count = |tris: &[[usize; 3]; 2]| tris.iter().filter(|t| ok(**t)).count();
+            let (nm, na) = (count(&main), count(&anti));
+            let step = |i: usize, j: usize| (depth[i] - depth[j]).abs();
+            let chosen = if nm > na || (nm == na && step(a, e) <= step(b, d)) { main } else { anti };
+            for t in chosen {
+                if ok(t) {
+                    out.push([index[t[0]], index[t[1]], index[t[2]]]);
+                }
+            }
+        }
+    }
+    out
+}
+
 /// One camera's contribution to an object.
 pub struct CameraContribution<'a> {
+    /// Index of the camera in Waymo's order (0 = FRONT).
+    pub camera: u8,
     /// The rectified camera.
     pub cam: &'a PinholeCamera,
     /// Its image.
@@ -115,6 +248,7 @@ pub fn build_model(
     lidar: &[Point3<Vehicle>],
     n_nb: usize,
     outlier_dilation_px: usize,
+    mesh: &ModelParams,
 ) -> ObjectModel {
     let box_from_vehicle = b.frame_from_box().inverse();
     let (hl, hw, hh) = (b.length / 2.0, b.width / 2.0, b.height / 2.0);
@@ -175,12 +309,11 @@ pub fn build_model(
         let mut outlier = Grid::<u8>::new(rw, rh);
         let mut masked: Vec<(usize, usize, f64, Point3<BoxFrame>)> = Vec::new();
         let mut any = false;
+        let cleaned = clean_edge_depth(cc.mask, cc.depth, id, cc.rect, mesh.edge_clean_px);
         for r in y0..y1 {
-            let (mask_row, depth_row) =
-                (&cc.mask.data[r * cc.mask.width..][..x1], &cc.depth.data[r * cc.depth.width..][..x1]);
             for c in x0..x1 {
-                let d = f64::from(depth_row[c]);
-                if mask_row[c] != id || d <= 0.0 {
+                let d = f64::from(cleaned[(r - y0) * rw + (c - x0)]);
+                if d <= 0.0 {
                     // Not this object, or unknown depth: no point for this pixel.
                     continue;
                 }
@@ -197,7 +330,9 @@ pub fn build_model(
         }
         let rgb = cc.image.as_raw();
         let width = cc.image.width() as usize;
+        let f_px = cc.cam.intrinsics.f_x_px;
         for (c, r, z, mut q) in masked {
+            let mut z_final = z;
             if any && outlier.get(c - x0, r - y0) != 0 {
                 let px = Pixel::new(c as f64 + 0.5, r as f64 + 0.5);
                 let nearest = nearest_anchor(px).map(|i| (anchors[i].1, scales.scale(i)));
@@ -205,15 +340,105 @@ pub fn build_model(
                     let z = (2.0 / (1.0 + (-z).exp()) - 1.0) * s_anchor + z_anchor;
                     model.rectified_pixels += 1;
                     q = box_from_camera * cc.cam.unproject(px, z);
+                    z_final = z;
                 }
             }
             // Points still far outside the box are noise, not object.
             if q.x().abs() > hl * 1.1 || q.y().abs() > hw * 1.1 || q.z().abs() > hh * 1.1 {
                 continue;
             }
+            model.pixels.push([u16::from(cc.camera), c.min(65535) as u16, r.min(65535) as u16]);
             model.points.push([q.x() as f32, q.y() as f32, q.z() as f32]);
             model.colours.push(rgb_at(rgb, r * width + c));
+            model.footprints_m.push((z_final / f_px) as f32);
         }
     }
+    model.triangles = mesh_from_pixels(&model.pixels, &model.footprints_m, mesh);
     model
+}
+
+/// The triangles of a model from its points' source pixels: per camera, the grid of its pixels
+/// meshed by [`grid_triangles`], with the footprints as depths (one camera has one focal length,
+/// so footprint ratios are depth ratios).
+pub fn mesh_from_pixels(pixels: &[[u16; 3]], footprints_m: &[f32], params: &ModelParams) -> Vec<[u32; 3]> {
+    let mut out = Vec::new();
+    let mut cameras: Vec<u16> = pixels.iter().map(|p| p[0]).collect();
+    cameras.sort_unstable();
+    cameras.dedup();
+    for camera in cameras {
+        let ids: Vec<usize> = (0..pixels.len()).filter(|i| pixels[*i][0] == camera).collect();
+        let (mut c0, mut r0, mut c1, mut r1) = (u16::MAX, u16::MAX, 0u16, 0u16);
+        for &i in &ids {
+            let [_, c, r] = pixels[i];
+            (c0, r0, c1, r1) = (c0.min(c), r0.min(r), c1.max(c), r1.max(r));
+        }
+        let (w, h) = (usize::from(c1 - c0) + 1, usize::from(r1 - r0) + 1);
+        let mut index = vec![u32::MAX; w * h];
+        let mut depth = vec![0f32; w * h];
+        for &i in &ids {
+            let [_, c, r] = pixels[i];
+            let k = usize::from(r - r0) * w + usize::from(c - c0);
+            index[k] = i as u32;
+            depth[k] = footprints_m.get(i).copied().unwrap_or(0.0);
+        }
+        out.extend(grid_triangles(&index, &depth, w, params));
+    }
+    out
+}
+
+impl ObjectModel {
+    /// The model on a grid twice as coarse: the points whose source column and row are both
+    /// even, their footprints doubled, meshed anew. What a renderer draws when a source pixel
+    /// covers much less than a target pixel.
+    pub fn decimated(&self, params: &ModelParams) -> ObjectModel {
+        let keep: Vec<usize> = (0..self.points.len())
+            .filter(|i| self.pixels[*i][1] % 2 == 0 && self.pixels[*i][2] % 2 == 0)
+            .collect();
+        let pixels: Vec<[u16; 3]> = keep
+            .iter()
+            .map(|i| {
+                let [k, c, r] = self.pixels[*i];
+                [k, c / 2, r / 2]
+            })
+            .collect();
+        let footprints_m: Vec<f32> = keep.iter().map(|i| self.footprints_m[*i] * 2.0).collect();
+        let triangles = mesh_from_pixels(&pixels, &footprints_m, params);
+        ObjectModel {
+            points: keep.iter().map(|i| self.points[*i]).collect(),
+            colours: keep.iter().map(|i| self.colours[*i]).collect(),
+            footprints_m,
+            pixels,
+            triangles,
+            rectified_pixels: self.rectified_pixels,
+        }
+    }
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_full_quad_gives_two_triangles_and_a_step_cuts_them() {
+        let p = ModelParams { max_depth_step: 0.05, edge_clean_px: 0 };
+        // 3×2 kept pixels on one plane: 2 quads, 4 triangles covering every pixel.
+        let index: Vec<u32> = (0..6).collect();
+        let flat = vec![10.0f32; 6];
+        let t = grid_triangles(&index, &flat, 3, &p);
+        assert_eq!(t.len(), 4);
+        let mut used: Vec<u32> = t.iter().flatten().copied().collect();
+        used.sort_unstable();
+        used.dedup();
+        assert_eq!(used, index);
+        // The right column 2 m behind: only the left quad survives.
+        let step = vec![10.0, 10.0, 12.0, 10.0, 10.0, 12.0];
+        assert_eq!(grid_triangles(&index, &step, 3, &p).len(), 2);
+        // One missing pixel of a quad keeps the triangle of the other three.
+        let mut holed = index.clone();
+        holed[0] = u32::MAX;
+        let t = grid_triangles(&holed, &flat, 3, &p);
+        assert_eq!(t.len(), 3);
+        assert!(t.iter().all(|tri| !tri.contains(&u32::MAX)));
+    }
 }

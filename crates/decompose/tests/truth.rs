@@ -101,37 +101,80 @@ fn dense_depth_is_within_three_percent() {
 
 #[test]
 fn masks_match_the_true_instances() {
+    // Every (object, camera) pair with ≥ 50 true pixels within 50 m, on both frames; the subset
+    // that passed the object-database filters is printed beside it, never instead of it.
     let f = fixture();
-    let frame = &f.frames[0];
     let movers: BTreeMap<&str, u16> = f.world.movers.iter().map(|m| (m.id.as_str(), m.instance)).collect();
-    let movable: Vec<usize> = frame
-        .labels
-        .iter()
-        .enumerate()
-        .filter(|(_, l)| l.class != ringaug_decode::ObjectClass::Sign)
-        .map(|(i, _)| i)
-        .collect();
-    let mut ious = Vec::new();
-    for (ci, c) in f.products[0].cameras.iter().enumerate() {
-        let t = truth(f, 0, ci, true);
-        for o in &f.products[0].objects {
-            let k = movable.iter().position(|i| *i == o.label).unwrap() as u16 + 1;
-            let true_id = movers[frame.labels[o.label].id.as_str()];
-            let (mut inter, mut union) = (0usize, 0usize);
-            for (i, &m) in c.mask.data.iter().enumerate() {
-                let (a, b) = (m == k, t.instance[i] == true_id);
-                inter += usize::from(a && b);
-                union += usize::from(a || b);
-            }
-            if inter > 0 && c.mask.data.iter().filter(|m| **m == k).count() > 50 {
-                ious.push(inter as f64 / union as f64);
+    let (mut all, mut kept, mut by_class): (Vec<f64>, Vec<f64>, BTreeMap<&str, Vec<f64>>) =
+        (Vec::new(), Vec::new(), BTreeMap::new());
+    let (mut prec, mut rec) = (Vec::new(), Vec::new());
+    for (fi, frame) in f.frames.iter().enumerate() {
+        let movable: Vec<usize> = frame
+            .labels
+            .iter()
+            .enumerate()
+            .filter(|(_, l)| ringaug_freespace::is_movable(l.class))
+            .map(|(i, _)| i)
+            .collect();
+        let in_db: Vec<usize> = f.products[fi].objects.iter().map(|o| o.label).collect();
+        for (ci, c) in f.products[fi].cameras.iter().enumerate() {
+            let t = truth(f, fi, ci, true);
+            for (k, &li) in movable.iter().enumerate() {
+                let l = &frame.labels[li];
+                if l.box3.center.coords.truncate().length() > 50.0 {
+                    continue;
+                }
+                let Some(&true_id) = movers.get(l.id.as_str()) else { continue };
+                let id = (k + 1) as u16;
+                let (mut inter, mut ours, mut theirs) = (0usize, 0usize, 0usize);
+                for (i, &m) in c.mask.data.iter().enumerate() {
+                    let (a, b) = (m == id, t.instance[i] == true_id);
+                    inter += usize::from(a && b);
+                    ours += usize::from(a);
+                    theirs += usize::from(b);
+                }
+                if theirs < 50 {
+                    continue;
+                }
+                let iou = inter as f64 / (ours + theirs - inter) as f64;
+                all.push(iou);
+                if ours > 0 {
+                    prec.push(inter as f64 / ours as f64);
+                }
+                rec.push(inter as f64 / theirs as f64);
+                by_class.entry(l.class.as_str()).or_default().push(iou);
+                if in_db.contains(&li) {
+                    kept.push(iou);
+                }
             }
         }
     }
-    let m = median(ious.clone());
-    eprintln!("mask IoU over {} (object, camera) pairs passing the filters: median {m:.3}", ious.len());
-    assert!(ious.len() > 5);
-    assert!(m >= 0.85, "median mask IoU {m}");
+    let q = |v: &[f64], p: f64| {
+        let mut s = v.to_vec();
+        s.sort_by(f64::total_cmp);
+        if s.is_empty() { f64::NAN } else { s[((s.len() - 1) as f64 * p).round() as usize] }
+    };
+    eprintln!(
+        "mask IoU over all {} (object, camera) pairs with ≥ 50 true pixels within 50 m: median {:.3}, p10 {:.3}; precision median {:.3}, recall median {:.3}",
+        all.len(),
+        q(&all, 0.5),
+        q(&all, 0.1),
+        q(&prec, 0.5),
+        q(&rec, 0.5)
+    );
+    for (c, v) in &by_class {
+        eprintln!("  {c}: median {:.3}, p10 {:.3}, n {}", q(v, 0.5), q(v, 0.1), v.len());
+    }
+    eprintln!(
+        "  in the object database: median {:.3}, p10 {:.3}, n {}",
+        q(&kept, 0.5),
+        q(&kept, 0.1),
+        kept.len()
+    );
+    assert!(all.len() > 40);
+    assert!(q(&all, 0.5) >= 0.88, "median mask IoU {}", q(&all, 0.5));
+    assert!(q(&all, 0.1) >= 0.55, "p10 mask IoU {}", q(&all, 0.1));
+    assert!(q(&kept, 0.5) >= 0.90, "median mask IoU of the database objects {}", q(&kept, 0.5));
 }
 
 #[test]

@@ -1,0 +1,155 @@
+//! `ringaug sample`: one recomposed ring sample, as JSON and pictures.
+
+use crate::settings::Settings;
+use anyhow::Context as _;
+use image::{Rgb, RgbImage};
+use ringaug_decode::encode::{PngLevel, depth_png, png_gray16, png_rgb, write_atomic};
+use ringaug_recompose::{Database, Recomposer, Sample, SampleKey};
+use ringaug_viz::canvas;
+use ringaug_viz::montage::PANORAMA_ORDER;
+use std::path::{Path, PathBuf};
+
+/// Options of `ringaug sample`.
+#[derive(clap::Args, Debug)]
+pub struct SampleArgs {
+    /// Database folder (from `ringaug build`).
+    #[arg(long, value_name = "DB")]
+    pub db: PathBuf,
+    /// Sample index: frame i of the scene database.
+    #[arg(long)]
+    pub index: u64,
+    /// Epoch.
+    #[arg(long, default_value_t = 0)]
+    pub epoch: u64,
+    /// Seed.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// No rig perturbation (the rig block stays zero).
+    #[arg(long)]
+    pub no_rig: bool,
+    /// Write per camera NAME.png, NAME_ids.png, NAME_depth.png, plus montage.png and bev.png.
+    #[arg(long, value_name = "DIR")]
+    pub png: Option<PathBuf>,
+    /// Print the sample's labels and statistics as JSON.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Outline colours: inserted objects, original objects.
+const INSERTED: Rgb<u8> = Rgb([255, 0, 200]);
+const ORIGINAL: Rgb<u8> = Rgb([0, 220, 255]);
+
+fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
+    write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
+}
+
+/// Run `ringaug sample`.
+pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
+    let db = Database::open(&args.db)?;
+    let recomposer = Recomposer::new(db, settings.recompose.clone())?;
+    let key = SampleKey::new(args.seed, args.epoch, args.index);
+    let sample = recomposer.sample(key).with_context(|| format!("sample {key:?}"))?;
+    if let Some(dir) = &args.png {
+        write_pngs(dir, &sample)?;
+        eprintln!("sample images, montage.png and bev.png in {}", dir.display());
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&sample.to_json())?);
+    }
+    let s = &sample.stats;
+    eprintln!(
+        "{} frame {} ({}): {} objects, {} inserted of {} wanted ({} positions tried; rejected {:?})",
+        sample.segment,
+        sample.frame,
+        if sample.empty { "empty" } else { "raw" },
+        sample.objects.len(),
+        s.placed,
+        s.wanted,
+        s.tried,
+        s.rejected
+    );
+    Ok(())
+}
+
+fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<()> {
+    std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+    for c in &sample.cameras {
+        let (w, h) = (c.cam.width_px, c.cam.height_px);
+        let name = c.name.as_str();
+        write(&dir.join(format!("{name}.png")), &png_rgb(w, h, &c.rgb, PngLevel::Default)?)?;
+        write(&dir.join(format!("{name}_ids.png")), &png_gray16(w, h, &c.ids, PngLevel::Default)?)?;
+        write(&dir.join(format!("{name}_depth.png")), &depth_png(w, h, &c.depth, PngLevel::Default)?)?;
+    }
+    ringaug_viz::write_png(&dir.join("montage.png"), &montage(sample))
+        .with_context(|| format!("writing {}", dir.join("montage.png").display()))?;
+    if let Some(map) = &sample.freespace {
+        ringaug_viz::write_png(&dir.join("bev.png"), &bev(sample, map))
+            .with_context(|| format!("writing {}", dir.join("bev.png").display()))?;
+    }
+    Ok(())
+}
+
+/// The five cameras side by side (panorama order) at half size, each object's silhouette
+/// outlined: inserted in magenta, original in cyan.
+fn montage(sample: &Sample) -> RgbImage {
+    const S: u32 = 2;
+    let cams: Vec<_> =
+        PANORAMA_ORDER.iter().filter_map(|n| sample.cameras.iter().find(|c| c.name == *n)).collect();
+    let width: u32 = cams.iter().map(|c| c.cam.width_px / S).sum();
+    let height = cams.iter().map(|c| c.cam.height_px / S).max().unwrap_or(1);
+    let mut img = RgbImage::from_pixel(width.max(1), height.max(1), Rgb([20, 20, 20]));
+    let mut x0 = 0u32;
+    for c in cams {
+        let (w, h) = (c.cam.width_px as usize, c.cam.height_px as usize);
+        let (pw, ph) = (w / S as usize, h / S as usize);
+        let id_at = |x: usize, y: usize| c.ids[(y * S as usize) * w + x * S as usize];
+        for y in 0..ph {
+            for x in 0..pw {
+                let mut acc = [0u32; 3];
+                for dy in 0..S as usize {
+                    for dx in 0..S as usize {
+                        let i = (y * S as usize + dy) * w + x * S as usize + dx;
+                        for (k, a) in acc.iter_mut().enumerate() {
+                            *a += u32::from(c.rgb[i * 3 + k]);
+                        }
+                    }
+                }
+                let mut colour = Rgb(acc.map(|a| (a / (S * S)) as u8));
+                let id = id_at(x, y);
+                let edge = id != 0
+                    && [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)]
+                        .iter()
+                        .any(|&(u, v)| u >= pw || v >= ph || id_at(u, v) != id);
+                if edge {
+                    let inserted = sample.objects.get(usize::from(id) - 1).is_some_and(|o| o.inserted);
+                    colour = if inserted { INSERTED } else { ORIGINAL };
+                }
+                img.put_pixel(x0 + x as u32, y as u32, colour);
+            }
+        }
+        canvas::label(&mut img, i64::from(x0) + 4, 4, c.name.as_str(), 2, Rgb([255, 255, 255]));
+        x0 += pw as u32;
+    }
+    img
+}
+
+/// The freespace map with the original boxes (yellow) and the inserted ones (magenta).
+fn bev(sample: &Sample, map: &ringaug_freespace::FreespaceMap) -> RgbImage {
+    let px_per_cell = 3u32;
+    let originals: Vec<_> = sample.objects.iter().filter(|o| !o.inserted).map(|o| o.box3).collect();
+    let mut img = ringaug_freespace::render_png_scaled(map, &originals, px_per_cell);
+    let half = map.grid().half_extent_m();
+    let px_per_m = f64::from(px_per_cell) / map.cell_m();
+    let to_px = |x: f64, y: f64| ((half - y) * px_per_m, (half - x) * px_per_m);
+    for o in sample.objects.iter().filter(|o| o.inserted) {
+        let c = o.box3.bev_corners();
+        for k in 0..4 {
+            let (p, q) = (c[k], c[(k + 1) % 4]);
+            canvas::line(&mut img, to_px(p.x, p.y), to_px(q.x, q.y), 1, INSERTED);
+        }
+        let front = (c[0] + c[1]) / 2.0;
+        let m = o.box3.center.coords.truncate();
+        canvas::line(&mut img, to_px(m.x, m.y), to_px(front.x, front.y), 1, INSERTED);
+    }
+    img
+}

@@ -1,0 +1,122 @@
+//! Recomposition speed: one ring sample at the working resolution (five cameras, 800 px wide)
+//! with 30 objects inserted into an empty scene, on one core, next to plain loading of the same
+//! scene from the database (decoding its five JPEGs, depth and mask PNGs and empty-scene
+//! patches) in the same run.
+//!
+//! Run: `cargo bench -p ringaug-recompose --bench recompose`. The database is built on the spot
+//! from a 4-frame synthetic segment (`ringaug synth` defaults: cameras at half size, rectified to
+//! 800 px like real frames). `sample_30_objects` prints how many objects were placed.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use divan::{Bencher, black_box};
+use ringaug_decompose::build::NoProgress;
+use ringaug_decompose::{Stages, build_segment};
+use ringaug_recompose::{Database, RecomposeConfig, Recomposer, SampleKey};
+use ringaug_synth::{SynthConfig, generate_segment};
+use std::sync::OnceLock;
+
+fn main() {
+    divan::main();
+}
+
+struct Fixture {
+    _dir: tempfile::TempDir,
+    recomposer: Recomposer,
+    pool: rayon::ThreadPool,
+}
+
+fn fixture() -> &'static Fixture {
+    static F: OnceLock<Fixture> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg =
+            SynthConfig { frames: 4, seed: 3, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+        let out = generate_segment(dir.path(), &cfg).unwrap();
+        let db = dir.path().join("db");
+        build_segment(&out.tfrecord, &db, &Stages::default(), false, &NoProgress).unwrap();
+        let cfg =
+            RecomposeConfig { r_empty: 1.0, min_objects: 30, max_objects: 30, ..RecomposeConfig::default() };
+        let recomposer = Recomposer::new(Database::open(&db).unwrap(), cfg).unwrap();
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+        let s = pool.install(|| recomposer.sample(SampleKey::new(0, 0, 1)).unwrap());
+        eprintln!(
+            "sample: {} objects placed of {} wanted, {:?}",
+            s.stats.placed, s.stats.wanted, s.stats.rejected
+        );
+        Fixture { _dir: dir, recomposer, pool }
+    })
+}
+
+/// The whole sample: load the empty scene, place 30 objects, render them into every camera with
+/// the occlusion filter, write the labels.
+#[divan::bench(sample_count = 20)]
+fn sample_30_objects(b: Bencher) {
+    let f = fixture();
+    b.bench(|| f.pool.install(|| black_box(f.recomposer.sample(SampleKey::new(0, 0, 1)).unwrap())));
+}
+
+/// Plain loading of the same scene: what any dataloader pays for a pre-cached sample.
+#[divan::bench(sample_count = 20)]
+fn plain_load_empty_scene(b: Bencher) {
+    let f = fixture();
+    b.bench(|| f.pool.install(|| black_box(f.recomposer.database().load_scene(1, true).unwrap())));
+}
+
+/// The raw scene (no empty-scene patches to paste).
+#[divan::bench(sample_count = 20)]
+fn plain_load_raw_scene(b: Bencher) {
+    let f = fixture();
+    b.bench(|| f.pool.install(|| black_box(f.recomposer.database().load_scene(1, false).unwrap())));
+}
+
+/// Decoding the five stored depth PNGs alone (part of plain loading).
+#[divan::bench(sample_count = 20)]
+fn decode_depth_pngs(b: Bencher) {
+    let f = fixture();
+    let db = f.recomposer.database();
+    let (seg, rec) = db.frame_record(1).unwrap();
+    let pack = db.root().join("scenes").join(format!("{}.pack", seg.name));
+    let blobs: Vec<Vec<u8>> =
+        rec.cameras.iter().map(|c| ringaug_decompose::db::read_blob(&pack, &c.depth).unwrap()).collect();
+    b.bench(|| {
+        for bytes in &blobs {
+            black_box(image::load_from_memory_with_format(bytes, image::ImageFormat::Png).unwrap());
+        }
+    });
+}
+
+/// Decoding the five stored JPEGs alone.
+#[divan::bench(sample_count = 20)]
+fn decode_jpegs(b: Bencher) {
+    let f = fixture();
+    let db = f.recomposer.database();
+    let (seg, rec) = db.frame_record(1).unwrap();
+    let pack = db.root().join("scenes").join(format!("{}.pack", seg.name));
+    let blobs: Vec<Vec<u8>> =
+        rec.cameras.iter().map(|c| ringaug_decompose::db::read_blob(&pack, &c.rgb).unwrap()).collect();
+    b.bench(|| {
+        for bytes in &blobs {
+            black_box(ringaug_decode::jpeg::decode(bytes).unwrap());
+        }
+    });
+}
+
+/// The largest model of the database rendered at its source pose into its source cameras.
+#[divan::bench(sample_count = 30)]
+fn render_largest_object(b: Bencher) {
+    let f = fixture();
+    let db = f.recomposer.database();
+    let i = (0..db.objects().len()).max_by_key(|i| db.objects()[*i].record.figures.points).unwrap();
+    let levels = db.model(i).unwrap();
+    let o = &db.objects()[i];
+    let (_, rec) = db.frame_record(o.record.frame).unwrap();
+    let cams: Vec<_> = rec.cameras.iter().map(|c| ringaug_recompose::store::pinhole_of(c).unwrap()).collect();
+    let params = ringaug_recompose::raster::RasterParams::default();
+    eprintln!("largest object: {} points", levels[0].points.len());
+    b.bench(|| {
+        for cam in &cams {
+            let cfb = cam.camera_from_vehicle() * o.box3.frame_from_box();
+            black_box(ringaug_recompose::raster::render_object(&levels[0], cam, &cfb, &params));
+        }
+    });
+}

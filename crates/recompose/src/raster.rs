@@ -1,0 +1,467 @@
+//! The object rasterizer: a textured point model with its source-pixel mesh, rendered into a
+//! pinhole camera with a z-buffer (DESIGN 6, `rewarp-study.md` §6–7).
+//!
+//! Two passes, both z-buffered on 1/z:
+//! 1. **Mesh**: the model's triangles (two per 2×2 quad of neighbouring source pixels, cut at
+//!    depth discontinuities when the database was built) rasterised with edge functions at pixel
+//!    centres and perspective-correct colour.
+//! 2. **Footprints**: every point splats the square its source pixel covers at the new depth
+//!    (`f · footprint_m / z`, at least 1 px, at most `max_footprint_px`), half-open so abutting
+//!    squares tile, but only into pixels the mesh left empty. A mesh through pixel *centres*
+//!    stops half a source pixel inside the true silhouette and leaves cracks where it was cut;
+//!    this pass restores both without the paper's 3×3 dilation halo.
+//!
+//! The paper's recipe (1-px splat without a z-test, then a 3×3 dilation that copies the nearest
+//! splatted pixel) is kept as [`render_object_reference`] so tests can measure against it.
+
+use ringaug_decompose::objects::ObjectModel;
+use ringaug_geometry::{BoxFrame, OpenCvCamera, PinholeCamera, Rigid3};
+
+/// Rasterizer settings.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RasterParams {
+    /// Triangles whose screen bounding box is wider or taller than this are skipped (px): a
+    /// guard against sliver triangles stretched across the image.
+    pub max_triangle_px: f32,
+    /// Largest side of a footprint splat (px).
+    pub max_footprint_px: f32,
+    /// Points nearer than this to the camera plane are not drawn (m).
+    pub near_m: f32,
+}
+
+impl Default for RasterParams {
+    fn default() -> Self {
+        Self { max_triangle_px: 64.0, max_footprint_px: 6.0, near_m: 0.1 }
+    }
+}
+
+/// An object rendered into one camera, in a buffer over its bounding rectangle.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ObjectImage {
+    /// Left column of the rectangle in the camera image.
+    pub x0: usize,
+    /// Top row.
+    pub y0: usize,
+    /// Rectangle width (px).
+    pub width: usize,
+    /// Rectangle height (px).
+    pub height: usize,
+    /// 1 / depth (1/m) per pixel, 0 where the object is not drawn.
+    pub inv_depth: Vec<f32>,
+    /// sRGB colour per pixel (meaningful where `inv_depth > 0`).
+    pub rgb: Vec<[u8; 3]>,
+}
+
+impl ObjectImage {
+    /// Pixels the object covers.
+    pub fn pixels(&self) -> usize {
+        self.inv_depth.iter().filter(|v| **v > 0.0).count()
+    }
+
+    /// Every covered pixel as (camera-image index, depth m, colour), row-major.
+    pub fn covered(&self, image_width: usize) -> impl Iterator<Item = (usize, f32, [u8; 3])> + '_ {
+        (0..self.height).flat_map(move |r| {
+            (0..self.width).filter_map(move |c| {
+                let k = r * self.width + c;
+                let iz = self.inv_depth[k];
+                (iz > 0.0).then(|| ((self.y0 + r) * image_width + self.x0 + c, 1.0 / iz, self.rgb[k]))
+            })
+        })
+    }
+}
+
+/// A model vertex projected into the target camera: (u, v) in px, 1/z; `iz = 0` when behind
+/// the near plane.
+#[derive(Clone, Copy, Debug)]
+struct Vertex {
+    u: f32,
+    v: f32,
+    iz: f32,
+}
+
+fn project(
+    model: &ObjectModel,
+    cam: &PinholeCamera,
+    camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
+    near: f32,
+) -> Vec<Vertex> {
+    let r = camera_from_box.rotation();
+    let t = camera_from_box.translation();
+    let m = [
+        [r.x_axis.x as f32, r.y_axis.x as f32, r.z_axis.x as f32],
+        [r.x_axis.y as f32, r.y_axis.y as f32, r.z_axis.y as f32],
+        [r.x_axis.z as f32, r.y_axis.z as f32, r.z_axis.z as f32],
+    ];
+    let (tx, ty, tz) = (t.x as f32, t.y as f32, t.z as f32);
+    let i = &cam.intrinsics;
+    let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
+    model
+        .points
+        .iter()
+        .map(|p| {
+            let x = m[0][0] * p[0] + m[0][1] * p[1] + m[0][2] * p[2] + tx;
+            let y = m[1][0] * p[0] + m[1][1] * p[1] + m[1][2] * p[2] + ty;
+            let z = m[2][0] * p[0] + m[2][1] * p[1] + m[2][2] * p[2] + tz;
+            if z > near {
+                let iz = 1.0 / z;
+                Vertex { u: fx * x * iz + cx, v: fy * y * iz + cy, iz }
+            } else {
+                Vertex { u: 0.0, v: 0.0, iz: 0.0 }
+            }
+        })
+        .collect()
+}
+
+/// The pixel rectangle [x0, x1) × [y0, y1) that the projected vertices (grown by `grow` px) can
+/// touch, clipped to the image; `None` when empty.
+fn bounds(verts: &[Vertex], grow: f32, w: u32, h: u32) -> Option<(usize, usize, usize, usize)> {
+    let (mut u0, mut v0, mut u1, mut v1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    for p in verts.iter().filter(|p| p.iz > 0.0) {
+        (u0, v0, u1, v1) = (u0.min(p.u), v0.min(p.v), u1.max(p.u), v1.max(p.v));
+    }
+    if u0 > u1 {
+        return None;
+    }
+    let x0 = (u0 - grow).floor().max(0.0);
+    let y0 = (v0 - grow).floor().max(0.0);
+    let x1 = (u1 + grow).ceil().min(w as f32);
+    let y1 = (v1 + grow).ceil().min(h as f32);
+    (x1 > x0 && y1 > y0).then_some((x0 as usize, y0 as usize, x1 as usize, y1 as usize))
+}
+
+fn blank(rect: (usize, usize, usize, usize)) -> ObjectImage {
+    let (x0, y0, x1, y1) = rect;
+    let (width, height) = (x1 - x0, y1 - y0);
+    ObjectImage {
+        x0,
+        y0,
+        width,
+        height,
+        inv_depth: vec![0.0; width * height],
+        rgb: vec![[0; 3]; width * height],
+    }
+}
+
+/// x rounded half away from zero, for |x| < 2³¹, without a libm call.
+#[inline]
+fn round_i(x: f32) -> i32 {
+    (x + 0.5f32.copysign(x)) as i32
+}
+
+/// Sub-pixel steps of the mesh pass's fixed-point vertex positions.
+const SUBPIXEL: f32 = 16.0;
+const SUBPIXEL_SHIFT: i32 = 4;
+
+/// A vertex in fixed point (1/16 px, rectangle pixel-centre coordinates), or `None` when it is
+/// behind the camera or absurdly far outside the image.
+#[inline]
+fn fixed(p: &Vertex) -> Option<(i32, i32)> {
+    const LIMIT: f32 = 1.0e6;
+    (p.iz > 0.0 && p.u.abs() < LIMIT && p.v.abs() < LIMIT)
+        .then(|| (round_i(p.u * SUBPIXEL), round_i(p.v * SUBPIXEL)))
+}
+
+/// The mesh pass: every triangle z-buffered into `img.inv_depth`; the winner's triangle and
+/// barycentric weights are kept per pixel and its colour is computed once, at the end.
+/// `verts` are in the rectangle's pixel-centre coordinates (pixel (c, r) has its centre at
+/// (c, r)). Coverage is decided exactly on 1/16-px fixed-point positions (a pixel centre on an
+/// edge belongs to both triangles; the z-test picks one).
+fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max_px: f32) {
+    let n = img.width * img.height;
+    let mut winner = vec![u32::MAX; n];
+    let mut weights = vec![[0f32; 2]; n];
+    let (w, h) = (img.width as i32, img.height as i32);
+    let max_fx = (max_px * SUBPIXEL) as i32;
+    let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
+    let one = 1i32 << SUBPIXEL_SHIFT;
+    for (ti, t) in model.triangles.iter().enumerate() {
+        let (Some(a), Some(b), Some(c)) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]) else {
+            continue;
+        };
+        let (u0, u1) = (a.0.min(b.0).min(c.0), a.0.max(b.0).max(c.0));
+        let (v0, v1) = (a.1.min(b.1).min(c.1), a.1.max(b.1).max(c.1));
+        // Pixel centres inside the box; most triangles of a model near its source scale hold
+        // none or one.
+        let (cx0, cx1) = (((u0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((u1 >> SUBPIXEL_SHIFT) + 1).min(w));
+        let (cy0, cy1) = (((v0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((v1 >> SUBPIXEL_SHIFT) + 1).min(h));
+        if cx0 >= cx1 || cy0 >= cy1 || u1 - u0 > max_fx || v1 - v0 > max_fx {
+            continue;
+        }
+        let e = |p: (i32, i32), q: (i32, i32), x: i64, y: i64| -> i64 {
+            i64::from(q.0 - p.0) * (y - i64::from(p.1)) - i64::from(q.1 - p.1) * (x - i64::from(p.0))
+        };
+        let area = e(a, b, i64::from(c.0), i64::from(c.1));
+        if area == 0 {
+            continue;
+        }
+        let inv_area = 1.0 / area as f32;
+        let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
+        for r in cy0..cy1 {
+            let y = i64::from(r) << SUBPIXEL_SHIFT;
+            for cc in cx0..cx1 {
+                let x = i64::from(cc) << SUBPIXEL_SHIFT;
+                let (e0, e1, e2) = (e(b, c, x, y), e(c, a, x, y), e(a, b, x, y));
+                // Inside (or on an edge) when all three share the area's sign.
+                let inside =
+                    if area > 0 { e0 >= 0 && e1 >= 0 && e2 >= 0 } else { e0 <= 0 && e1 <= 0 && e2 <= 0 };
+                if !inside {
+                    continue;
+                }
+                let (l0, l1) = (e0 as f32 * inv_area, e1 as f32 * inv_area);
+                let k = r as usize * img.width + cc as usize;
+                let iz = l0 * za + l1 * zb + (1.0 - l0 - l1) * zc;
+                if iz > img.inv_depth[k] {
+                    img.inv_depth[k] = iz;
+                    winner[k] = ti as u32;
+                    weights[k] = [l0, l1];
+                }
+            }
+        }
+    }
+    // Perspective-correct colour of each winning triangle.
+    for k in 0..n {
+        let ti = winner[k];
+        if ti == u32::MAX {
+            continue;
+        }
+        let t = model.triangles[ti as usize];
+        let [l0, l1] = weights[k];
+        let l = [l0, l1, 1.0 - l0 - l1];
+        let iz = img.inv_depth[k];
+        let wts: [f32; 3] = std::array::from_fn(|j| l[j] * verts[t[j] as usize].iz / iz);
+        let cols = [model.colours[t[0] as usize], model.colours[t[1] as usize], model.colours[t[2] as usize]];
+        img.rgb[k] = std::array::from_fn(|ch| {
+            let v = wts[0] * f32::from(cols[0][ch])
+                + wts[1] * f32::from(cols[1][ch])
+                + wts[2] * f32::from(cols[2][ch]);
+            (v + 0.5).clamp(0.0, 255.0) as u8
+        });
+    }
+}
+
+/// The median source-pixel footprint of the model in the target image (px), at the depth of the
+/// box centre.
+fn median_footprint_px(
+    model: &ObjectModel,
+    cam: &PinholeCamera,
+    camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
+) -> f32 {
+    let z = camera_from_box.translation().z as f32;
+    if z <= 0.0 || model.footprints_m.is_empty() {
+        return f32::INFINITY;
+    }
+    // A strided sample is enough for the median.
+    let step = (model.footprints_m.len() / 64).max(1);
+    let mut f: Vec<f32> = model.footprints_m.iter().step_by(step).copied().collect();
+    let mid = f.len() / 2;
+    let (_, m, _) = f.select_nth_unstable_by(mid, f32::total_cmp);
+    cam.intrinsics.f_x_px as f32 * *m / z
+}
+
+/// The footprint (target px at the box centre) up to which [`render_object_lod`] coarsens the
+/// model: 1.4 keeps the mesh's magnification within what the distance rule already allows.
+pub const LOD_MAX_FOOTPRINT_PX: f32 = 1.4;
+
+/// Render an object from its levels of detail (`levels[k]` is 2^k times as coarse as
+/// `levels[0]`): the coarsest level whose source pixel still covers at most `max_footprint_px`
+/// target pixels at the box centre, then [`render_object`].
+pub fn render_object_lod(
+    levels: &[ObjectModel],
+    cam: &PinholeCamera,
+    camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
+    params: &RasterParams,
+    max_footprint_px: f32,
+) -> Option<ObjectImage> {
+    let s = median_footprint_px(levels.first()?, cam, camera_from_box);
+    let mut k = 0;
+    while k + 1 < levels.len() && s * (1u32 << (k + 1)) as f32 <= max_footprint_px {
+        k += 1;
+    }
+    render_object(&levels[k], cam, camera_from_box, params)
+}
+
+/// Render `model` (points in its box frame) into `cam`, the box placed by `camera_from_box`.
+/// `None` when nothing of it lands in the image.
+pub fn render_object(
+    model: &ObjectModel,
+    cam: &PinholeCamera,
+    camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
+    params: &RasterParams,
+) -> Option<ObjectImage> {
+    let mut verts = project(model, cam, camera_from_box, params.near_m);
+    let rect = bounds(&verts, params.max_footprint_px / 2.0 + 1.0, cam.width_px, cam.height_px)?;
+    let mut img = blank(rect);
+    // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
+    let (ox, oy) = (img.x0 as f32 + 0.5, img.y0 as f32 + 0.5);
+    for p in verts.iter_mut() {
+        p.u -= ox;
+        p.v -= oy;
+    }
+    // Far smaller than at its source (a source pixel under half a target pixel at the box
+    // centre), the 1-px footprints alone tile the silhouette: the mesh pass is skipped.
+    if median_footprint_px(model, cam, camera_from_box) >= 0.5 {
+        raster_mesh(&mut img, model, &verts, params.max_triangle_px);
+    }
+    let meshed: Vec<bool> = img.inv_depth.iter().map(|v| *v > 0.0).collect();
+    let f = cam.intrinsics.f_x_px as f32 * SUBPIXEL / 2.0;
+    let (w, h) = (img.width as i32, img.height as i32);
+    let (max_half, one) = ((params.max_footprint_px * SUBPIXEL / 2.0) as i32, 1i32 << SUBPIXEL_SHIFT);
+    for (i, p) in verts.iter().enumerate() {
+        let Some((u, v)) = fixed(p) else { continue };
+        // Half the footprint's side in fixed point, at least half a pixel.
+        let half =
+            ((f * model.footprints_m.get(i).copied().unwrap_or(0.0) * p.iz) as i32).clamp(one / 2, max_half);
+        // Pixel centres in [u − s/2, u + s/2) × [v − s/2, v + s/2).
+        let (c0, c1) = (
+            ((u - half + one - 1) >> SUBPIXEL_SHIFT).max(0),
+            ((u + half + one - 1) >> SUBPIXEL_SHIFT).min(w),
+        );
+        let (r0, r1) = (
+            ((v - half + one - 1) >> SUBPIXEL_SHIFT).max(0),
+            ((v + half + one - 1) >> SUBPIXEL_SHIFT).min(h),
+        );
+        for r in r0..r1 {
+            for c in c0..c1 {
+                let k = r as usize * img.width + c as usize;
+                if !meshed[k] && p.iz > img.inv_depth[k] {
+                    img.inv_depth[k] = p.iz;
+                    img.rgb[k] = model.colours[i];
+                }
+            }
+        }
+    }
+    (img.pixels() > 0).then_some(img)
+}
+
+/// The paper's object render (`reference-implementation.md` §1.10), for comparison only: every
+/// point to its nearest pixel with no z-test (the last point written wins), then one 3×3
+/// dilation whose new pixels copy the nearest splatted pixel (city-block distance; ties to the
+/// first in scan order).
+pub fn render_object_reference(
+    model: &ObjectModel,
+    cam: &PinholeCamera,
+    camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
+    params: &RasterParams,
+) -> Option<ObjectImage> {
+    let verts = project(model, cam, camera_from_box, params.near_m);
+    let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
+    let mut img = blank(rect);
+    let (ox, oy) = (img.x0 as f32, img.y0 as f32);
+    for (i, p) in verts.iter().enumerate() {
+        if p.iz <= 0.0 {
+            continue;
+        }
+        let (c, r) = ((p.u - ox).floor(), (p.v - oy).floor());
+        if c >= 0.0 && r >= 0.0 && (c as usize) < img.width && (r as usize) < img.height {
+            let k = r as usize * img.width + c as usize;
+            img.inv_depth[k] = p.iz;
+            img.rgb[k] = model.colours[i];
+        }
+    }
+    let splat = img.clone();
+    let (w, h) = (img.width as i64, img.height as i64);
+    const NEIGHBOURS: [(i64, i64); 8] =
+        [(0, -1), (-1, 0), (1, 0), (0, 1), (-1, -1), (1, -1), (-1, 1), (1, 1)];
+    for r in 0..h {
+        for c in 0..w {
+            let k = (r * w + c) as usize;
+            if splat.inv_depth[k] > 0.0 {
+                continue;
+            }
+            let near = NEIGHBOURS.iter().map(|(dc, dr)| (c + dc, r + dr)).find(|&(x, y)| {
+                x >= 0 && y >= 0 && x < w && y < h && splat.inv_depth[(y * w + x) as usize] > 0.0
+            });
+            if let Some((x, y)) = near {
+                let j = (y * w + x) as usize;
+                img.inv_depth[k] = splat.inv_depth[j];
+                img.rgb[k] = splat.rgb[j];
+            }
+        }
+    }
+    (img.pixels() > 0).then_some(img)
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use ringaug_geometry::{DMat3, DVec3, PinholeIntrinsics, Vehicle};
+
+    fn camera(w: u32, h: u32) -> PinholeCamera {
+        PinholeCamera {
+            intrinsics: PinholeIntrinsics {
+                f_x_px: 100.0,
+                f_y_px: 100.0,
+                c_x_px: w as f64 / 2.0,
+                c_y_px: h as f64 / 2.0,
+            },
+            width_px: w,
+            height_px: h,
+            vehicle_from_camera: Rigid3::<Vehicle, OpenCvCamera>::identity(),
+        }
+    }
+
+    /// A fronto-parallel square of n×n source pixels of `pitch` metres at depth `z`, meshed.
+    fn square(n: usize, pitch: f32) -> ObjectModel {
+        let mut m = ObjectModel::default();
+        for r in 0..n {
+            for c in 0..n {
+                m.points.push([
+                    (c as f32 - (n as f32 - 1.0) / 2.0) * pitch,
+                    (r as f32 - (n as f32 - 1.0) / 2.0) * pitch,
+                    0.0,
+                ]);
+                m.colours.push([200, (r * 10) as u8, (c * 10) as u8]);
+                m.footprints_m.push(pitch);
+            }
+        }
+        let index: Vec<u32> = (0..(n * n) as u32).collect();
+        m.triangles =
+            ringaug_decompose::objects::grid_triangles(&index, &vec![10.0; n * n], n, &Default::default());
+        m
+    }
+
+    fn at_depth(z: f64) -> Rigid3<OpenCvCamera, BoxFrame> {
+        Rigid3::from_parts(DMat3::IDENTITY, DVec3::new(0.0, 0.0, z))
+    }
+
+    #[test]
+    fn a_square_covers_exactly_its_pixels_at_any_scale() {
+        // 20×20 source pixels of 0.1 m at 10 m = 1 px each through f = 100: the square spans
+        // 20 px; at 5 m, 40 px; at 20 m, 10 px.
+        let m = square(20, 0.1);
+        let cam = camera(200, 200);
+        for (z, side) in [(10.0, 20usize), (5.0, 40), (20.0, 10)] {
+            let img = render_object(&m, &cam, &at_depth(z), &RasterParams::default()).unwrap();
+            assert_eq!(img.pixels(), side * side, "depth {z}");
+            for (_, d, _) in img.covered(200) {
+                assert!((d - z as f32).abs() < 1e-3);
+            }
+        }
+        // The paper's dilation grows the silhouette by a pixel all round.
+        let r = render_object_reference(&m, &cam, &at_depth(10.0), &RasterParams::default()).unwrap();
+        assert_eq!(r.pixels(), 22 * 22);
+    }
+
+    #[test]
+    fn integer_rounding_matches_libm() {
+        for x in [-3.5f32, -3.0, -0.25, 0.0, 0.25, 0.999, 1.0, 7.5, 1234.001, -2.5] {
+            assert_eq!(round_i(x), x.round() as i32, "{x}");
+        }
+    }
+
+    #[test]
+    fn nearer_surfaces_win_and_behind_is_not_drawn() {
+        let mut m = square(10, 0.1);
+        let far = square(10, 0.1);
+        let n = m.points.len() as u32;
+        // A second square 1 m behind, painted black, meshed on its own.
+        m.points.extend(far.points.iter().map(|p| [p[0], p[1], 1.0]));
+        m.colours.extend(far.colours.iter().map(|_| [0, 0, 0]));
+        m.footprints_m.extend(far.footprints_m.iter().copied());
+        m.triangles.extend(far.triangles.iter().map(|t| t.map(|i| i + n)));
+        let img = render_object(&m, &camera(100, 100), &at_depth(10.0), &RasterParams::default()).unwrap();
+        assert!(img.covered(100).all(|(_, d, c)| c != [0, 0, 0] && d < 10.5));
+        assert!(render_object(&m, &camera(100, 100), &at_depth(-5.0), &RasterParams::default()).is_none());
+    }
+}

@@ -1,0 +1,668 @@
+//! One ring sample: a scene from the database, objects inserted into all five cameras.
+//!
+//! [`Recomposer::sample`] reads as its stages: choose the scene and its raw/empty mix, draw the
+//! counts and τ_o, plan the placements (freespace, view rule, ground, footprint, collision),
+//! then render near → far into every camera with the occlusion filter, and write the labels.
+
+use crate::config::RecomposeConfig;
+use crate::error::RecomposeError;
+use crate::key::{SampleKey, Stream};
+use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box, sampling_cells};
+use crate::raster::{LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, render_object_lod};
+use crate::store::{Database, Scene};
+use rand::RngExt;
+use rand::seq::{IndexedRandom, SliceRandom};
+use ringaug_decode::{CameraName, ObjectClass};
+use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
+use serde::Serialize;
+use std::collections::BTreeMap;
+
+/// The rig perturbation applied to a sample (all zero until rig perturbation is enabled).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
+pub struct RigMotion {
+    /// Pitch of the rig (deg).
+    pub pitch_deg: f64,
+    /// Roll of the rig (deg).
+    pub roll_deg: f64,
+    /// Forward shift of the rig (m).
+    pub forward_m: f64,
+}
+
+/// Where an inserted object came from.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Source {
+    /// Segment id.
+    pub segment: String,
+    /// Frame index in the segment.
+    pub frame: usize,
+    /// Tracking id.
+    pub track_id: String,
+}
+
+/// An object as seen by one camera in the final images.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CameraView {
+    /// 2D box of its visible pixels [x0, y0, x1, y1] (px, exclusive right/bottom edges).
+    pub bbox2d: [u32; 4],
+    /// Visible pixels.
+    pub pixels: usize,
+    /// Visible pixels ÷ the pixels it would cover unoccluded in this camera (inserted objects),
+    /// or ÷ its mask pixels in the stored scene (original objects).
+    pub visible: f64,
+}
+
+/// One labelled object of a sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleObject {
+    /// Class.
+    pub class: ObjectClass,
+    /// Box in the (unperturbed) vehicle frame.
+    pub box3: Box3,
+    /// Inserted by recomposition, or an original label of the scene.
+    pub inserted: bool,
+    /// Provenance of an inserted object.
+    pub source: Option<Source>,
+    /// Index of the database object (inserted objects).
+    pub db_object: Option<usize>,
+    /// Visible fraction over all cameras together.
+    pub visible: f64,
+    /// Per camera where any pixel is visible, in Waymo's camera order.
+    pub per_camera: Vec<(CameraName, CameraView)>,
+}
+
+/// One camera of a sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SampleCamera {
+    /// Which camera.
+    pub name: CameraName,
+    /// Its pinhole (the database's working camera).
+    pub cam: PinholeCamera,
+    /// sRGB8, row-major.
+    pub rgb: Vec<u8>,
+    /// Depth along the optical axis (m), 0 where unknown.
+    pub depth: Vec<f32>,
+    /// 1 + the object's index in [`Sample::objects`], 0 where none.
+    pub ids: Vec<u16>,
+}
+
+/// What placement did.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct Stats {
+    /// Positions drawn.
+    pub tried: usize,
+    /// Objects inserted.
+    pub placed: usize,
+    /// Insertions wanted (N_re).
+    pub wanted: usize,
+    /// Valid freespace cells the positions were drawn from.
+    pub freespace_cells: usize,
+    /// The occlusion threshold τ_o of this sample.
+    pub occlusion_threshold: f64,
+    /// Rejections by reason.
+    pub rejected: BTreeMap<String, usize>,
+}
+
+/// A recomposed ring sample.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Sample {
+    /// Its key.
+    pub key: SampleKey,
+    /// Segment of the scene.
+    pub segment: String,
+    /// Frame of the scene.
+    pub frame: usize,
+    /// Whether the scene is the empty one.
+    pub empty: bool,
+    /// Rig motion.
+    pub rig: RigMotion,
+    /// Cameras in Waymo's order.
+    pub cameras: Vec<SampleCamera>,
+    /// Labels: the scene's original movable objects (raw scenes), then the inserted ones.
+    pub objects: Vec<SampleObject>,
+    /// Placement statistics.
+    pub stats: Stats,
+    /// The scene's freespace map (where positions were drawn), if the frame has one.
+    pub freespace: Option<ringaug_freespace::FreespaceMap>,
+}
+
+/// Makes samples from an opened database.
+pub struct Recomposer {
+    db: Database,
+    cfg: RecomposeConfig,
+    candidates: Candidates,
+    raster: RasterParams,
+}
+
+/// A planned insertion: the database object and its new box.
+#[derive(Clone, Debug)]
+struct Plan {
+    object: usize,
+    box3: Box3,
+}
+
+/// The sample being composed: per camera the images, and per object its pixel bookkeeping.
+struct Canvas {
+    cameras: Vec<SampleCamera>,
+    objects: Vec<SampleObject>,
+    /// Per object: pixels it would cover unoccluded, per camera (inserted) or its stored mask
+    /// pixels (originals).
+    area: Vec<[usize; 5]>,
+    /// Per object: pixels taken from it by later insertions.
+    taken: Vec<usize>,
+}
+
+fn reject(stats: &mut Stats, reason: &str) {
+    *stats.rejected.entry(reason.to_string()).or_default() += 1;
+}
+
+impl Recomposer {
+    /// A recomposer over `db` with settings `cfg` (validated here).
+    pub fn new(db: Database, cfg: RecomposeConfig) -> Result<Self, RecomposeError> {
+        cfg.validate()?;
+        let candidates = Candidates::new(db.objects(), cfg.sparse_only);
+        let raster = RasterParams {
+            max_triangle_px: cfg.max_triangle_px as f32,
+            max_footprint_px: cfg.max_footprint_px as f32,
+            ..RasterParams::default()
+        };
+        Ok(Self { db, cfg, candidates, raster })
+    }
+
+    /// The database.
+    pub fn database(&self) -> &Database {
+        &self.db
+    }
+
+    /// The settings.
+    pub fn config(&self) -> &RecomposeConfig {
+        &self.cfg
+    }
+
+    /// Samples per epoch: the frames of the scene database.
+    pub fn len(&self) -> usize {
+        self.db.frames().len()
+    }
+
+    /// Whether the scene database is empty (never, for an opened database).
+    pub fn is_empty(&self) -> bool {
+        self.db.frames().is_empty()
+    }
+
+    /// Whether sample `key` uses the empty scene: within each block of `mix_block`
+    /// consecutive indices exactly `round(r_empty · mix_block)` do, in a shuffled order.
+    pub fn is_empty_scene(&self, key: &SampleKey) -> bool {
+        let block = self.cfg.mix_block;
+        let n_empty = (self.cfg.r_empty * block as f64).round() as usize;
+        let mut slots: Vec<bool> = (0..block).map(|i| i < n_empty).collect();
+        slots.shuffle(&mut key.block_rng(Stream::Mix, block as u64));
+        slots[(key.index % block as u64) as usize]
+    }
+
+    /// The sample of `key`.
+    pub fn sample(&self, key: SampleKey) -> Result<Sample, RecomposeError> {
+        let frames = self.db.frames().len();
+        let index = usize::try_from(key.index)
+            .ok()
+            .filter(|i| *i < frames)
+            .ok_or(RecomposeError::IndexOutOfRange { index: key.index, frames })?;
+        let empty = self.is_empty_scene(&key);
+        let scene = self.db.load_scene(index, empty)?;
+        let mut stats = Stats {
+            occlusion_threshold: *self
+                .cfg
+                .occlusion_thresholds
+                .choose(&mut key.rng(Stream::Occlusion))
+                .unwrap_or(&0.5),
+            ..Stats::default()
+        };
+        let total = key.rng(Stream::Count).random_range(self.cfg.min_objects..=self.cfg.max_objects);
+        stats.wanted = total.saturating_sub(self.counted_originals(&scene));
+        let plans = self.plan(&key, &scene, &mut stats);
+        let freespace = scene.freespace.clone();
+        let mut canvas = Canvas::new(scene);
+        self.insert(&mut canvas, plans, &mut stats)?;
+        let Canvas { cameras, mut objects, area, .. } = canvas;
+        finish_labels(&cameras, &mut objects, &area);
+        Ok(Sample {
+            key,
+            segment: self.db.frame_record(index).map(|(s, _)| s.name.clone()).unwrap_or_default(),
+            frame: self.db.frame_record(index).map_or(0, |(_, f)| f.index),
+            empty,
+            rig: RigMotion::default(),
+            cameras,
+            objects,
+            stats,
+            freespace,
+        })
+    }
+
+    /// The scene's own objects that count towards a sample's object total: those within
+    /// `max_range_m` that some camera sees (mask pixels in the stored scene).
+    fn counted_originals(&self, scene: &Scene) -> usize {
+        let mut seen = vec![false; scene.movable.len()];
+        for c in &scene.cameras {
+            for &m in &c.mask {
+                if m != 0 && usize::from(m) <= seen.len() {
+                    seen[usize::from(m) - 1] = true;
+                }
+            }
+        }
+        scene
+            .movable
+            .iter()
+            .zip(&seen)
+            .filter(|((_, b, _), s)| **s && b.center.coords.truncate().length() <= self.cfg.max_range_m)
+            .count()
+    }
+
+    /// Stage A: positions, objects, boxes; the footprint and collision tests, in draw order,
+    /// until `stats.wanted` boxes stand or the attempts run out.
+    fn plan(&self, key: &SampleKey, scene: &Scene, stats: &mut Stats) -> Vec<Plan> {
+        let mut plans: Vec<Plan> = Vec::new();
+        let Some(map) = &scene.freespace else {
+            if stats.wanted > 0 {
+                stats.rejected.insert("no_freespace_map".into(), stats.wanted);
+            }
+            return plans;
+        };
+        let cells = sampling_cells(map, &self.cfg);
+        stats.freespace_cells = cells.len();
+        if stats.wanted == 0 {
+            return plans;
+        }
+        if cells.is_empty() {
+            stats.rejected.insert("no_freespace".into(), stats.wanted);
+            return plans;
+        }
+        let attempts = (stats.wanted as f64 * self.cfg.attempt_factor).ceil() as usize;
+        let (mut pos_rng, mut obj_rng) = (key.rng(Stream::Position), key.rng(Stream::Object));
+        let objects = self.db.objects();
+        while stats.tried < attempts && plans.len() < stats.wanted {
+            stats.tried += 1;
+            let target = draw_position(map, &cells, &mut pos_rng);
+            let Some(object) = self.candidates.choose(objects, target, &self.cfg, &mut obj_rng) else {
+                reject(stats, "no_object");
+                continue;
+            };
+            let b = placed_box(&objects[object], target, &scene.ground, self.cfg.view_rule);
+            if !on_freespace(map, &b, self.cfg.footprint) {
+                reject(stats, "off_freespace");
+                continue;
+            }
+            let m = self.cfg.collision_margin_m;
+            if scene.movable.iter().any(|(_, o, _)| collides(&b, o, m))
+                || plans.iter().any(|p| collides(&b, &p.box3, m))
+            {
+                reject(stats, "collision");
+                continue;
+            }
+            plans.push(Plan { object, box3: b });
+        }
+        plans
+    }
+
+    /// Stage B: near → far, render each planned object into every camera, apply the occlusion
+    /// filter over all cameras together, and composite the survivors with a per-pixel z-test.
+    fn insert(
+        &self,
+        canvas: &mut Canvas,
+        mut plans: Vec<Plan>,
+        stats: &mut Stats,
+    ) -> Result<(), RecomposeError> {
+        let range = |b: &Box3| b.center.coords.truncate().length();
+        plans.sort_by(|a, b| range(&a.box3).total_cmp(&range(&b.box3)));
+        let tau = stats.occlusion_threshold;
+        for plan in plans {
+            let model = self.db.model(plan.object)?;
+            let render = |max_footprint_px: f32| -> Vec<Option<ObjectImage>> {
+                canvas
+                    .cameras
+                    .iter()
+                    .map(|c| {
+                        let camera_from_box = c.cam.camera_from_vehicle() * plan.box3.frame_from_box();
+                        sees_box(&c.cam, &plan.box3)
+                            .then(|| {
+                                render_object_lod(
+                                    &model,
+                                    &c.cam,
+                                    &camera_from_box,
+                                    &self.raster,
+                                    max_footprint_px,
+                                )
+                            })
+                            .flatten()
+                    })
+                    .collect()
+            };
+            // A quick look at a coarser level first: an object hidden far beyond τ_o there is
+            // rejected without its full render.
+            let preview = render(PREVIEW_FOOTPRINT_PX);
+            if let Err(reason) = self.occlusion(canvas, &preview, (tau + PREVIEW_MARGIN).min(1.0)) {
+                if reason != "not_visible" {
+                    reject(stats, reason);
+                    continue;
+                }
+            }
+            let renders = render(LOD_MAX_FOOTPRINT_PX);
+            match self.occlusion(canvas, &renders, tau) {
+                Err(reason) => reject(stats, reason),
+                Ok(test) => {
+                    let o = &self.db.objects()[plan.object];
+                    let seg = &self.db.segments()[o.segment];
+                    canvas.accept(
+                        SampleObject {
+                            class: o.class,
+                            box3: plan.box3,
+                            inserted: true,
+                            source: Some(Source {
+                                segment: seg.name.clone(),
+                                frame: o.record.frame,
+                                track_id: o.record.track_id.clone(),
+                            }),
+                            db_object: Some(plan.object),
+                            visible: 0.0,
+                            per_camera: Vec::new(),
+                        },
+                        &renders,
+                        &test,
+                        &self.cfg,
+                    );
+                    stats.placed += 1;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// The occlusion filter: own pixels over all cameras, the share hidden by what is already
+    /// there, and the pixels it would take from each object present.
+    fn occlusion(
+        &self,
+        canvas: &Canvas,
+        renders: &[Option<ObjectImage>],
+        tau: f64,
+    ) -> Result<Occlusion, &'static str> {
+        let mut t = Occlusion::default();
+        for (cam, r) in canvas.cameras.iter().zip(renders) {
+            let Some(r) = r else { continue };
+            let w = cam.cam.width_px as usize;
+            for (i, z, _) in r.covered(w) {
+                t.own[cam.name.index()] += 1;
+                if self.hidden(canvas, cam, i, z) {
+                    t.hidden += 1;
+                } else if cam.ids[i] != 0 {
+                    *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += 1;
+                }
+            }
+        }
+        let own: usize = t.own.iter().sum();
+        if own < self.cfg.min_pixels {
+            return Err("not_visible");
+        }
+        if t.hidden as f64 > tau * own as f64 {
+            return Err("occluded");
+        }
+        for (&j, &n) in &t.takes {
+            let area: usize = canvas.area[j].iter().sum();
+            if (canvas.taken[j] + n) as f64 > tau * area as f64 {
+                return Err("occludes_other");
+            }
+        }
+        Ok(t)
+    }
+
+    /// Whether the pixel `i` of camera `cam` already shows something nearer than depth `z`.
+    fn hidden(&self, canvas: &Canvas, cam: &SampleCamera, i: usize, z: f32) -> bool {
+        let d = cam.depth[i];
+        if d <= 0.0 {
+            return false;
+        }
+        let estimated = cam.ids[i] == 0 || !canvas.objects[usize::from(cam.ids[i]) - 1].inserted;
+        let tol = if estimated {
+            (self.cfg.depth_tolerance_m + self.cfg.depth_tolerance_ratio * f64::from(z)) as f32
+        } else {
+            0.0
+        };
+        d + tol < z
+    }
+}
+
+/// The preview of the occlusion filter renders the level of detail whose source pixel covers up
+/// to this many target pixels ...
+const PREVIEW_FOOTPRINT_PX: f32 = 3.0;
+/// ... and rejects only beyond τ_o plus this margin (coarse silhouettes are a little larger).
+const PREVIEW_MARGIN: f64 = 0.15;
+
+/// The occlusion figures of one candidate.
+#[derive(Default)]
+struct Occlusion {
+    own: [usize; 5],
+    hidden: usize,
+    takes: BTreeMap<usize, usize>,
+}
+
+/// Whether any part of the box can be in front of the camera and inside its image.
+fn sees_box(cam: &PinholeCamera, b: &Box3) -> bool {
+    let cfv = cam.camera_from_vehicle();
+    let corners = b.corners().map(|p| cfv * p);
+    if corners.iter().all(|p| p.z() <= 0.1) {
+        return false;
+    }
+    if corners.iter().any(|p| p.z() <= 0.1) {
+        return true;
+    }
+    let px: Vec<_> = corners.iter().filter_map(|p| cam.project_camera_point(*p)).collect();
+    let (u0, u1) = px.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.u), b.max(p.u)));
+    let (v0, v1) = px.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.v), b.max(p.v)));
+    u1 >= 0.0 && v1 >= 0.0 && u0 < f64::from(cam.width_px) && v0 < f64::from(cam.height_px)
+}
+
+impl Canvas {
+    fn new(scene: Scene) -> Self {
+        let n = scene.movable.len();
+        let mut area = vec![[0usize; 5]; n];
+        let cameras: Vec<SampleCamera> = scene
+            .cameras
+            .into_iter()
+            .map(|c| {
+                for &m in &c.mask {
+                    if m != 0 && usize::from(m) <= n {
+                        area[usize::from(m) - 1][c.name.index()] += 1;
+                    }
+                }
+                let ids = c.mask.iter().map(|&m| if usize::from(m) <= n { m } else { 0 }).collect();
+                SampleCamera { name: c.name, cam: c.cam, rgb: c.rgb, depth: c.depth, ids }
+            })
+            .collect();
+        let objects = scene
+            .movable
+            .into_iter()
+            .map(|(class, box3, _)| SampleObject {
+                class,
+                box3,
+                inserted: false,
+                source: None,
+                db_object: None,
+                visible: 0.0,
+                per_camera: Vec::new(),
+            })
+            .collect();
+        Self { cameras, objects, area, taken: vec![0; n] }
+    }
+
+    /// Add an object that passed the filter and draw its unhidden pixels.
+    fn accept(
+        &mut self,
+        object: SampleObject,
+        renders: &[Option<ObjectImage>],
+        test: &Occlusion,
+        cfg: &RecomposeConfig,
+    ) {
+        self.objects.push(object);
+        let id = u16::try_from(self.objects.len()).unwrap_or(u16::MAX);
+        self.area.push(test.own);
+        self.taken.push(0);
+        for (&j, &n) in &test.takes {
+            self.taken[j] += n;
+        }
+        for (cam, r) in self.cameras.iter_mut().zip(renders) {
+            let Some(r) = r else { continue };
+            let w = cam.cam.width_px as usize;
+            for (i, z, rgb) in r.covered(w) {
+                let d = cam.depth[i];
+                let estimated = cam.ids[i] == 0 || !self.objects[usize::from(cam.ids[i]) - 1].inserted;
+                let tol = if estimated {
+                    (cfg.depth_tolerance_m + cfg.depth_tolerance_ratio * f64::from(z)) as f32
+                } else {
+                    0.0
+                };
+                if d > 0.0 && d + tol < z {
+                    continue;
+                }
+                cam.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
+                cam.depth[i] = z;
+                cam.ids[i] = id;
+            }
+        }
+    }
+}
+
+/// Per object and camera: the final pixels, their 2D box and visible fractions.
+fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &[[usize; 5]]) {
+    let n = objects.len();
+    // Per camera, per object: (x0, y0, x1, y1, pixels).
+    let mut boxes = vec![[(u32::MAX, u32::MAX, 0u32, 0u32, 0usize); 5]; n];
+    for cam in cameras {
+        let w = cam.cam.width_px as usize;
+        let ci = cam.name.index();
+        for (i, &id) in cam.ids.iter().enumerate() {
+            if id == 0 || usize::from(id) > n {
+                continue;
+            }
+            let (x, y) = ((i % w) as u32, (i / w) as u32);
+            let b = &mut boxes[usize::from(id) - 1][ci];
+            *b = (b.0.min(x), b.1.min(y), b.2.max(x + 1), b.3.max(y + 1), b.4 + 1);
+        }
+    }
+    for (k, o) in objects.iter_mut().enumerate() {
+        let total: usize = area[k].iter().sum();
+        let seen: usize = boxes[k].iter().map(|b| b.4).sum();
+        o.visible = if total > 0 { seen as f64 / total as f64 } else { 0.0 };
+        o.per_camera = CameraName::ALL
+            .iter()
+            .filter_map(|name| {
+                let (x0, y0, x1, y1, px) = boxes[k][name.index()];
+                let a = area[k][name.index()];
+                (px > 0).then(|| {
+                    (
+                        *name,
+                        CameraView {
+                            bbox2d: [x0, y0, x1, y1],
+                            pixels: px,
+                            visible: if a > 0 { px as f64 / a as f64 } else { 0.0 },
+                        },
+                    )
+                })
+            })
+            .collect();
+    }
+}
+
+/// The `ringaug sample --json` document of a sample (`docs/formats.md`).
+#[derive(Serialize)]
+pub struct SampleJson<'a> {
+    /// Key.
+    pub key: SampleKey,
+    /// Scene.
+    pub scene: SceneJson<'a>,
+    /// Rig motion.
+    pub rig: RigMotion,
+    /// Cameras.
+    pub cameras: Vec<CameraJson>,
+    /// Objects.
+    pub objects: Vec<ObjectJson<'a>>,
+    /// Statistics.
+    pub stats: &'a Stats,
+}
+
+/// The scene block.
+#[derive(Serialize)]
+pub struct SceneJson<'a> {
+    /// Segment.
+    pub segment: &'a str,
+    /// Frame.
+    pub frame: usize,
+    /// Empty scene.
+    pub empty: bool,
+}
+
+/// One camera.
+#[derive(Serialize)]
+pub struct CameraJson {
+    /// Name.
+    pub name: &'static str,
+    /// Width (px).
+    pub width: u32,
+    /// Height (px).
+    pub height: u32,
+    /// Intrinsics, 4×4.
+    pub cam2img: [[f64; 4]; 4],
+    /// Pose of the OpenCV camera frame in the vehicle frame, 4×4.
+    pub vehicle_from_camera: [[f64; 4]; 4],
+}
+
+/// One object.
+#[derive(Serialize)]
+pub struct ObjectJson<'a> {
+    /// `vehicle`, `pedestrian`, `cyclist`.
+    pub class: &'static str,
+    /// [x, y, z, length, width, height, yaw], centre, vehicle frame.
+    #[serde(rename = "box")]
+    pub box_waymo: [f64; 7],
+    /// [x, y, z_bottom, l, w, h, yaw]: mmdet3d's LiDAR-box convention.
+    pub box_mmdet3d: [f64; 7],
+    /// Inserted.
+    pub inserted: bool,
+    /// Provenance, null for original objects.
+    pub source: Option<&'a Source>,
+    /// Visible fraction.
+    pub visible: f64,
+    /// Per camera.
+    pub per_camera: BTreeMap<&'static str, &'a CameraView>,
+}
+
+impl Sample {
+    /// The JSON document.
+    pub fn to_json(&self) -> SampleJson<'_> {
+        SampleJson {
+            key: self.key,
+            scene: SceneJson { segment: &self.segment, frame: self.frame, empty: self.empty },
+            rig: self.rig,
+            cameras: self
+                .cameras
+                .iter()
+                .map(|c| CameraJson {
+                    name: c.name.as_str(),
+                    width: c.cam.width_px,
+                    height: c.cam.height_px,
+                    cam2img: c.cam.cam2img(),
+                    vehicle_from_camera: c.cam.vehicle_from_camera.to_rows(),
+                })
+                .collect(),
+            objects: self
+                .objects
+                .iter()
+                .map(|o| ObjectJson {
+                    class: o.class.as_str(),
+                    box_waymo: o.box3.to_waymo_array(),
+                    box_mmdet3d: MmdetBox::from(&o.box3).to_array(),
+                    inserted: o.inserted,
+                    source: o.source.as_ref(),
+                    visible: o.visible,
+                    per_camera: o.per_camera.iter().map(|(n, v)| (n.as_str(), v)).collect(),
+                })
+                .collect(),
+            stats: &self.stats,
+        }
+    }
+}

@@ -1,0 +1,452 @@
+//! Reading the scene and object databases that `ringaug build` wrote (`docs/formats.md`).
+//!
+//! [`Database::open`] reads the manifest and every segment's JSON indexes once and checks that
+//! the packs exist; scenes are read per sample ([`Database::load_scene`]: JPEG, 16-bit PNG depth
+//! and masks, the empty-scene patches pasted over the raw scene), and object models once each,
+//! on first use, then shared ([`Database::model`]).
+
+use crate::error::RecomposeError;
+use image::ImageFormat;
+use rayon::prelude::*;
+use ringaug_decode::{CameraName, ObjectClass};
+use ringaug_decompose::build::{
+    CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, SceneIndex,
+};
+use ringaug_decompose::db::{Blob, Manifest, parse_npy, read_blob, read_json};
+use ringaug_decompose::objects::{ModelParams, ObjectModel, mesh_from_pixels};
+use ringaug_freespace::{FreespaceMap, GroundPlane};
+use ringaug_geometry::{Box3, PinholeCamera, PinholeIntrinsics, Rigid3};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, OnceLock};
+
+/// One object of the object database, with what placement needs precomputed.
+#[derive(Clone, Debug)]
+pub struct DbObject {
+    /// Index of its segment in [`Database::segments`].
+    pub segment: usize,
+    /// The stored record.
+    pub record: ObjectRecord,
+    /// Class.
+    pub class: ObjectClass,
+    /// Box at its source frame (vehicle frame).
+    pub box3: Box3,
+    /// BEV distance of the box centre from the source vehicle origin (m).
+    pub range_m: f64,
+    /// Bearing of the box centre in the source vehicle frame (rad, atan2(y, x)).
+    pub bearing: f64,
+}
+
+/// One segment of the database.
+#[derive(Clone, Debug)]
+pub struct DbSegment {
+    /// Segment id.
+    pub name: String,
+    /// `scenes/<segment>.json`.
+    pub scenes: SceneIndex,
+    /// Whether the segment keeps all its annotations (sparse supervision).
+    pub fully_annotated: bool,
+    /// How its object meshes are rebuilt.
+    pub mesh: ModelParams,
+}
+
+/// Coarser levels of detail kept per object beside the full model (each twice as coarse).
+pub const LOD_LEVELS: usize = 3;
+
+/// An opened database.
+pub struct Database {
+    root: PathBuf,
+    manifest: Manifest,
+    segments: Vec<DbSegment>,
+    frames: Vec<(usize, usize)>,
+    objects: Vec<DbObject>,
+    models: Vec<OnceLock<Arc<Vec<ObjectModel>>>>,
+}
+
+/// One camera of a loaded scene, at the working resolution.
+#[derive(Clone, Debug)]
+pub struct SceneCamera {
+    /// Which camera.
+    pub name: CameraName,
+    /// Its rectified pinhole.
+    pub cam: PinholeCamera,
+    /// sRGB8, row-major, 3 bytes a pixel.
+    pub rgb: Vec<u8>,
+    /// Depth along the optical axis (m), 0 where unknown.
+    pub depth: Vec<f32>,
+    /// Instance mask: k = the frame's k-th movable label (1-based), 0 = none. All zero in an
+    /// empty scene.
+    pub mask: Vec<u16>,
+}
+
+/// A loaded scene: one frame, raw or empty.
+#[derive(Clone, Debug)]
+pub struct Scene {
+    /// Segment id.
+    pub segment: String,
+    /// Frame index in the segment.
+    pub frame: usize,
+    /// Whether the objects are removed.
+    pub empty: bool,
+    /// Cameras in Waymo's order.
+    pub cameras: Vec<SceneCamera>,
+    /// Ground plane (vehicle frame).
+    pub ground: GroundPlane,
+    /// Freespace map, if the frame has LiDAR.
+    pub freespace: Option<FreespaceMap>,
+    /// The movable labels (mask id k = `movable[k − 1]`); empty in an empty scene.
+    pub movable: Vec<(ObjectClass, Box3, String)>,
+}
+
+fn is_movable(c: ObjectClass) -> bool {
+    matches!(c, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
+}
+
+fn parse_class(s: &str) -> ObjectClass {
+    match s {
+        "vehicle" => ObjectClass::Vehicle,
+        "pedestrian" => ObjectClass::Pedestrian,
+        "cyclist" => ObjectClass::Cyclist,
+        "sign" => ObjectClass::Sign,
+        _ => ObjectClass::Unknown,
+    }
+}
+
+fn box_of(v: &[f64; 7]) -> Box3 {
+    Box3 {
+        center: ringaug_geometry::Point3::new(v[0], v[1], v[2]),
+        length: v[3],
+        width: v[4],
+        height: v[5],
+        heading: v[6],
+    }
+}
+
+/// The working pinhole of a stored camera.
+pub fn pinhole_of(c: &CameraRecord) -> Result<PinholeCamera, String> {
+    let k = &c.cam2img;
+    let intrinsics = PinholeIntrinsics { f_x_px: k[0][0], f_y_px: k[1][1], c_x_px: k[0][2], c_y_px: k[1][2] };
+    if !(intrinsics.f_x_px > 0.0
+        && intrinsics.f_y_px > 0.0
+        && intrinsics.c_x_px.is_finite()
+        && intrinsics.c_y_px.is_finite())
+    {
+        return Err(format!("cam2img {k:?} is not a pinhole"));
+    }
+    let flat: Vec<f64> = c.vehicle_from_camera.iter().flatten().copied().collect();
+    let pose = Rigid3::try_from_row_major(&flat).map_err(|e| format!("vehicle_from_camera: {e}"))?;
+    if c.width == 0 || c.height == 0 {
+        return Err(format!("size {}x{}", c.width, c.height));
+    }
+    Ok(PinholeCamera { intrinsics, width_px: c.width, height_px: c.height, vehicle_from_camera: pose })
+}
+
+impl Database {
+    /// Open the database at `root`: manifest (format version checked), every segment's
+    /// indexes, and the packs' presence.
+    pub fn open(root: &Path) -> Result<Self, RecomposeError> {
+        if !Manifest::path(root).exists() {
+            return Err(RecomposeError::NotADatabase { path: root.to_path_buf() });
+        }
+        let manifest = Manifest::load(root)?;
+        let mut segments = Vec::new();
+        let mut objects = Vec::new();
+        for (si, entry) in manifest.segments.iter().enumerate() {
+            let file = |kind: &str, ext: &str| root.join(kind).join(format!("{}.{ext}", entry.segment));
+            for p in [
+                file("scenes", "json"),
+                file("scenes", "pack"),
+                file("objects", "json"),
+                file("objects", "pack"),
+            ] {
+                if !p.exists() {
+                    return Err(RecomposeError::MissingFile { path: p, segment: entry.segment.clone() });
+                }
+            }
+            let scenes: SceneIndex = read_json(&file("scenes", "json"))?;
+            let index: ObjectIndex = read_json(&file("objects", "json"))?;
+            for record in index.objects {
+                let box3 = box_of(&record.box_waymo);
+                let class = parse_class(&record.class);
+                if !box3.is_valid() || !is_movable(class) {
+                    return Err(RecomposeError::Corrupt {
+                        path: file("objects", "json"),
+                        segment: entry.segment.clone(),
+                        item: format!("object {} of frame {}", record.track_id, record.frame),
+                        message: format!("invalid box {:?} or class {:?}", record.box_waymo, record.class),
+                    });
+                }
+                let c = box3.center.coords;
+                objects.push(DbObject {
+                    segment: si,
+                    record,
+                    class,
+                    box3,
+                    range_m: c.truncate().length(),
+                    bearing: c.y.atan2(c.x),
+                });
+            }
+            let mesh =
+                ModelParams { max_depth_step: index.mesh_max_depth_step as f32, ..ModelParams::default() };
+            segments.push(DbSegment {
+                name: entry.segment.clone(),
+                scenes,
+                fully_annotated: index.fully_annotated,
+                mesh,
+            });
+        }
+        let frames: Vec<(usize, usize)> = segments
+            .iter()
+            .enumerate()
+            .flat_map(|(si, s)| (0..s.scenes.frames.len()).map(move |fi| (si, fi)))
+            .collect();
+        if frames.is_empty() {
+            return Err(RecomposeError::NoFrames { path: root.to_path_buf() });
+        }
+        if objects.is_empty() {
+            return Err(RecomposeError::NoObjects { path: root.to_path_buf(), segments: segments.len() });
+        }
+        let models = (0..objects.len()).map(|_| OnceLock::new()).collect();
+        Ok(Self { root: root.to_path_buf(), manifest, segments, frames, objects, models })
+    }
+
+    /// The database folder.
+    pub fn root(&self) -> &Path {
+        &self.root
+    }
+
+    /// The manifest.
+    pub fn manifest(&self) -> &Manifest {
+        &self.manifest
+    }
+
+    /// Segments, in the manifest's (sorted) order.
+    pub fn segments(&self) -> &[DbSegment] {
+        &self.segments
+    }
+
+    /// Frames of the scene database, as (segment, frame position); sample index i is frame i.
+    pub fn frames(&self) -> &[(usize, usize)] {
+        &self.frames
+    }
+
+    /// Objects of the object database.
+    pub fn objects(&self) -> &[DbObject] {
+        &self.objects
+    }
+
+    /// The stored record of frame `i` of the scene database.
+    pub fn frame_record(&self, i: usize) -> Option<(&DbSegment, &FrameRecord)> {
+        let (s, f) = *self.frames.get(i)?;
+        let seg = &self.segments[s];
+        Some((seg, &seg.scenes.frames[f]))
+    }
+
+    fn pack(&self, kind: &str, segment: &str) -> PathBuf {
+        self.root.join(kind).join(format!("{segment}.pack"))
+    }
+
+    /// Load frame `index` of the scene database, raw or empty.
+    pub fn load_scene(&self, index: usize, empty: bool) -> Result<Scene, RecomposeError> {
+        let Some((seg, rec)) = self.frame_record(index) else {
+            return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
+        };
+        let pack = self.pack("scenes", &seg.name);
+        let corrupt = |item: String, message: String| RecomposeError::Corrupt {
+            path: pack.clone(),
+            segment: seg.name.clone(),
+            item,
+            message,
+        };
+        let cameras = rec
+            .cameras
+            .par_iter()
+            .map(|c| self.load_camera(&pack, &seg.name, rec.index, c, empty))
+            .collect::<Result<Vec<_>, _>>()?;
+        let [a, b, c, d] = rec.ground_plane;
+        let mut ground = GroundPlane::from_coefficients(a, b, c, d).ok_or_else(|| {
+            corrupt(format!("frame {}", rec.index), format!("ground plane {:?}", rec.ground_plane))
+        })?;
+        ground.fallback = rec.ground_fallback;
+        let freespace = match &rec.freespace {
+            None => None,
+            Some(blob) => {
+                let bytes = read_blob(&pack, blob)?;
+                Some(
+                    FreespaceMap::from_png_bytes(&bytes, seg.scenes.freespace_cell_m)
+                        .map_err(|e| corrupt(format!("frame {} freespace map", rec.index), e.to_string()))?,
+                )
+            }
+        };
+        let movable = if empty { Vec::new() } else { movable_labels(&rec.labels) };
+        Ok(Scene { segment: seg.name.clone(), frame: rec.index, empty, cameras, ground, freespace, movable })
+    }
+
+    fn load_camera(
+        &self,
+        pack: &Path,
+        segment: &str,
+        frame: usize,
+        c: &CameraRecord,
+        empty: bool,
+    ) -> Result<SceneCamera, RecomposeError> {
+        let item = |what: &str| format!("frame {frame} camera {} {what}", c.name);
+        let corrupt = |what: &str, message: String| RecomposeError::Corrupt {
+            path: pack.to_path_buf(),
+            segment: segment.to_string(),
+            item: item(what),
+            message,
+        };
+        let name = CameraName::parse(&c.name)
+            .ok_or_else(|| corrupt("name", format!("unknown camera {:?}", c.name)))?;
+        let cam = pinhole_of(c).map_err(|m| corrupt("calibration", m))?;
+        let (w, h) = (c.width as usize, c.height as usize);
+        let mut rgb = decode_rgb(&read_blob(pack, &c.rgb)?, w, h).map_err(|m| corrupt("image", m))?;
+        let mut depth = decode_depth(&read_blob(pack, &c.depth)?, w, h).map_err(|m| corrupt("depth", m))?;
+        // An empty scene has no objects: its mask is not read.
+        let mask = if empty {
+            vec![0u16; w * h]
+        } else {
+            decode_u16(&read_blob(pack, &c.mask)?, w, h).map_err(|m| corrupt("mask", m))?
+        };
+        if empty {
+            if let Some(p) = &c.empty {
+                let (pw, ph) = (p.width as usize, p.height as usize);
+                if p.x as usize + pw > w || p.y as usize + ph > h {
+                    return Err(corrupt(
+                        "empty patch",
+                        format!("rectangle {pw}x{ph}+{}+{} leaves the image", p.x, p.y),
+                    ));
+                }
+                let prgb = decode_rgb(&read_blob(pack, &p.rgb)?, pw, ph)
+                    .map_err(|m| corrupt("empty patch image", m))?;
+                let pdepth = decode_depth(&read_blob(pack, &p.depth)?, pw, ph)
+                    .map_err(|m| corrupt("empty patch depth", m))?;
+                for r in 0..ph {
+                    let dst = (p.y as usize + r) * w + p.x as usize;
+                    rgb[dst * 3..(dst + pw) * 3].copy_from_slice(&prgb[r * pw * 3..(r + 1) * pw * 3]);
+                    depth[dst..dst + pw].copy_from_slice(&pdepth[r * pw..(r + 1) * pw]);
+                }
+            }
+        }
+        Ok(SceneCamera { name, cam, rgb, depth, mask })
+    }
+
+    /// The point model of object `i` and its coarser levels of detail (level k is 2^k times as
+    /// coarse; level 0 is the model as stored), read, checked and meshed on first use, then
+    /// shared.
+    pub fn model(&self, i: usize) -> Result<Arc<Vec<ObjectModel>>, RecomposeError> {
+        if let Some(m) = self.models[i].get() {
+            return Ok(m.clone());
+        }
+        let full = self.read_model(i)?;
+        let mesh = self.segments[self.objects[i].segment].mesh;
+        let mut levels = vec![full];
+        for _ in 0..LOD_LEVELS {
+            let next = levels[levels.len() - 1].decimated(&mesh);
+            if next.points.is_empty() {
+                break;
+            }
+            levels.push(next);
+        }
+        let m = Arc::new(levels);
+        Ok(self.models[i].get_or_init(|| m).clone())
+    }
+
+    fn read_model(&self, i: usize) -> Result<ObjectModel, RecomposeError> {
+        let o = &self.objects[i];
+        let segment = &self.segments[o.segment].name;
+        let pack = self.pack("objects", segment);
+        let corrupt = |what: &str, message: String| RecomposeError::Corrupt {
+            path: pack.clone(),
+            segment: segment.clone(),
+            item: format!("object {} of frame {}: {what}", o.record.track_id, o.record.frame),
+            message,
+        };
+        let load = |blob: &Blob,
+                    what: &str,
+                    descr: &str,
+                    cols: Option<usize>|
+         -> Result<(Vec<u8>, usize), RecomposeError> {
+            let bytes = read_blob(&pack, blob)?;
+            let npy = parse_npy(&bytes).map_err(|m| corrupt(what, m))?;
+            let rows = match (npy.shape.as_slice(), cols) {
+                (&[n], None) => n,
+                (&[n, k], Some(c)) if k == c => n,
+                (s, _) => return Err(corrupt(what, format!("shape {s:?}"))),
+            };
+            if npy.descr != descr {
+                return Err(corrupt(what, format!("dtype {} instead of {descr}", npy.descr)));
+            }
+            Ok((npy.data.to_vec(), rows))
+        };
+        let (pts, n) = load(&o.record.points, "points", "<f4", Some(3))?;
+        let (cols, nc) = load(&o.record.colours, "colours", "|u1", Some(3))?;
+        let (feet, nf) = load(&o.record.footprints, "footprints", "<f4", None)?;
+        let (pix, np) = load(&o.record.pixels, "pixels", "<u2", Some(3))?;
+        if nc != n || nf != n || np != n {
+            return Err(corrupt(
+                "model",
+                format!("{n} points but {nc} colours, {nf} footprints and {np} pixels"),
+            ));
+        }
+        let f32s = |b: &[u8]| -> Vec<f32> {
+            b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect()
+        };
+        let p = f32s(&pts);
+        let points: Vec<[f32; 3]> = p.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        if points.iter().flatten().any(|v| !v.is_finite()) {
+            return Err(corrupt("points", "non-finite coordinate".into()));
+        }
+        let colours: Vec<[u8; 3]> = cols.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        let footprints_m = f32s(&feet);
+        if footprints_m.iter().any(|f| !(f.is_finite() && *f >= 0.0)) {
+            return Err(corrupt("footprints", "negative or non-finite footprint".into()));
+        }
+        let p16: Vec<u16> = pix.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]])).collect();
+        let pixels: Vec<[u16; 3]> = p16.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        if let Some(bad) = pixels.iter().find(|p| p[0] >= 5) {
+            return Err(corrupt("pixels", format!("camera index {} (0..5)", bad[0])));
+        }
+        let triangles = mesh_from_pixels(&pixels, &footprints_m, &self.segments[o.segment].mesh);
+        Ok(ObjectModel {
+            points,
+            colours,
+            footprints_m,
+            pixels,
+            triangles,
+            rectified_pixels: o.record.figures.rectified_pixels,
+        })
+    }
+}
+
+/// The movable labels of a frame, in stored order (mask id k = entry k − 1).
+pub fn movable_labels(labels: &[LabelRecord]) -> Vec<(ObjectClass, Box3, String)> {
+    labels
+        .iter()
+        .map(|l| (parse_class(&l.class), box_of(&l.box_waymo), l.id.clone()))
+        .filter(|(c, _, _)| is_movable(*c))
+        .collect()
+}
+
+fn decode_rgb(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u8>, String> {
+    let img = ringaug_decode::jpeg::decode(bytes).map_err(|e| e.to_string())?;
+    if (img.width() as usize, img.height() as usize) != (w, h) {
+        return Err(format!("{}x{} instead of {w}x{h}", img.width(), img.height()));
+    }
+    Ok(img.into_raw())
+}
+
+fn decode_u16(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u16>, String> {
+    let img = image::load_from_memory_with_format(bytes, ImageFormat::Png).map_err(|e| e.to_string())?;
+    let image::DynamicImage::ImageLuma16(g) = img else {
+        return Err(format!("expected a 16-bit grey PNG, got {:?}", img.color()));
+    };
+    if (g.width() as usize, g.height() as usize) != (w, h) {
+        return Err(format!("{}x{} instead of {w}x{h}", g.width(), g.height()));
+    }
+    Ok(g.into_raw())
+}
+
+fn decode_depth(bytes: &[u8], w: usize, h: usize) -> Result<Vec<f32>, String> {
+    Ok(decode_u16(bytes, w, h)?.into_iter().map(|v| f32::from(v) / 256.0).collect())
+}

@@ -1,0 +1,64 @@
+//! The database the recomposition tests share: two synthetic segments built by `ringaug build`,
+//! cached on disk so that every test process (nextest runs one per test) reuses one build.
+#![allow(dead_code, clippy::unwrap_used)]
+
+use ringaug_decompose::build::NoProgress;
+use ringaug_decompose::{Stages, build_segment};
+use ringaug_geometry::{Rigid3, Vehicle, World as WorldFrame};
+use ringaug_synth::{SynthConfig, World, generate_segment, segment_name};
+use std::path::{Path, PathBuf};
+
+/// Seeds of the two segments.
+pub const SEEDS: [u64; 2] = [11, 12];
+/// Frames per segment.
+pub const FRAMES: usize = 3;
+
+fn config(seed: u64) -> SynthConfig {
+    SynthConfig { frames: FRAMES, seed, scale: 0.5, write_truth: false, ..SynthConfig::default() }
+}
+
+/// The database folder, built on first use (a new fixture version builds anew).
+pub fn database() -> PathBuf {
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("recompose-fixture-v6");
+    let db = root.join("db");
+    if db.join("db.json").exists() {
+        return db;
+    }
+    std::fs::create_dir_all(&root).unwrap();
+    let work = tempfile::tempdir_in(&root).unwrap();
+    let tmp_db = work.path().join("db");
+    for seed in SEEDS {
+        let out = generate_segment(work.path(), &config(seed)).unwrap();
+        build_segment(&out.tfrecord, &tmp_db, &Stages::default(), false, &NoProgress).unwrap();
+    }
+    // Another process may have finished first; either copy is the same bytes.
+    if std::fs::rename(&tmp_db, &db).is_err() {
+        assert!(db.join("db.json").exists());
+    }
+    db
+}
+
+/// The synthetic world of a segment, by name.
+pub fn world_of(segment: &str) -> World {
+    let seed = SEEDS.into_iter().find(|s| segment_name(&config(*s)) == segment).unwrap();
+    World::generate(seed, FRAMES as f64 / 10.0)
+}
+
+/// The time and ego pose of frame `index` (the frame pose is mid-sweep).
+pub fn pose(world: &World, index: usize) -> (f64, Rigid3<WorldFrame, Vehicle>) {
+    let t = index as f64 / 10.0 + 0.05;
+    (t, world.world_from_vehicle(t))
+}
+
+/// Copy a database folder (for tests that damage it).
+pub fn copy_db(from: &Path, to: &Path) {
+    for sub in ["", "scenes", "objects"] {
+        std::fs::create_dir_all(to.join(sub)).unwrap();
+        for e in std::fs::read_dir(from.join(sub)).unwrap() {
+            let e = e.unwrap();
+            if e.file_type().unwrap().is_file() {
+                std::fs::copy(e.path(), to.join(sub).join(e.file_name())).unwrap();
+            }
+        }
+    }
+}

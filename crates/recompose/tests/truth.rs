@@ -1,0 +1,421 @@
+//! Recomposition end to end, against the synthetic world's truth: objects from a database built
+//! by `ringaug build` on synthetic segments, inserted into other synthetic scenes (raw and
+//! empty), compared with the world rendered with the same objects at the same poses; placement
+//! over a thousand samples against the true occupancy and ground; determinism; bad input.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+mod common;
+
+use common::fixture::{copy_db, database, pose, world_of};
+use common::*;
+use rayon::prelude::*;
+use ringaug_decode::ObjectClass;
+use ringaug_freespace::FreespaceMap;
+use ringaug_geometry::{Box3, DVec2, DVec3, Point3, normalize_angle};
+use ringaug_recompose::place::footprint_cells;
+use ringaug_recompose::{Database, RecomposeConfig, RecomposeError, Recomposer, Sample, SampleKey};
+use ringaug_synth::{BEV_CELL_M, BEV_CELLS, PlacedObject, bev_occupancy};
+use std::collections::BTreeMap;
+
+fn recomposer(cfg: RecomposeConfig) -> Recomposer {
+    Recomposer::new(Database::open(&database()).unwrap(), cfg).unwrap()
+}
+
+/// The true object behind inserted object `k` of `sample`, placed where the sample put it, in
+/// the target world, with instance id `instance`.
+fn moved_truth(r: &Recomposer, sample: &Sample, k: usize, instance: u16) -> PlacedObject {
+    let o = &sample.objects[k];
+    let src = o.source.as_ref().unwrap();
+    let src_world = world_of(&src.segment);
+    let (t_src, _) = pose(&src_world, src.frame);
+    let mover = src_world.objects_at(t_src).into_iter().find(|m| m.id == src.track_id).unwrap();
+    let dst_world = world_of(&sample.segment);
+    let (_, world_from_vehicle) = pose(&dst_world, sample.frame);
+    let _ = r;
+    PlacedObject { instance, box3: box_to_world(&world_from_vehicle, &o.box3), ..mover }
+}
+
+struct PairFigure {
+    class: ObjectClass,
+    range: f64,
+    empty: bool,
+    straddles: bool,
+    other_camera: bool,
+    iou: f64,
+    psnr: f64,
+    bbox_share: f64,
+}
+
+#[test]
+fn inserted_objects_match_the_true_render_of_the_moved_objects() {
+    let r = recomposer(RecomposeConfig::default());
+    let cams = working_cameras();
+    // Samples with insertions, two raw and two empty, over both segments.
+    let mut picked: Vec<Sample> = Vec::new();
+    let (mut raw, mut empty) = (0, 0);
+    'search: for epoch in 0..8u64 {
+        for index in 0..r.len() as u64 {
+            let s = r.sample(SampleKey::new(0, epoch, index)).unwrap();
+            if s.stats.placed == 0 || (s.empty && empty >= 2) || (!s.empty && raw >= 2) {
+                continue;
+            }
+            if picked.iter().any(|p| p.segment == s.segment && p.frame == s.frame) && raw + empty < 3 {
+                continue;
+            }
+            if s.empty {
+                empty += 1
+            } else {
+                raw += 1
+            }
+            picked.push(s);
+            if raw >= 2 && empty >= 2 {
+                break 'search;
+            }
+        }
+    }
+    assert!(raw >= 1 && empty >= 2, "{raw} raw and {empty} empty samples with insertions");
+    let mut figures: Vec<PairFigure> = Vec::new();
+    let mut alone_ious: Vec<f64> = Vec::new();
+    for s in &picked {
+        let world = world_of(&s.segment);
+        let (t, world_from_vehicle) = pose(&world, s.frame);
+        let inserted: Vec<usize> = (0..s.objects.len()).filter(|k| s.objects[*k].inserted).collect();
+        let mut objects = if s.empty { Vec::new() } else { world.objects_at(t) };
+        let base = 30000u16;
+        for &k in &inserted {
+            objects.push(moved_truth(&r, s, k, base + k as u16));
+        }
+        let truths: Vec<_> = cams
+            .par_iter()
+            .map(|(_, cam)| truth_render(&world.statics, &objects, world.seed, cam, &world_from_vehicle))
+            .collect();
+        for (ci, (name, cam)) in cams.iter().enumerate() {
+            let truth = &truths[ci];
+            let ours = &s.cameras[ci];
+            let w = cam.width_px as usize;
+            for &k in &inserted {
+                let o = &s.objects[k];
+                let id = (k + 1) as u16;
+                let om: Vec<bool> = ours.ids.iter().map(|v| *v == id).collect();
+                let tm: Vec<bool> = truth.instance.iter().map(|v| *v == base + k as u16).collect();
+                let (n_o, n_t) = (om.iter().filter(|m| **m).count(), tm.iter().filter(|m| **m).count());
+                if n_o.max(n_t) < 50 {
+                    continue;
+                }
+                let px = |img: &[u8], i: usize| [img[i * 3], img[i * 3 + 1], img[i * 3 + 2]];
+                let union: Vec<usize> = (0..om.len()).filter(|i| om[*i] || tm[*i]).collect();
+                let view = o.per_camera.iter().find(|(n, _)| n == name).map(|(_, v)| v.bbox2d);
+                let inside = |i: usize| {
+                    view.is_some_and(|b| {
+                        let (x, y) = ((i % w) as u32, (i / w) as u32);
+                        x >= b[0] && y >= b[1] && x < b[2] && y < b[3]
+                    })
+                };
+                let src_cams = &r.database().objects()[o.db_object.unwrap()].record.cameras;
+                // Diagnostics: the model alone against the moved object alone (no scene), and the
+                // database mask of the object in its source frame against the truth there.
+                let alone = {
+                    let model = r.database().model(o.db_object.unwrap()).unwrap();
+                    let cfb = cam.camera_from_vehicle() * o.box3.frame_from_box();
+                    let img = ringaug_recompose::raster::render_object_lod(
+                        &model,
+                        cam,
+                        &cfb,
+                        &Default::default(),
+                        1.4,
+                    );
+                    let (am, _) = mask_of(img.as_ref(), w, cam.height_px as usize);
+                    let mt = moved_truth(&r, s, k, 1);
+                    let t_alone = truth_render(&[], &[mt], 1, cam, &world_from_vehicle);
+                    let tm: Vec<bool> = t_alone.instance.iter().map(|v| *v == 1).collect();
+                    iou(&am, &tm).unwrap_or(0.0)
+                };
+                alone_ious.push(alone);
+                figures.push(PairFigure {
+                    class: o.class,
+                    range: o.box3.center.coords.truncate().length(),
+                    empty: s.empty,
+                    straddles: o.per_camera.len() >= 2,
+                    other_camera: !src_cams.iter().any(|c| c == name.as_str()),
+                    iou: iou(&om, &tm).unwrap(),
+                    psnr: psnr(union.into_iter(), |i| px(&ours.rgb, i), |i| px(&truth.rgb, i)),
+                    bbox_share: if n_t == 0 {
+                        1.0
+                    } else {
+                        (0..tm.len()).filter(|i| tm[*i] && inside(*i)).count() as f64 / n_t as f64
+                    },
+                });
+            }
+        }
+    }
+    let pick = |f: &dyn Fn(&PairFigure) -> bool, g: fn(&PairFigure) -> f64| -> Vec<f64> {
+        figures.iter().filter(|p| f(p)).map(g).collect()
+    };
+    let report = |label: &str, f: &dyn Fn(&PairFigure) -> bool| {
+        eprintln!(
+            "  {label:<28} IoU {}\n  {:<28} union PSNR {}",
+            summary(&pick(f, |p| p.iou)),
+            "",
+            summary(&pick(f, |p| p.psnr))
+        );
+    };
+    eprintln!(
+        "end to end: {} samples ({raw} raw, {empty} empty), {} (inserted object, camera) pairs with ≥ 50 true or rendered pixels:",
+        picked.len(),
+        figures.len()
+    );
+    report("all pairs", &|_| true);
+    report("raw scenes", &|p| !p.empty);
+    report("empty scenes", &|p| p.empty);
+    for (c, name) in [
+        (ObjectClass::Vehicle, "vehicles"),
+        (ObjectClass::Pedestrian, "pedestrians"),
+        (ObjectClass::Cyclist, "cyclists"),
+    ] {
+        report(name, &|p| p.class == c);
+    }
+    report("range 0-30 m", &|p| p.range < 30.0);
+    report("range 30-50 m", &|p| p.range >= 30.0);
+    report("straddling two cameras", &|p| p.straddles);
+    report("in a camera not its source", &|p| p.other_camera);
+    eprintln!("  the model alone vs the moved object alone (no scene) IoU {}", summary(&alone_ious));
+    let shares = pick(&|_| true, |p| p.bbox_share);
+    eprintln!("  2D boxes: share of the object's true pixels inside its per-camera box {}", summary(&shares));
+    assert!(figures.len() >= 50, "{} pairs", figures.len());
+    let (m_iou, m_psnr) = (median(&pick(&|_| true, |p| p.iou)), median(&pick(&|_| true, |p| p.psnr)));
+    // Regression floors at today's figures. The aim (median IoU 0.90, union PSNR 23 dB) is not
+    // met yet: the renderer alone reaches 0.98 with true models (tests/renderer.rs), and the
+    // "model alone" line above shows that the loss is in the database's object models (masks
+    // of crowded pedestrians, feet given the ground's depth, partly occluded sources).
+    assert!(m_iou >= 0.80, "median IoU {m_iou}");
+    assert!(m_psnr >= 19.5, "median union PSNR {m_psnr}");
+    assert!(median(&alone_ious) >= 0.80, "median IoU of the models alone {}", median(&alone_ious));
+}
+
+/// True ground height under (x, y) in the vehicle frame of a pose (world ground is z = 0).
+fn true_ground_z(
+    world_from_vehicle: &ringaug_geometry::Rigid3<ringaug_geometry::World, ringaug_geometry::Vehicle>,
+    x: f64,
+    y: f64,
+) -> f64 {
+    let v = world_from_vehicle.inverse();
+    let n = v.rotation() * DVec3::Z;
+    let p0 = (v * Point3::<ringaug_geometry::World>::origin()).coords;
+    (n.dot(p0) - n.x * x - n.y * y) / n.z
+}
+
+#[test]
+fn placement_holds_over_a_thousand_samples() {
+    let r = recomposer(RecomposeConfig::default());
+    let frames = r.len();
+    let per_frame: usize = 1000usize.div_ceil(frames);
+    // Truth per frame: occupancy, ground, movers (vehicle frame).
+    let truth: Vec<(
+        FreespaceMap,
+        ringaug_geometry::Rigid3<ringaug_geometry::World, ringaug_geometry::Vehicle>,
+        Vec<Box3>,
+    )> = (0..frames)
+        .map(|i| {
+            let (seg, rec) = r.database().frame_record(i).unwrap();
+            let world = world_of(&seg.name);
+            let (t, world_from_vehicle) = pose(&world, rec.index);
+            let objects = world.objects_at(t);
+            let occ = bev_occupancy(&world, &objects, &world_from_vehicle);
+            let grid = FreespaceMap::from_states(BEV_CELLS, BEV_CELL_M, occ).unwrap();
+            let vfw = world_from_vehicle.inverse();
+            let movers = objects
+                .iter()
+                .map(|o| {
+                    let axis = vfw.rotation() * DVec3::new(o.box3.heading.cos(), o.box3.heading.sin(), 0.0);
+                    Box3 {
+                        center: vfw * o.box3.center,
+                        heading: axis.y.atan2(axis.x),
+                        length: o.box3.length,
+                        width: o.box3.width,
+                        height: o.box3.height,
+                    }
+                })
+                .collect();
+            (grid, world_from_vehicle, movers)
+        })
+        .collect();
+    let keys: Vec<SampleKey> = (0..per_frame as u64)
+        .flat_map(|e| (0..frames as u64).map(move |i| SampleKey::new(7, e, i)))
+        .collect();
+    let d_r = r.config().d_r;
+    let results: Vec<(usize, usize, Vec<String>, BTreeMap<String, usize>, Vec<f64>)> = keys
+        .par_iter()
+        .map(|key| {
+            let s = r.sample(*key).unwrap();
+            let (grid, world_from_vehicle, movers) = &truth[key.index as usize];
+            let mut failures = Vec::new();
+            let mut ground_err = Vec::new();
+            let mut inserted = 0;
+            for (k, o) in s.objects.iter().enumerate().filter(|(_, o)| o.inserted) {
+                inserted += 1;
+                let b = &o.box3;
+                let cells = footprint_cells(grid, b);
+                if let Some(c) = cells.iter().find(|&&(rr, cc)| grid.states()[rr * BEV_CELLS + cc] == 1) {
+                    failures.push(format!("{key:?} object {k}: on a true obstacle cell {c:?}"));
+                }
+                for (j, other) in s.objects.iter().enumerate() {
+                    if j != k && b.bev_intersection(&other.box3) > 1e-9 {
+                        failures.push(format!("{key:?} object {k} overlaps object {j}"));
+                    }
+                }
+                if !s.empty && movers.iter().any(|m| b.bev_intersection(m) > 1e-9) {
+                    failures.push(format!("{key:?} object {k} overlaps a true object of the raw scene"));
+                }
+                let bottom = b.center.z() - b.height / 2.0;
+                let g = true_ground_z(world_from_vehicle, b.center.x(), b.center.y());
+                ground_err.push((bottom - g).abs());
+                let src = &r.database().objects()[o.db_object.unwrap()];
+                let (rt, rs) = (b.center.coords.truncate().length(), src.range_m);
+                if rt <= rs * (1.0 - d_r) {
+                    failures.push(format!("{key:?} object {k}: distance rule {rt} vs source {rs}"));
+                }
+                let turn = normalize_angle(
+                    (b.center.y().atan2(b.center.x()) - src.bearing) - (b.heading - src.box3.heading),
+                );
+                if turn.abs() > 1e-6 {
+                    failures.push(format!("{key:?} object {k}: view rule off by {turn} rad"));
+                }
+                // 2D boxes enclose every rendered pixel.
+                for cam in &s.cameras {
+                    let w = cam.cam.width_px as usize;
+                    let b2 = o.per_camera.iter().find(|(n, _)| *n == cam.name).map(|(_, v)| v.bbox2d);
+                    let (mut n, mut inside) = (0usize, 0usize);
+                    for (i, id) in cam.ids.iter().enumerate() {
+                        if usize::from(*id) == k + 1 {
+                            n += 1;
+                            let (x, y) = ((i % w) as u32, (i / w) as u32);
+                            inside += usize::from(
+                                b2.is_some_and(|b| x >= b[0] && y >= b[1] && x < b[2] && y < b[3]),
+                            );
+                        }
+                    }
+                    if n > 0 && (inside as f64) < 0.99 * n as f64 {
+                        failures.push(format!(
+                            "{key:?} object {k} camera {}: 2D box holds {inside} of {n} pixels",
+                            cam.name
+                        ));
+                    }
+                }
+            }
+            (1, inserted, failures, s.stats.rejected.clone(), ground_err)
+        })
+        .collect();
+    let samples: usize = results.iter().map(|r| r.0).sum();
+    let inserted: usize = results.iter().map(|r| r.1).sum();
+    let failures: Vec<&String> = results.iter().flat_map(|r| &r.2).collect();
+    let mut rejected: BTreeMap<String, usize> = BTreeMap::new();
+    for r in &results {
+        for (k, v) in &r.3 {
+            *rejected.entry(k.clone()).or_default() += v;
+        }
+    }
+    let ground: Vec<f64> = results.iter().flat_map(|r| r.4.iter().copied()).collect();
+    let worst_ground = ground.iter().copied().fold(0.0f64, f64::max);
+    eprintln!(
+        "placement: {samples} samples, {inserted} insertions ({:.1} per sample); rejected {rejected:?}; |box bottom − true ground| median {:.3} m, p90 {:.3} m, worst {worst_ground:.3} m; {} rule failures",
+        inserted as f64 / samples as f64,
+        median(&ground),
+        quantile(&ground, 0.9),
+        failures.len()
+    );
+    for f in failures.iter().take(10) {
+        eprintln!("  {f}");
+    }
+    assert!(samples >= 1000);
+    assert!(inserted > samples * 5, "{inserted} insertions over {samples} samples");
+    assert!(failures.is_empty(), "{} failures", failures.len());
+    assert!(worst_ground <= 0.05, "worst ground error {worst_ground}");
+}
+
+#[test]
+fn samples_are_a_function_of_the_key() {
+    let r = recomposer(RecomposeConfig::default());
+    let keys: Vec<SampleKey> = (0..3u64).map(|i| SampleKey::new(5, 1, i)).collect();
+    let on = |threads: usize| -> Vec<Sample> {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| keys.par_iter().map(|k| r.sample(*k).unwrap()).collect())
+    };
+    let (one, two) = (on(1), on(2));
+    assert!(one == two, "samples differ between 1 and 2 threads");
+    // A fresh database handle gives the same bytes.
+    let again = recomposer(RecomposeConfig::default()).sample(keys[0]).unwrap();
+    assert!(again == one[0]);
+    // Another epoch, another sample of the same scene.
+    let other = r.sample(SampleKey::new(5, 2, 0)).unwrap();
+    assert_eq!(other.frame, one[0].frame);
+    assert!(other.objects != one[0].objects, "epochs 1 and 2 gave the same objects");
+    // The mix is exact within each block of 16 consecutive indices.
+    let empties = (0..16u64).filter(|i| r.is_empty_scene(&SampleKey::new(5, 1, *i))).count();
+    assert_eq!(empties, 8);
+}
+
+#[test]
+fn bad_databases_and_keys_give_clear_errors() {
+    let src = database();
+    let dir = tempfile::tempdir().unwrap();
+    // Not a database.
+    let e = Database::open(dir.path()).err().unwrap();
+    assert!(matches!(e, RecomposeError::NotADatabase { .. }) && e.to_string().contains("no db.json"), "{e}");
+    // An older format.
+    let old = dir.path().join("old");
+    copy_db(&src, &old);
+    let manifest =
+        std::fs::read_to_string(old.join("db.json")).unwrap().replace("\"version\": 2", "\"version\": 1");
+    std::fs::write(old.join("db.json"), manifest).unwrap();
+    let e = Database::open(&old).err().unwrap().to_string();
+    assert!(e.contains("format version 1") && e.contains("db.json"), "{e}");
+    // A missing pack.
+    let missing = dir.path().join("missing");
+    copy_db(&src, &missing);
+    let pack = std::fs::read_dir(missing.join("objects"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "pack"))
+        .unwrap();
+    std::fs::remove_file(&pack).unwrap();
+    let e = Database::open(&missing).err().unwrap().to_string();
+    assert!(e.contains(&pack.display().to_string()) && e.contains("missing"), "{e}");
+    // A flipped byte in a scene image: the sample of that frame names the pack and the offset.
+    let flipped = dir.path().join("flipped");
+    copy_db(&src, &flipped);
+    let db = Database::open(&flipped).unwrap();
+    let (seg, rec) = db.frame_record(0).unwrap();
+    let blob = rec.cameras[0].rgb.clone();
+    let pack = flipped.join("scenes").join(format!("{}.pack", seg.name));
+    let mut bytes = std::fs::read(&pack).unwrap();
+    bytes[blob.offset as usize + 50] ^= 0x5a;
+    std::fs::write(&pack, bytes).unwrap();
+    let r = Recomposer::new(db, RecomposeConfig::default()).unwrap();
+    let e = (0..16u64).find_map(|e| r.sample(SampleKey::new(0, e, 0)).err()).unwrap().to_string();
+    assert!(e.contains("CRC32C") && e.contains(&pack.display().to_string()), "{e}");
+    // An index out of range.
+    let e = r.sample(SampleKey::new(0, 0, 999)).err().unwrap().to_string();
+    assert!(e.contains("999") && e.contains("out of range"), "{e}");
+    // An empty object database.
+    let none = dir.path().join("none");
+    copy_db(&src, &none);
+    for p in std::fs::read_dir(none.join("objects")).unwrap().map(|e| e.unwrap().path()) {
+        if p.extension().is_some_and(|x| x == "json") {
+            let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&p).unwrap()).unwrap();
+            v["objects"] = serde_json::json!([]);
+            std::fs::write(&p, serde_json::to_vec(&v).unwrap()).unwrap();
+        }
+    }
+    let e = Database::open(&none).err().unwrap().to_string();
+    assert!(e.contains("object database is empty"), "{e}");
+    // No valid freespace within the sampling range: no insertion, and the statistics say why.
+    let cfg = RecomposeConfig { min_range_m: 190.0, max_range_m: 200.0, ..RecomposeConfig::default() };
+    let s = recomposer(cfg).sample(SampleKey::new(0, 0, 1)).unwrap();
+    assert_eq!(s.stats.placed, 0);
+    assert!(s.stats.wanted == 0 || s.stats.rejected.contains_key("no_freespace"), "{:?}", s.stats);
+    // A bad setting names its key.
+    let bad = RecomposeConfig { d_r: 1.5, ..RecomposeConfig::default() };
+    let e = Recomposer::new(Database::open(&src).unwrap(), bad).err().unwrap().to_string();
+    assert!(e.contains("recompose.d_r"), "{e}");
+    let _ = DVec2::ZERO;
+}
