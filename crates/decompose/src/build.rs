@@ -142,6 +142,8 @@ pub struct QualityFigures {
     pub truncation: f64,
     /// A_seg / A'_box in the best camera.
     pub occlusion: f64,
+    /// Share of the box's projection, over every camera, that nearer surfaces hide.
+    pub hidden: f64,
     /// Points in the fused model.
     pub points: usize,
     /// Pixels whose depth was rectified (eq. 1–2).
@@ -539,6 +541,7 @@ pub fn process_frame(
         let mesh = ModelParams {
             max_depth_step: cfg.mesh_max_depth_step as f32,
             edge_clean_px: cfg.edge_clean_px as usize,
+            edge_colour_px: cfg.edge_colour_px as usize,
         };
         let model =
             build_model(id, b, &contributions, &in_box[k], cfg.n_nb, cfg.outlier_dilation_px as usize, &mesh);
@@ -552,7 +555,14 @@ pub fn process_frame(
         let class = frame.labels[*label_index].class;
         let min_occlusion =
             if class == ObjectClass::Vehicle { cfg.min_occlusion_vehicle } else { cfg.min_occlusion_vru };
+        // Over every camera the box projects into: the share of its projection that nearer
+        // surfaces hide.
+        let (hidden, total) = cameras
+            .iter()
+            .filter_map(|c| crate::masks::hidden_pixels(&c.cam, &c.depth, &c.mask, id, b))
+            .fold((0usize, 0usize), |(h, t), (a, b)| (h + a, t + b));
         let figures = QualityFigures {
+            hidden: if total > 0 { hidden as f64 / total as f64 } else { 1.0 },
             depth_m: b.center.coords.truncate().length(),
             truncation,
             occlusion,
@@ -562,6 +572,7 @@ pub fn process_frame(
         let keep = figures.depth_m < cfg.max_object_depth_m
             && truncation >= cfg.min_truncation
             && occlusion >= min_occlusion
+            && figures.hidden <= cfg.max_hidden_share
             && figures.points >= cfg.min_object_points;
         if keep {
             objects.push(ObjectProducts {

@@ -29,6 +29,9 @@ pub struct BuildConfig {
     /// Object models: mask pixels within this many pixels of the mask edge take the depth of
     /// the nearest interior pixel (0 = off).
     pub edge_clean_px: u32,
+    /// Object models: mask pixels within this many pixels of the mask edge take the colour of
+    /// the nearest interior pixel (0 = off).
+    pub edge_colour_px: u32,
     /// Quality filter: objects farther than this from the ego are not kept (m).
     pub max_object_depth_m: f64,
     /// Quality filter: A'_box / A_box (share of the projected box inside the image).
@@ -37,6 +40,9 @@ pub struct BuildConfig {
     pub min_occlusion_vehicle: f64,
     /// Quality filter: A_seg / A'_box for pedestrians and cyclists.
     pub min_occlusion_vru: f64,
+    /// Quality filter: largest share of the box's projection (over every camera) that nearer
+    /// surfaces may hide; a model of a partly hidden object lacks what was hidden.
+    pub max_hidden_share: f64,
     /// Quality filter: minimum points in a fused object model.
     pub min_object_points: usize,
     /// JPEG quality of stored rectified images.
@@ -72,11 +78,13 @@ impl Default for BuildConfig {
             n_nb: 5,
             outlier_dilation_px: 3,
             mesh_max_depth_step: 0.05,
-            edge_clean_px: 2,
+            edge_clean_px: 0,
+            edge_colour_px: 1,
             max_object_depth_m: 50.0,
             min_truncation: 0.9,
             min_occlusion_vehicle: 0.5,
             min_occlusion_vru: 0.3,
+            max_hidden_share: 0.1,
             min_object_points: 200,
             jpeg_quality: 90,
             sparse_full_percent: 10.0,
@@ -88,7 +96,7 @@ impl Default for BuildConfig {
 impl BuildConfig {
     /// Check every value; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(bool, &str); 14] = [
+        let checks: [(bool, &str); 16] = [
             ((64..=4096).contains(&self.working_width_px), "build.working_width_px must be in 64..=4096"),
             (self.max_depth_m > 1.0 && self.max_depth_m < 1000.0, "build.max_depth_m must be in (1, 1000)"),
             ((1..=15).contains(&self.dilation_radius_px), "build.dilation_radius_px must be in 1..=15"),
@@ -105,6 +113,8 @@ impl BuildConfig {
                 "build.mesh_max_depth_step must be in (0, 1]",
             ),
             (self.edge_clean_px <= 10, "build.edge_clean_px must be in 0..=10"),
+            (self.edge_colour_px <= 10, "build.edge_colour_px must be in 0..=10"),
+            ((0.0..=1.0).contains(&self.max_hidden_share), "build.max_hidden_share must be in [0, 1]"),
             ((0.0..=1.0).contains(&self.min_truncation), "build.min_truncation must be in [0, 1]"),
             (
                 (0.0..=1.0).contains(&self.min_occlusion_vehicle)

@@ -65,9 +65,15 @@ pub fn sparse_depth(points: &PointColumns, cam: &PinholeCamera) -> Grid<f32> {
     g
 }
 
+/// Left and right neighbours of a see-through return are looked for within this many rows (about
+/// one beam row at the working resolution): a far return just above a near object's top edge
+/// has nearer returns left and right *below* it, and is not see-through.
+const SEE_THROUGH_SIDE_ROWS: usize = 2;
+
 /// Remove see-through returns: a LiDAR point whose pixel has clearly nearer returns on both sides
-/// (left and right, or above and below, within the window) saw the background through a gap the
-/// camera does not have (the sensors sit in different places), so it is dropped.
+/// (left and right within ±2 rows, or above and below, within the window) saw the background
+/// through a gap the camera does not have (the sensors sit in different places), so it is
+/// dropped.
 pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) -> Grid<f32> {
     let (w, h) = (sparse.width, sparse.height);
     let mut out = sparse.clone();
@@ -94,8 +100,10 @@ pub fn remove_see_through(sparse: &Grid<f32>, radius_h: usize, radius_v: usize) 
         }
         for rr in r0..=r1 {
             let span = rr * w..(rr + 1) * w;
-            fold_into(&mut left, &hl[span.clone()], min_f32);
-            fold_into(&mut right, &hr[span.clone()], min_f32);
+            if rr.abs_diff(r) <= SEE_THROUGH_SIDE_ROWS {
+                fold_into(&mut left, &hl[span.clone()], min_f32);
+                fold_into(&mut right, &hr[span.clone()], min_f32);
+            }
             if rr < r {
                 fold_into(&mut up, &full[span], min_f32);
             } else if rr > r {
@@ -398,8 +406,9 @@ mod tests {
                 for rr in r0..=r1 {
                     for cc in c0..=c1 {
                         if nearer(d, sparse.get(cc, rr)) {
-                            left |= cc < c;
-                            right |= cc > c;
+                            let side = rr.abs_diff(r) <= SEE_THROUGH_SIDE_ROWS;
+                            left |= side && cc < c;
+                            right |= side && cc > c;
                             up |= rr < r;
                             down |= rr > r;
                         }

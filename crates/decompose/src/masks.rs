@@ -30,6 +30,71 @@ pub fn projected_rect(cam: &PinholeCamera, b: &Box3) -> Option<(usize, usize, us
     (u1 > u0 && v1 > v0).then(|| (u0 as usize, v0 as usize, u1.ceil() as usize, v1.ceil() as usize))
 }
 
+/// The convex hull (counter-clockwise in image coordinates) of the box's projected corners, or
+/// `None` when a corner is at or behind the camera plane.
+fn projected_hull(cam: &PinholeCamera, b: &Box3) -> Option<Vec<(f64, f64)>> {
+    let cfv = cam.camera_from_vehicle();
+    let mut pts = Vec::with_capacity(8);
+    for c in b.corners() {
+        let p = cam.project_camera_point(cfv * c).filter(|_| (cfv * c).z() > 0.1)?;
+        pts.push((p.u, p.v));
+    }
+    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
+    let cross =
+        |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
+    let mut hull: Vec<(f64, f64)> = Vec::new();
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &(f64, f64)>> =
+            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
+        for &p in iter {
+            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
+                hull.pop();
+            }
+            hull.push(p);
+        }
+        hull.pop();
+    }
+    Some(hull)
+}
+
+/// How much of an object nearer surfaces hide in one camera: over the pixels whose centre lies
+/// in the convex hull of the box's projection (clipped to the image), the number whose depth is
+/// nearer than the box's nearest corner by more than 0.3 m (and not the object's own), and the
+/// number of pixels. `None` when a corner is behind the camera or nothing lands in the image.
+pub fn hidden_pixels(
+    cam: &PinholeCamera,
+    depth: &Grid<f32>,
+    mask: &Grid<u16>,
+    id: u16,
+    b: &Box3,
+) -> Option<(usize, usize)> {
+    let hull = projected_hull(cam, b)?;
+    let cfv = cam.camera_from_vehicle();
+    let near = b.corners().iter().map(|c| (cfv * *c).z()).fold(f64::INFINITY, f64::min);
+    let (u0, v0, u1, v1) = projected_rect(cam, b)?;
+    let inside = |x: f64, y: f64| {
+        (0..hull.len()).all(|i| {
+            let (a, c) = (hull[i], hull[(i + 1) % hull.len()]);
+            (c.0 - a.0) * (y - a.1) - (c.1 - a.1) * (x - a.0) >= 0.0
+        })
+    };
+    let (mut hidden, mut total) = (0usize, 0usize);
+    for r in v0..v1.min(depth.height) {
+        for c in u0..u1.min(depth.width) {
+            if !inside(c as f64 + 0.5, r as f64 + 0.5) {
+                continue;
+            }
+            total += 1;
+            let d = f64::from(depth.get(c, r));
+            if d > 0.0 && d < near - 0.3 && mask.get(c, r) != id {
+                hidden += 1;
+            }
+        }
+    }
+    (total > 0).then_some((hidden, total))
+}
+
 /// Area (px²) of the projected box's bounding rectangle, unclipped and clipped to the image:
 /// (A_box, A'_box). `None` if any corner is behind the camera.
 pub fn projected_areas(cam: &PinholeCamera, b: &Box3) -> Option<(f64, f64)> {

@@ -47,43 +47,28 @@ pub struct ModelParams {
     /// Mask pixels within this many pixels of the mask's edge take the depth of the nearest
     /// interior pixel (completed depth bleeds across silhouettes; 0 = off).
     pub edge_clean_px: usize,
+    /// Mask pixels within this many pixels of the mask's edge take the colour of the nearest
+    /// interior pixel (silhouette pixels mix in the source's background; 0 = off).
+    pub edge_colour_px: usize,
 }
 
 impl Default for ModelParams {
     fn default() -> Self {
-        Self { max_depth_step: 0.05, edge_clean_px: 2 }
+        Self { max_depth_step: 0.05, edge_clean_px: 0, edge_colour_px: 1 }
     }
 }
 
-/// Depths of object `id` over `rect` (row-major, 0 where not the object) with the outer
-/// `ring_px` pixels of its mask replaced by the depth of the nearest interior pixel (by
-/// 4-connected steps through the mask; the first reached in scan order on ties). Pixels no
-/// interior pixel reaches, and masks without an interior, keep their depth.
-pub fn clean_edge_depth(
-    mask: &Grid<u16>,
-    depth: &Grid<f32>,
-    id: u16,
-    rect: (usize, usize, usize, usize),
-    ring_px: usize,
-) -> Vec<f32> {
-    let (x0, y0, x1, y1) = rect;
-    let (w, h) = (x1 - x0, y1 - y0);
-    let mut out = vec![0f32; w * h];
-    let mut inside = Grid::<u8>::new(w, h);
-    for r in 0..h {
-        for c in 0..w {
-            let (i, d) = ((y0 + r) * mask.width + x0 + c, depth.data[(y0 + r) * depth.width + x0 + c]);
-            if mask.data[i] == id && d > 0.0 {
-                inside.set(c, r, 1);
-                out[r * w + c] = d;
-            }
-        }
+/// For every pixel of a `w`-wide grid of `inside` flags, the index of the pixel it takes its
+/// values from: itself, except inside pixels within `ring_px` of the outside (or of the grid's
+/// border), which take the nearest interior pixel by 4-connected steps through the inside
+/// (the first reached in scan order on ties). Ring pixels no interior pixel reaches, and
+/// regions without an interior, keep themselves.
+pub fn nearest_interior(inside: &Grid<u8>, ring_px: usize) -> Vec<u32> {
+    let (w, h) = (inside.width, inside.height);
+    let mut from: Vec<u32> = (0..(w * h) as u32).collect();
+    if ring_px == 0 || w == 0 || h == 0 {
+        return from;
     }
-    if ring_px == 0 {
-        return out;
-    }
-    // Interior: inside pixels whose whole (2·ring+1)² window is inside (the rectangle's border
-    // counts as outside).
     let outside = Grid { width: w, height: h, data: inside.data.iter().map(|v| 1 - v).collect() };
     let near_edge = dilate_mask(&outside, ring_px);
     let mut queue = std::collections::VecDeque::new();
@@ -98,7 +83,7 @@ pub fn clean_edge_depth(
         }
     }
     while let Some((c, r)) = queue.pop_front() {
-        let d = out[r * w + c];
+        let src = from[r * w + c];
         for (dc, dr) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
             let (nc, nr) = (c as i64 + dc, r as i64 + dr);
             if nc < 0 || nr < 0 || nc >= w as i64 || nr >= h as i64 {
@@ -107,12 +92,52 @@ pub fn clean_edge_depth(
             let k = nr as usize * w + nc as usize;
             if !done[k] && inside.data[k] != 0 {
                 done[k] = true;
-                out[k] = d;
+                from[k] = src;
                 queue.push_back((nc as usize, nr as usize));
             }
         }
     }
-    out
+    from
+}
+
+/// The pixels of object `id` with a known depth over `rect`, as a grid of flags.
+fn inside_of(mask: &Grid<u16>, depth: &Grid<f32>, id: u16, rect: (usize, usize, usize, usize)) -> Grid<u8> {
+    let (x0, y0, x1, y1) = rect;
+    let (w, h) = (x1 - x0, y1 - y0);
+    let mut inside = Grid::<u8>::new(w, h);
+    for r in 0..h {
+        for c in 0..w {
+            let (i, d) = ((y0 + r) * mask.width + x0 + c, depth.data[(y0 + r) * depth.width + x0 + c]);
+            inside.set(c, r, u8::from(mask.data[i] == id && d > 0.0));
+        }
+    }
+    inside
+}
+
+/// Depths of object `id` over `rect` (row-major, 0 where not the object) with the outer
+/// `ring_px` pixels of its mask replaced by the depth of the nearest interior pixel
+/// ([`nearest_interior`]).
+pub fn clean_edge_depth(
+    mask: &Grid<u16>,
+    depth: &Grid<f32>,
+    id: u16,
+    rect: (usize, usize, usize, usize),
+    ring_px: usize,
+) -> Vec<f32> {
+    let (x0, y0, x1, _) = rect;
+    let w = x1 - x0;
+    let inside = inside_of(mask, depth, id, rect);
+    nearest_interior(&inside, ring_px)
+        .iter()
+        .enumerate()
+        .map(|(k, &src)| {
+            if inside.data[k] == 0 {
+                return 0.0;
+            }
+            let s = src as usize;
+            depth.data[(y0 + s / w) * depth.width + x0 + s % w]
+        })
+        .collect()
 }
 
 /// Whether three source depths lie on one surface.
@@ -310,6 +335,9 @@ pub fn build_model(
         let mut masked: Vec<(usize, usize, f64, Point3<BoxFrame>)> = Vec::new();
         let mut any = false;
         let cleaned = clean_edge_depth(cc.mask, cc.depth, id, cc.rect, mesh.edge_clean_px);
+        // Silhouette colours mix in the source's background: they take the colour of the
+        // nearest interior pixel.
+        let colour_from = nearest_interior(&inside_of(cc.mask, cc.depth, id, cc.rect), mesh.edge_colour_px);
         for r in y0..y1 {
             for c in x0..x1 {
                 let d = f64::from(cleaned[(r - y0) * rw + (c - x0)]);
@@ -349,12 +377,54 @@ pub fn build_model(
             }
             model.pixels.push([u16::from(cc.camera), c.min(65535) as u16, r.min(65535) as u16]);
             model.points.push([q.x() as f32, q.y() as f32, q.z() as f32]);
-            model.colours.push(rgb_at(rgb, r * width + c));
+            let src = colour_from[(r - y0) * rw + (c - x0)] as usize;
+            model.colours.push(rgb_at(rgb, (y0 + src / rw) * width + x0 + src % rw));
             model.footprints_m.push((z_final / f_px) as f32);
         }
     }
+    drop_flying_points(&mut model, mesh);
     model.triangles = mesh_from_pixels(&model.pixels, &model.footprints_m, mesh);
     model
+}
+
+/// Drop the points with no neighbour on their surface: of the 8 source-pixel neighbours in the
+/// same camera, none is in the model at a depth within `max_depth_step`. Such a point sat on a
+/// depth error (a silhouette pixel given the background's or a neighbour's depth) and would fly
+/// off the object once it is seen from another place. Thin one-pixel structures keep their
+/// points: their neighbours along the line are on the same surface.
+pub fn drop_flying_points(model: &mut ObjectModel, params: &ModelParams) {
+    let n = model.points.len();
+    let index: std::collections::HashMap<[u16; 3], usize> =
+        model.pixels.iter().enumerate().map(|(i, p)| (*p, i)).collect();
+    let keep: Vec<bool> = (0..n)
+        .map(|i| {
+            let [k, c, r] = model.pixels[i];
+            let z = model.footprints_m[i];
+            (-1i32..=1).any(|dr| {
+                (-1i32..=1).any(|dc| {
+                    if dr == 0 && dc == 0 {
+                        return false;
+                    }
+                    let (nc, nr) = (i32::from(c) + dc, i32::from(r) + dr);
+                    if nc < 0 || nr < 0 {
+                        return false;
+                    }
+                    index.get(&[k, nc as u16, nr as u16]).is_some_and(|&j| {
+                        let zj = model.footprints_m[j];
+                        (z - zj).abs() <= params.max_depth_step * z.min(zj)
+                    })
+                })
+            })
+        })
+        .collect();
+    let mut it = keep.iter();
+    model.points.retain(|_| *it.next().unwrap_or(&true));
+    let mut it = keep.iter();
+    model.colours.retain(|_| *it.next().unwrap_or(&true));
+    let mut it = keep.iter();
+    model.footprints_m.retain(|_| *it.next().unwrap_or(&true));
+    let mut it = keep.iter();
+    model.pixels.retain(|_| *it.next().unwrap_or(&true));
 }
 
 /// The triangles of a model from its points' source pixels: per camera, the grid of its pixels
@@ -421,7 +491,7 @@ mod tests {
 
     #[test]
     fn a_full_quad_gives_two_triangles_and_a_step_cuts_them() {
-        let p = ModelParams { max_depth_step: 0.05, edge_clean_px: 0 };
+        let p = ModelParams { max_depth_step: 0.05, edge_clean_px: 0, edge_colour_px: 0 };
         // 3×2 kept pixels on one plane: 2 quads, 4 triangles covering every pixel.
         let index: Vec<u32> = (0..6).collect();
         let flat = vec![10.0f32; 6];

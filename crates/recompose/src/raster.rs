@@ -58,6 +58,26 @@ impl ObjectImage {
         self.inv_depth.iter().filter(|v| **v > 0.0).count()
     }
 
+    /// Whether camera-image pixel `i` (of an image `image_width` wide) is a covered pixel with
+    /// an uncovered 4-neighbour.
+    pub fn on_silhouette(&self, i: usize, image_width: usize) -> bool {
+        let (x, y) = (i % image_width, i / image_width);
+        let (Some(c), Some(r)) = (x.checked_sub(self.x0), y.checked_sub(self.y0)) else { return false };
+        if c >= self.width || r >= self.height || self.inv_depth[r * self.width + c] <= 0.0 {
+            return false;
+        }
+        let free = |c: Option<usize>, r: Option<usize>| match (c, r) {
+            (Some(c), Some(r)) if c < self.width && r < self.height => {
+                self.inv_depth[r * self.width + c] <= 0.0
+            }
+            _ => true,
+        };
+        free(c.checked_sub(1), Some(r))
+            || free(Some(c + 1), Some(r))
+            || free(Some(c), r.checked_sub(1))
+            || free(Some(c), Some(r + 1))
+    }
+
     /// Every covered pixel as (camera-image index, depth m, colour), row-major.
     pub fn covered(&self, image_width: usize) -> impl Iterator<Item = (usize, f32, [u8; 3])> + '_ {
         (0..self.height).flat_map(move |r| {
@@ -330,7 +350,40 @@ pub fn render_object(
             }
         }
     }
+    fill_cracks(&mut img);
     (img.pixels() > 0).then_some(img)
+}
+
+/// Fill the cracks a model leaves where its source had gaps (mask holes, dropped outliers): an
+/// empty pixel between covered pixels at most 2 rows above and below, or 1 column left and
+/// right, takes the nearer of the pair's depths and their mean colour. One pass over a copy, so
+/// nothing grows beyond the pairs; the outline of a convex silhouette never moves.
+fn fill_cracks(img: &mut ObjectImage) {
+    let (w, h) = (img.width, img.height);
+    let src_z = img.inv_depth.clone();
+    let src_c = img.rgb.clone();
+    let covered = |c: usize, r: usize| src_z[r * w + c] > 0.0;
+    for r in 0..h {
+        for c in 0..w {
+            let k = r * w + c;
+            if src_z[k] > 0.0 {
+                continue;
+            }
+            let up = (1..=2).find(|d| r >= *d && covered(c, r - d)).map(|d| (r - d) * w + c);
+            let down = (1..=2).find(|d| r + d < h && covered(c, r + d)).map(|d| (r + d) * w + c);
+            let pair = match (up, down) {
+                (Some(a), Some(b)) => Some((a, b)),
+                _ if c >= 1 && c + 1 < w && covered(c - 1, r) && covered(c + 1, r) => Some((k - 1, k + 1)),
+                _ => None,
+            };
+            if let Some((a, b)) = pair {
+                img.inv_depth[k] = src_z[a].max(src_z[b]);
+                img.rgb[k] = std::array::from_fn(|ch| {
+                    ((u16::from(src_c[a][ch]) + u16::from(src_c[b][ch]) + 1) / 2) as u8
+                });
+            }
+        }
+    }
 }
 
 /// The paper's object render (`reference-implementation.md` §1.10), for comparison only: every

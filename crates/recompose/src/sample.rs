@@ -519,7 +519,16 @@ impl Canvas {
                 if d > 0.0 && d + tol < z {
                     continue;
                 }
-                cam.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
+                // Silhouette pixels are half covered on average: blended with what lies behind,
+                // as a camera integrates them, instead of a cut-out edge.
+                let px = &mut cam.rgb[i * 3..i * 3 + 3];
+                if r.on_silhouette(i, w) {
+                    for (p, o) in px.iter_mut().zip(rgb) {
+                        *p = ((u16::from(*p) + u16::from(o) + 1) / 2) as u8;
+                    }
+                } else {
+                    px.copy_from_slice(&rgb);
+                }
                 cam.depth[i] = z;
                 cam.ids[i] = id;
             }

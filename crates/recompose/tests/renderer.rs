@@ -75,7 +75,15 @@ fn true_model(o: &PlacedObject, b: &Box3) -> ObjectModel {
             rect: *rect,
         })
         .collect();
-    build_model(1, b, &contributions, &[], 5, 3, &ModelParams { edge_clean_px: 0, ..ModelParams::default() })
+    build_model(
+        1,
+        b,
+        &contributions,
+        &[],
+        5,
+        3,
+        &ModelParams { edge_clean_px: 0, edge_colour_px: 0, ..ModelParams::default() },
+    )
 }
 
 /// The source box rotated about the vehicle z axis by `angle` (view-consistent: the yaw turns

@@ -56,10 +56,10 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
     'search: for epoch in 0..8u64 {
         for index in 0..r.len() as u64 {
             let s = r.sample(SampleKey::new(0, epoch, index)).unwrap();
-            if s.stats.placed == 0 || (s.empty && empty >= 2) || (!s.empty && raw >= 2) {
+            if s.stats.placed == 0 || (s.empty && empty >= 3) || (!s.empty && raw >= 3) {
                 continue;
             }
-            if picked.iter().any(|p| p.segment == s.segment && p.frame == s.frame) && raw + empty < 3 {
+            if picked.iter().any(|p| p.segment == s.segment && p.frame == s.frame) && raw + empty < 4 {
                 continue;
             }
             if s.empty {
@@ -68,7 +68,7 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
                 raw += 1
             }
             picked.push(s);
-            if raw >= 2 && empty >= 2 {
+            if raw >= 3 && empty >= 3 {
                 break 'search;
             }
         }
@@ -76,6 +76,7 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
     assert!(raw >= 1 && empty >= 2, "{raw} raw and {empty} empty samples with insertions");
     let mut figures: Vec<PairFigure> = Vec::new();
     let mut alone_ious: Vec<f64> = Vec::new();
+    let mut inter_psnr: Vec<f64> = Vec::new();
     for s in &picked {
         let world = world_of(&s.segment);
         let (t, world_from_vehicle) = pose(&world, s.frame);
@@ -131,6 +132,8 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
                     iou(&am, &tm).unwrap_or(0.0)
                 };
                 alone_ious.push(alone);
+                let both: Vec<usize> = (0..om.len()).filter(|i| om[*i] && tm[*i]).collect();
+                inter_psnr.push(psnr(both.into_iter(), |i| px(&ours.rgb, i), |i| px(&truth.rgb, i)));
                 figures.push(PairFigure {
                     class: o.class,
                     range: o.box3.center.coords.truncate().length(),
@@ -179,17 +182,21 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
     report("straddling two cameras", &|p| p.straddles);
     report("in a camera not its source", &|p| p.other_camera);
     eprintln!("  the model alone vs the moved object alone (no scene) IoU {}", summary(&alone_ious));
+    eprintln!("  PSNR over the pixels both call the object's (colour alone) {}", summary(&inter_psnr));
     let shares = pick(&|_| true, |p| p.bbox_share);
     eprintln!("  2D boxes: share of the object's true pixels inside its per-camera box {}", summary(&shares));
     assert!(figures.len() >= 50, "{} pairs", figures.len());
     let (m_iou, m_psnr) = (median(&pick(&|_| true, |p| p.iou)), median(&pick(&|_| true, |p| p.psnr)));
-    // Regression floors at today's figures. The aim (median IoU 0.90, union PSNR 23 dB) is not
-    // met yet: the renderer alone reaches 0.98 with true models (tests/renderer.rs), and the
-    // "model alone" line above shows that the loss is in the database's object models (masks
-    // of crowded pedestrians, feet given the ground's depth, partly occluded sources).
-    assert!(m_iou >= 0.80, "median IoU {m_iou}");
-    assert!(m_psnr >= 19.5, "median union PSNR {m_psnr}");
-    assert!(median(&alone_ious) >= 0.80, "median IoU of the models alone {}", median(&alone_ious));
+    assert!(m_iou >= 0.90, "median IoU {m_iou}");
+    assert!(m_psnr >= 23.0, "median union PSNR {m_psnr}");
+    let p10 = quantile(&pick(&|_| true, |p| p.iou), 0.1);
+    assert!(p10 >= 0.75, "p10 IoU {p10}");
+    // 2D boxes: nearly all of the object's true pixels lie in its box.
+    assert!(
+        quantile(&shares, 0.1) >= 0.95,
+        "p10 share of true pixels inside the 2D box {}",
+        quantile(&shares, 0.1)
+    );
 }
 
 /// True ground height under (x, y) in the vehicle frame of a pose (world ground is z = 0).
