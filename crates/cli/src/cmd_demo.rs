@@ -1,9 +1,10 @@
 //! `ringaug demo`: the main job on the built-in default. Generates a synthetic segment on the
-//! spot, inspects it (summary, camera montages, bird's-eye views), and builds the scene and
-//! object databases from it.
+//! spot, inspects it (summary, camera montages, bird's-eye views), builds the scene and object
+//! databases from it, and recomposes one training sample from them.
 
 use crate::cmd_build::{self, BuildArgs, DbInfoArgs};
 use crate::cmd_inspect::{self, InspectArgs};
+use crate::cmd_sample::{self, SampleArgs};
 use crate::cmd_synth::{self, SynthArgs};
 use crate::settings::Settings;
 use std::path::PathBuf;
@@ -49,6 +50,16 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
     let db = args.out.join("db");
     let build = BuildArgs { inputs: vec![tfrecord], out: db.clone(), shard: None, jobs: None, sparse: false };
     let failed = cmd_build::run(&build, settings)?;
-    cmd_build::run_info(&DbInfoArgs { db, json: false })?;
+    cmd_build::run_info(&DbInfoArgs { db: db.clone(), json: false })?;
+    let sample = SampleArgs {
+        db,
+        index: 0,
+        epoch: 0,
+        seed: args.seed,
+        no_rig: false,
+        png: Some(args.out.join("sample")),
+        json: false,
+    };
+    cmd_sample::run(&sample, settings)?;
     Ok(errors + failed)
 }

@@ -13,10 +13,17 @@
 //!    plane below the horizon; or imported.
 //! 3. **Ground plane**: RANSAC on LiDAR ground points (`ringaug-freespace`), with a fallback.
 //! 4. **Object masks** ([`masks`]): LiDAR points inside each 3D box say the object is seen;
-//!    pixels whose depth point lies inside the box form its mask; or imported.
+//!    pixels whose depth point lies inside the box form its mask; near the mask's edge (and on
+//!    rays through the box's lowest half metre, where feet and wheels get the ground's depth)
+//!    each pixel goes to the side, object or not, whose nearby LiDAR returns look most like it,
+//!    then colour decides the last two pixels; Waymo's panoptic masks where a frame has them; or
+//!    imported.
 //! 5. **Object point models** ([`objects`]): masked pixels back-projected, edge depths rectified
-//!    with LiDAR anchors (paper eq. 1–2), fused across cameras, stored in the box frame with
-//!    colours; quality filters (depth, truncation, occlusion, points), figures kept.
+//!    with LiDAR anchors (paper eq. 1–2), points without a neighbour on their surface dropped,
+//!    silhouette colours taken from the interior, fused across cameras, stored in the box frame
+//!    with colours, per-point footprints and source pixels (from which the renderer's mesh is
+//!    rebuilt); quality filters (depth, truncation, occlusion, the share of the box hidden by
+//!    nearer surfaces over every camera, points), figures kept.
 //! 6. **Empty scenes** ([`empty`]): masks inpainted; depth from the background column fill and
 //!    the ground plane (paper eq. 3–4); only the changed rectangle is stored.
 //! 7. **Sparse supervision**: per track only its closest frame, plus k% fully annotated segments,

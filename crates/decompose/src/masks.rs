@@ -228,6 +228,10 @@ pub fn refine_with_colour(
     }
 }
 
+/// A LiDAR return seen by the mask refinement: pixel column, row, the image colour there, and
+/// whether it lies in the object's box.
+type LidarSample = (i64, i64, [u8; 3], bool);
+
 /// LiDAR-guided refinement of mask edges. Completed depth bleeds an object's depth a few
 /// pixels onto the background (and the ground's onto its feet), so membership by depth alone is
 /// wrong near silhouettes. The LiDAR returns themselves are not: each return near the object
@@ -273,7 +277,7 @@ pub fn refine_with_lidar(
         let (gx1, gy1) = ((u1 + radius).min(w), (v1 + radius).min(h));
         let cell = radius.max(1);
         let (nx, ny) = ((gx1 - gx0).div_ceil(cell), (gy1 - gy0).div_ceil(cell));
-        let mut buckets: Vec<Vec<(i64, i64, [u8; 3], bool)>> = vec![Vec::new(); nx * ny];
+        let mut buckets: Vec<Vec<LidarSample>> = vec![Vec::new(); nx * ny];
         let (mut n_obj, mut n_bg) = (0usize, 0usize);
         for r in gy0..gy1 {
             for c in gx0..gx1 {

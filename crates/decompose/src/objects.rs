@@ -462,7 +462,7 @@ impl ObjectModel {
     /// covers much less than a target pixel.
     pub fn decimated(&self, params: &ModelParams) -> ObjectModel {
         let keep: Vec<usize> = (0..self.points.len())
-            .filter(|i| self.pixels[*i][1] % 2 == 0 && self.pixels[*i][2] % 2 == 0)
+            .filter(|i| self.pixels[*i][1].is_multiple_of(2) && self.pixels[*i][2].is_multiple_of(2))
             .collect();
         let pixels: Vec<[u16; 3]> = keep
             .iter()

@@ -214,7 +214,8 @@ fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max
         if area == 0 {
             continue;
         }
-        let inv_area = 1.0 / area as f32;
+        // The division only for triangles that cover a pixel centre (about half of them).
+        let mut inv_area = f32::NAN;
         let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
         for r in cy0..cy1 {
             let y = i64::from(r) << SUBPIXEL_SHIFT;
@@ -226,6 +227,9 @@ fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max
                     if area > 0 { e0 >= 0 && e1 >= 0 && e2 >= 0 } else { e0 <= 0 && e1 <= 0 && e2 <= 0 };
                 if !inside {
                     continue;
+                }
+                if inv_area.is_nan() {
+                    inv_area = 1.0 / area as f32;
                 }
                 let (l0, l1) = (e0 as f32 * inv_area, e1 as f32 * inv_area);
                 let k = r as usize * img.width + cc as usize;
@@ -379,7 +383,7 @@ fn fill_cracks(img: &mut ObjectImage) {
             if let Some((a, b)) = pair {
                 img.inv_depth[k] = src_z[a].max(src_z[b]);
                 img.rgb[k] = std::array::from_fn(|ch| {
-                    ((u16::from(src_c[a][ch]) + u16::from(src_c[b][ch]) + 1) / 2) as u8
+                    (u16::from(src_c[a][ch]) + u16::from(src_c[b][ch])).div_ceil(2) as u8
                 });
             }
         }

@@ -337,11 +337,11 @@ impl Recomposer {
             // A quick look at a coarser level first: an object hidden far beyond τ_o there is
             // rejected without its full render.
             let preview = render(PREVIEW_FOOTPRINT_PX);
-            if let Err(reason) = self.occlusion(canvas, &preview, (tau + PREVIEW_MARGIN).min(1.0)) {
-                if reason != "not_visible" {
-                    reject(stats, reason);
-                    continue;
-                }
+            if let Err(reason) = self.occlusion(canvas, &preview, (tau + PREVIEW_MARGIN).min(1.0))
+                && reason != "not_visible"
+            {
+                reject(stats, reason);
+                continue;
             }
             let renders = render(LOD_MAX_FOOTPRINT_PX);
             match self.occlusion(canvas, &renders, tau) {
@@ -429,7 +429,7 @@ impl Recomposer {
 
 /// The preview of the occlusion filter renders the level of detail whose source pixel covers up
 /// to this many target pixels ...
-const PREVIEW_FOOTPRINT_PX: f32 = 3.0;
+const PREVIEW_FOOTPRINT_PX: f32 = 16.0;
 /// ... and rejects only beyond τ_o plus this margin (coarse silhouettes are a little larger).
 const PREVIEW_MARGIN: f64 = 0.15;
 
@@ -524,7 +524,7 @@ impl Canvas {
                 let px = &mut cam.rgb[i * 3..i * 3 + 3];
                 if r.on_silhouette(i, w) {
                     for (p, o) in px.iter_mut().zip(rgb) {
-                        *p = ((u16::from(*p) + u16::from(o) + 1) / 2) as u8;
+                        *p = (u16::from(*p) + u16::from(o)).div_ceil(2) as u8;
                     }
                 } else {
                     px.copy_from_slice(&rgb);

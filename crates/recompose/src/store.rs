@@ -308,24 +308,22 @@ impl Database {
         } else {
             decode_u16(&read_blob(pack, &c.mask)?, w, h).map_err(|m| corrupt("mask", m))?
         };
-        if empty {
-            if let Some(p) = &c.empty {
-                let (pw, ph) = (p.width as usize, p.height as usize);
-                if p.x as usize + pw > w || p.y as usize + ph > h {
-                    return Err(corrupt(
-                        "empty patch",
-                        format!("rectangle {pw}x{ph}+{}+{} leaves the image", p.x, p.y),
-                    ));
-                }
-                let prgb = decode_rgb(&read_blob(pack, &p.rgb)?, pw, ph)
-                    .map_err(|m| corrupt("empty patch image", m))?;
-                let pdepth = decode_depth(&read_blob(pack, &p.depth)?, pw, ph)
-                    .map_err(|m| corrupt("empty patch depth", m))?;
-                for r in 0..ph {
-                    let dst = (p.y as usize + r) * w + p.x as usize;
-                    rgb[dst * 3..(dst + pw) * 3].copy_from_slice(&prgb[r * pw * 3..(r + 1) * pw * 3]);
-                    depth[dst..dst + pw].copy_from_slice(&pdepth[r * pw..(r + 1) * pw]);
-                }
+        if empty && let Some(p) = &c.empty {
+            let (pw, ph) = (p.width as usize, p.height as usize);
+            if p.x as usize + pw > w || p.y as usize + ph > h {
+                return Err(corrupt(
+                    "empty patch",
+                    format!("rectangle {pw}x{ph}+{}+{} leaves the image", p.x, p.y),
+                ));
+            }
+            let prgb =
+                decode_rgb(&read_blob(pack, &p.rgb)?, pw, ph).map_err(|m| corrupt("empty patch image", m))?;
+            let pdepth = decode_depth(&read_blob(pack, &p.depth)?, pw, ph)
+                .map_err(|m| corrupt("empty patch depth", m))?;
+            for r in 0..ph {
+                let dst = (p.y as usize + r) * w + p.x as usize;
+                rgb[dst * 3..(dst + pw) * 3].copy_from_slice(&prgb[r * pw * 3..(r + 1) * pw * 3]);
+                depth[dst..dst + pw].copy_from_slice(&pdepth[r * pw..(r + 1) * pw]);
             }
         }
         Ok(SceneCamera { name, cam, rgb, depth, mask })

@@ -2,7 +2,7 @@
 //! by `ringaug build` on synthetic segments, inserted into other synthetic scenes (raw and
 //! empty), compared with the world rendered with the same objects at the same poses; placement
 //! over a thousand samples against the true occupancy and ground; determinism; bad input.
-#![allow(clippy::unwrap_used, missing_docs)]
+#![allow(clippy::unwrap_used, clippy::type_complexity, missing_docs)]
 
 mod common;
 
