@@ -163,6 +163,28 @@ pub fn object_masks(
     mask
 }
 
+/// The boxes (mask id k + 1 for `boxes[k]`) that own pixels of `mask`, with their projected
+/// rectangles clipped to the image; boxes without pixels or off the image are skipped.
+fn masked_boxes<'a>(
+    mask: &'a Grid<u16>,
+    cam: &'a PinholeCamera,
+    boxes: &'a [Box3],
+) -> impl Iterator<Item = (u16, &'a Box3, (usize, usize, usize, usize))> + 'a {
+    let mut present = vec![false; usize::from(u16::MAX) + 1];
+    for v in &mask.data {
+        present[usize::from(*v)] = true;
+    }
+    boxes.iter().enumerate().filter_map(move |(k, b)| {
+        let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
+        if !present[usize::from(id)] {
+            return None;
+        }
+        let (u0, v0, u1, v1) = projected_rect(cam, b)?;
+        let (u1, v1) = (u1.min(mask.width), v1.min(mask.height));
+        (u1 > u0 && v1 > v0).then_some((id, b, (u0, v0, u1, v1)))
+    })
+}
+
 /// Colour-guided refinement of mask edges. Depth from LiDAR puts object boundaries only to within
 /// a few pixels; inside each object's projected rectangle, pixels within `band` px of the mask
 /// edge are re-decided by colour: each votes for the side (object or background) whose nearest
@@ -174,21 +196,11 @@ pub fn refine_with_colour(
     boxes: &[Box3],
     band: usize,
 ) {
-    let (w, h) = (mask.width, mask.height);
+    let w = mask.width;
     let snapshot = mask.clone();
     let rgb = image.as_raw();
     let colour = |c: usize, r: usize| rgb_at(rgb, r * w + c);
-    let mut present = vec![false; usize::from(u16::MAX) + 1];
-    for v in &snapshot.data {
-        present[usize::from(*v)] = true;
-    }
-    for (k, b) in boxes.iter().enumerate() {
-        let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
-        if !present[usize::from(id)] {
-            continue;
-        }
-        let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
-        let (u1, v1) = (u1.min(w), v1.min(h));
+    for (id, _, (u0, v0, u1, v1)) in masked_boxes(&snapshot, cam, boxes) {
         let edge_band = EdgeBand::new(&snapshot, id, (u0, v0, u1, v1), band);
         for r in v0..v1 {
             for c in u0..u1 {
@@ -256,20 +268,7 @@ pub fn refine_with_lidar(
     let (w, h) = (mask.width, mask.height);
     let snapshot = mask.clone();
     let rgb = image.as_raw();
-    let mut present = vec![false; usize::from(u16::MAX) + 1];
-    for v in &snapshot.data {
-        present[usize::from(*v)] = true;
-    }
-    for (k, b) in boxes.iter().enumerate() {
-        let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
-        if !present[usize::from(id)] {
-            continue;
-        }
-        let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
-        let (u1, v1) = (u1.min(w), v1.min(h));
-        if u1 <= u0 || v1 <= v0 {
-            continue;
-        }
+    for (id, b, (u0, v0, u1, v1)) in masked_boxes(&snapshot, cam, boxes) {
         let box_from_camera = b.frame_from_box().inverse() * cam.vehicle_from_camera;
         let (hl, hw, hh) = (b.length / 2.0 + margin_m, b.width / 2.0 + margin_m, b.height / 2.0);
         // Returns around the rectangle, labelled, bucketed in cells of `radius` px.

@@ -413,17 +413,7 @@ impl Recomposer {
 
     /// Whether the pixel `i` of camera `cam` already shows something nearer than depth `z`.
     fn hidden(&self, canvas: &Canvas, cam: &SampleCamera, i: usize, z: f32) -> bool {
-        let d = cam.depth[i];
-        if d <= 0.0 {
-            return false;
-        }
-        let estimated = cam.ids[i] == 0 || !canvas.objects[usize::from(cam.ids[i]) - 1].inserted;
-        let tol = if estimated {
-            (self.cfg.depth_tolerance_m + self.cfg.depth_tolerance_ratio * f64::from(z)) as f32
-        } else {
-            0.0
-        };
-        d + tol < z
+        canvas.nearer_there(cam, i, z, &self.cfg)
     }
 }
 
@@ -490,6 +480,28 @@ impl Canvas {
         Self { cameras, objects, area, taken: vec![0; n] }
     }
 
+    /// Whether pixel `i` of `cam` shows something nearer than depth `z`. The scene's depth
+    /// (and an original object's) is estimated, so it hides only when nearer by more than the
+    /// tolerance; an inserted object's depth is exact.
+    fn nearer(objects: &[SampleObject], cam: &SampleCamera, i: usize, z: f32, cfg: &RecomposeConfig) -> bool {
+        let d = cam.depth[i];
+        if d <= 0.0 {
+            return false;
+        }
+        let estimated = cam.ids[i] == 0 || !objects[usize::from(cam.ids[i]) - 1].inserted;
+        let tol = if estimated {
+            (cfg.depth_tolerance_m + cfg.depth_tolerance_ratio * f64::from(z)) as f32
+        } else {
+            0.0
+        };
+        d + tol < z
+    }
+
+    /// [`Self::nearer`] on this canvas.
+    fn nearer_there(&self, cam: &SampleCamera, i: usize, z: f32, cfg: &RecomposeConfig) -> bool {
+        Self::nearer(&self.objects, cam, i, z, cfg)
+    }
+
     /// Add an object that passed the filter and draw its unhidden pixels.
     fn accept(
         &mut self,
@@ -509,14 +521,7 @@ impl Canvas {
             let Some(r) = r else { continue };
             let w = cam.cam.width_px as usize;
             for (i, z, rgb) in r.covered(w) {
-                let d = cam.depth[i];
-                let estimated = cam.ids[i] == 0 || !self.objects[usize::from(cam.ids[i]) - 1].inserted;
-                let tol = if estimated {
-                    (cfg.depth_tolerance_m + cfg.depth_tolerance_ratio * f64::from(z)) as f32
-                } else {
-                    0.0
-                };
-                if d > 0.0 && d + tol < z {
+                if Self::nearer(&self.objects, cam, i, z, cfg) {
                     continue;
                 }
                 // Silhouette pixels are half covered on average: blended with what lies behind,
