@@ -99,11 +99,55 @@ struct Vertex {
     iz: f32,
 }
 
+/// Points are projected in chunks of this many; a chunk whose bounding box cannot reach the image
+/// is not projected at all (a vehicle that only grazes a camera costs that camera little).
+const CHUNK: usize = 256;
+
+/// Whether the box-frame axis-aligned box [lo, hi] may project into `cam`'s image (grown by
+/// `grow` px).
+fn may_reach(
+    lo: [f32; 3],
+    hi: [f32; 3],
+    m: &[[f32; 3]; 3],
+    t: [f32; 3],
+    cam: &PinholeCamera,
+    near: f32,
+    grow: f32,
+) -> bool {
+    let i = &cam.intrinsics;
+    let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
+    let (mut u0, mut v0, mut u1, mut v1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
+    let mut behind = 0;
+    for k in 0..8 {
+        let p = [
+            if k & 1 == 0 { lo[0] } else { hi[0] },
+            if k & 2 == 0 { lo[1] } else { hi[1] },
+            if k & 4 == 0 { lo[2] } else { hi[2] },
+        ];
+        let q: [f32; 3] = std::array::from_fn(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + t[r]);
+        if q[2] <= near {
+            behind += 1;
+            continue;
+        }
+        let (u, v) = (fx * q[0] / q[2] + cx, fy * q[1] / q[2] + cy);
+        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
+    }
+    match behind {
+        8 => false,
+        0 => {
+            u1 >= -grow && v1 >= -grow && u0 < cam.width_px as f32 + grow && v0 < cam.height_px as f32 + grow
+        }
+        // Partly behind the camera plane: the projection is unbounded, keep it.
+        _ => true,
+    }
+}
+
 fn project(
     model: &ObjectModel,
     cam: &PinholeCamera,
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     near: f32,
+    grow: f32,
 ) -> Vec<Vertex> {
     let r = camera_from_box.rotation();
     let t = camera_from_box.translation();
@@ -115,10 +159,20 @@ fn project(
     let (tx, ty, tz) = (t.x as f32, t.y as f32, t.z as f32);
     let i = &cam.intrinsics;
     let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
-    model
-        .points
-        .iter()
-        .map(|p| {
+    let hidden = Vertex { u: 0.0, v: 0.0, iz: 0.0 };
+    let mut out = Vec::with_capacity(model.points.len());
+    for chunk in model.points.chunks(CHUNK) {
+        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        for p in chunk {
+            for k in 0..3 {
+                (lo[k], hi[k]) = (lo[k].min(p[k]), hi[k].max(p[k]));
+            }
+        }
+        if !may_reach(lo, hi, &m, [tx, ty, tz], cam, near, grow) {
+            out.extend(std::iter::repeat_n(hidden, chunk.len()));
+            continue;
+        }
+        out.extend(chunk.iter().map(|p| {
             let x = m[0][0] * p[0] + m[0][1] * p[1] + m[0][2] * p[2] + tx;
             let y = m[1][0] * p[0] + m[1][1] * p[1] + m[1][2] * p[2] + ty;
             let z = m[2][0] * p[0] + m[2][1] * p[1] + m[2][2] * p[2] + tz;
@@ -126,10 +180,11 @@ fn project(
                 let iz = 1.0 / z;
                 Vertex { u: fx * x * iz + cx, v: fy * y * iz + cy, iz }
             } else {
-                Vertex { u: 0.0, v: 0.0, iz: 0.0 }
+                hidden
             }
-        })
-        .collect()
+        }));
+    }
+    out
 }
 
 /// The pixel rectangle [x0, x1) × [y0, y1) that the projected vertices (grown by `grow` px) can
@@ -312,8 +367,9 @@ pub fn render_object(
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     params: &RasterParams,
 ) -> Option<ObjectImage> {
-    let mut verts = project(model, cam, camera_from_box, params.near_m);
-    let rect = bounds(&verts, params.max_footprint_px / 2.0 + 1.0, cam.width_px, cam.height_px)?;
+    let grow = params.max_footprint_px / 2.0 + 1.0;
+    let mut verts = project(model, cam, camera_from_box, params.near_m, grow);
+    let rect = bounds(&verts, grow, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
     let (ox, oy) = (img.x0 as f32 + 0.5, img.y0 as f32 + 0.5);
@@ -400,7 +456,7 @@ pub fn render_object_reference(
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     params: &RasterParams,
 ) -> Option<ObjectImage> {
-    let verts = project(model, cam, camera_from_box, params.near_m);
+    let verts = project(model, cam, camera_from_box, params.near_m, 2.0);
     let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     let (ox, oy) = (img.x0 as f32, img.y0 as f32);
