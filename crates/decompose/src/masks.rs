@@ -32,7 +32,7 @@ pub fn projected_rect(cam: &PinholeCamera, b: &Box3) -> Option<(usize, usize, us
 
 /// The convex hull (counter-clockwise in image coordinates) of the box's projected corners, or
 /// `None` when a corner is at or behind the camera plane.
-fn projected_hull(cam: &PinholeCamera, b: &Box3) -> Option<Vec<(f64, f64)>> {
+pub fn projected_hull(cam: &PinholeCamera, b: &Box3) -> Option<Vec<(f64, f64)>> {
     let cfv = cam.camera_from_vehicle();
     let mut pts = Vec::with_capacity(8);
     for c in b.corners() {
@@ -58,6 +58,14 @@ fn projected_hull(cam: &PinholeCamera, b: &Box3) -> Option<Vec<(f64, f64)>> {
     Some(hull)
 }
 
+/// Whether (x, y) lies in the counter-clockwise convex polygon `hull` (or on its edge).
+pub fn in_hull(hull: &[(f64, f64)], x: f64, y: f64) -> bool {
+    (0..hull.len()).all(|i| {
+        let (a, c) = (hull[i], hull[(i + 1) % hull.len()]);
+        (c.0 - a.0) * (y - a.1) - (c.1 - a.1) * (x - a.0) >= 0.0
+    })
+}
+
 /// How much of an object nearer surfaces hide in one camera: over the pixels whose centre lies
 /// in the convex hull of the box's projection (clipped to the image), the number whose depth is
 /// nearer than the box's nearest corner by more than 0.3 m (and not the object's own), and the
@@ -73,12 +81,7 @@ pub fn hidden_pixels(
     let cfv = cam.camera_from_vehicle();
     let near = b.corners().iter().map(|c| (cfv * *c).z()).fold(f64::INFINITY, f64::min);
     let (u0, v0, u1, v1) = projected_rect(cam, b)?;
-    let inside = |x: f64, y: f64| {
-        (0..hull.len()).all(|i| {
-            let (a, c) = (hull[i], hull[(i + 1) % hull.len()]);
-            (c.0 - a.0) * (y - a.1) - (c.1 - a.1) * (x - a.0) >= 0.0
-        })
-    };
+    let inside = |x: f64, y: f64| in_hull(&hull, x, y);
     let (mut hidden, mut total) = (0usize, 0usize);
     for r in v0..v1.min(depth.height) {
         for c in u0..u1.min(depth.width) {
@@ -401,7 +404,7 @@ impl EdgeBand {
 }
 
 /// Waymo's camera segmentation classes that belong to each movable label class.
-fn semantic_matches(class: ringaug_decode::ObjectClass, semantic: u16) -> bool {
+pub fn semantic_matches(class: ringaug_decode::ObjectClass, semantic: u16) -> bool {
     use ringaug_decode::ObjectClass::{Cyclist, Pedestrian, Vehicle};
     match class {
         // CAR, TRUCK, BUS, OTHER_LARGE_VEHICLE, TRAILER.
@@ -415,9 +418,10 @@ fn semantic_matches(class: ringaug_decode::ObjectClass, semantic: u16) -> bool {
 }
 
 /// Masks from Waymo's panoptic labels (rectified to the working camera; value = semantic ×
-/// divisor + instance). Each box takes the instance segments of a matching semantic class that
-/// lie mostly inside its projected rectangle; a segment shared by two boxes goes to the one that
-/// covers more of it. Boxes without a segment keep `fallback`'s pixels.
+/// divisor + instance). Boxes and instance segments of a matching semantic class are paired one
+/// to one: a pair needs at least half of the segment inside the box's projected hull, and the
+/// pairs with the highest IoU of segment and hull are taken first. Boxes without a segment keep
+/// `fallback`'s pixels.
 pub fn panoptic_masks(
     cam: &PinholeCamera,
     panoptic: &[u16],
@@ -434,13 +438,22 @@ pub fn panoptic_masks(
             *totals.entry(*v).or_default() += 1;
         }
     }
-    // For every segment, the box that covers most of it (and at least half of it).
-    let mut owner: std::collections::BTreeMap<u16, (usize, usize)> = std::collections::BTreeMap::new();
+    // Candidate pairs: a segment of a matching class with at least half of its pixels inside
+    // the box's projected hull, scored by the IoU of the segment and the hull. Assigned one to
+    // one, best score first, so that two overlapping labels (two pedestrians side by side) each
+    // get their own segment instead of one taking both.
+    let mut candidates: Vec<(f64, usize, u16)> = Vec::new();
     for (k, b) in boxes.iter().enumerate() {
+        let Some(hull) = projected_hull(cam, b) else { continue };
         let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
         let mut inside: std::collections::BTreeMap<u16, usize> = std::collections::BTreeMap::new();
+        let mut hull_area = 0usize;
         for r in v0..v1.min(h) {
             for c in u0..u1.min(w) {
+                if !in_hull(&hull, c as f64 + 0.5, r as f64 + 0.5) {
+                    continue;
+                }
+                hull_area += 1;
                 let v = panoptic[r * w + c];
                 if !v.is_multiple_of(divisor) && semantic_matches(classes[k], v / divisor) {
                     *inside.entry(v).or_default() += 1;
@@ -448,9 +461,27 @@ pub fn panoptic_masks(
             }
         }
         for (seg, n) in inside {
-            if 2 * n >= totals[&seg] && owner.get(&seg).is_none_or(|(_, m)| n > *m) {
-                owner.insert(seg, (k, n));
+            let total = totals[&seg];
+            if 2 * n >= total {
+                candidates.push((n as f64 / (total + hull_area - n) as f64, k, seg));
             }
+        }
+    }
+    candidates.sort_by(|a, b| b.0.total_cmp(&a.0).then(a.1.cmp(&b.1)).then(a.2.cmp(&b.2)));
+    let mut owner: std::collections::BTreeMap<u16, (usize, usize)> = std::collections::BTreeMap::new();
+    let mut taken = vec![false; boxes.len()];
+    for &(_, k, seg) in &candidates {
+        if taken[k] || owner.contains_key(&seg) {
+            continue;
+        }
+        taken[k] = true;
+        owner.insert(seg, (k, 0));
+    }
+    // A cyclist's box holds two segments (rider and bicycle): it also takes the segments no
+    // other box took.
+    for &(_, k, seg) in &candidates {
+        if classes[k] == ringaug_decode::ObjectClass::Cyclist && !owner.contains_key(&seg) {
+            owner.insert(seg, (k, 0));
         }
     }
     let mut mask = Grid::<u16>::new(w, h);

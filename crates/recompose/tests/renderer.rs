@@ -100,13 +100,11 @@ fn moved(b: &Box3, angle: f64, factor: f64) -> Box3 {
 fn seam_angle(b: &Box3, main: &ringaug_geometry::PinholeCamera) -> f64 {
     let c = b.center.coords;
     let r = c.truncate().length();
-    let cfv = main.camera_from_vehicle();
     let px = main.project(b.center).unwrap();
     let edge_u = if px.u < f64::from(main.width_px) / 2.0 { 0.0 } else { f64::from(main.width_px) };
     let ray = main.vehicle_from_camera.rotation()
         * main.unproject(ringaug_geometry::Pixel::new(edge_u, main.intrinsics.c_y_px), 1.0).coords;
     let origin = main.vehicle_from_camera.translation();
-    let _ = cfv;
     // Point on the edge ray at BEV range r from the vehicle origin (solve |o + t d|_xy = r).
     let (o, d) = (origin.truncate(), ray.truncate().normalize());
     let t = -o.dot(d) + (o.dot(d).powi(2) - o.length_squared() + r * r).max(0.0).sqrt();

@@ -11,7 +11,7 @@ use common::*;
 use rayon::prelude::*;
 use ringaug_decode::ObjectClass;
 use ringaug_freespace::FreespaceMap;
-use ringaug_geometry::{Box3, DVec2, DVec3, Point3, normalize_angle};
+use ringaug_geometry::{Box3, DVec3, Point3, normalize_angle};
 use ringaug_recompose::place::footprint_cells;
 use ringaug_recompose::{Database, RecomposeConfig, RecomposeError, Recomposer, Sample, SampleKey};
 use ringaug_synth::{BEV_CELL_M, BEV_CELLS, PlacedObject, bev_occupancy};
@@ -23,7 +23,7 @@ fn recomposer(cfg: RecomposeConfig) -> Recomposer {
 
 /// The true object behind inserted object `k` of `sample`, placed where the sample put it, in
 /// the target world, with instance id `instance`.
-fn moved_truth(r: &Recomposer, sample: &Sample, k: usize, instance: u16) -> PlacedObject {
+fn moved_truth(sample: &Sample, k: usize, instance: u16) -> PlacedObject {
     let o = &sample.objects[k];
     let src = o.source.as_ref().unwrap();
     let src_world = world_of(&src.segment);
@@ -31,7 +31,6 @@ fn moved_truth(r: &Recomposer, sample: &Sample, k: usize, instance: u16) -> Plac
     let mover = src_world.objects_at(t_src).into_iter().find(|m| m.id == src.track_id).unwrap();
     let dst_world = world_of(&sample.segment);
     let (_, world_from_vehicle) = pose(&dst_world, sample.frame);
-    let _ = r;
     PlacedObject { instance, box3: box_to_world(&world_from_vehicle, &o.box3), ..mover }
 }
 
@@ -84,7 +83,7 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
         let mut objects = if s.empty { Vec::new() } else { world.objects_at(t) };
         let base = 30000u16;
         for &k in &inserted {
-            objects.push(moved_truth(&r, s, k, base + k as u16));
+            objects.push(moved_truth(s, k, base + k as u16));
         }
         let truths: Vec<_> = cams
             .par_iter()
@@ -126,7 +125,7 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
                         1.4,
                     );
                     let (am, _) = mask_of(img.as_ref(), w, cam.height_px as usize);
-                    let mt = moved_truth(&r, s, k, 1);
+                    let mt = moved_truth(s, k, 1);
                     let t_alone = truth_render(&[], &[mt], 1, cam, &world_from_vehicle);
                     let tm: Vec<bool> = t_alone.instance.iter().map(|v| *v == 1).collect();
                     iou(&am, &tm).unwrap_or(0.0)
@@ -424,5 +423,4 @@ fn bad_databases_and_keys_give_clear_errors() {
     let bad = RecomposeConfig { d_r: 1.5, ..RecomposeConfig::default() };
     let e = Recomposer::new(Database::open(&src).unwrap(), bad).err().unwrap().to_string();
     assert!(e.contains("recompose.d_r"), "{e}");
-    let _ = DVec2::ZERO;
 }
