@@ -79,19 +79,30 @@ fn jpeg_full_and_reduced_agree() {
 }
 
 /// Project a box's corners (through the distortion model) and take the clamped rectangle, as
-/// Waymo builds `projected_lidar_labels`. Returns the centre.
+/// Waymo builds `projected_lidar_labels`. Returns the centre. A corner in front of the camera
+/// but outside the distortion model's range (far off axis, beyond the image) goes through the
+/// plain pinhole instead, so that the clamped rectangle reaches the image border on its side,
+/// as Waymo's does.
 fn projected_centre(
     cam: &ringaug_decode::CameraView,
     camera_from_vehicle: &ringaug_geometry::Rigid3<ringaug_geometry::WaymoCamera, Vehicle>,
     b: &Box3,
 ) -> Option<(f64, f64)> {
     let (w, h) = (f64::from(cam.model.width_px), f64::from(cam.model.height_px));
+    let i = &cam.model.intrinsics;
     let pts: Vec<_> = b
         .corners()
         .iter()
-        .filter_map(|c| match cam.model.project_camera_point(*camera_from_vehicle * *c) {
-            Projection::Pixel(p) => Some(p),
-            _ => None,
+        .filter_map(|c| {
+            let q = *camera_from_vehicle * *c;
+            match cam.model.project_camera_point(q) {
+                Projection::Pixel(p) => Some(p),
+                Projection::OutsideDistortionRange => Some(ringaug_geometry::Pixel::new(
+                    i.f_u_px * (-q.y() / q.x()) + i.c_u_px,
+                    i.f_v_px * (-q.z() / q.x()) + i.c_v_px,
+                )),
+                Projection::Behind => None,
+            }
         })
         .collect();
     if pts.is_empty() {
@@ -113,6 +124,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 #[test]
 fn projected_labels_are_reproduced() {
     let f = frame();
+    let mut all = Vec::new();
     for name in CameraName::ALL {
         let cam = f.camera(name).unwrap();
         let with_pose = cam.camera_from_frame_vehicle(&f.global_from_vehicle);
@@ -128,9 +140,19 @@ fn projected_labels_are_reproduced() {
             errors_a.push((u - p.center_u).abs() + (v - p.center_v).abs());
         }
         assert!(!errors_b.is_empty(), "{name}: no projected labels");
+        let worst = errors_b.iter().copied().fold(0.0f64, f64::max);
+        let beyond = errors_b.iter().filter(|e| **e > 2.0).count();
+        let n = errors_b.len();
+        all.extend(errors_b.iter().copied());
         let (mb, ma) = (median(errors_b), median(errors_a));
-        eprintln!("{name}: median centre error {mb:.3} px with the image pose, {ma:.3} px without");
+        eprintln!(
+            "{name}: centre error over all {n} projected labels: median {mb:.3} px with the image pose ({ma:.3} px without), worst {worst:.2} px, {beyond} beyond 2 px"
+        );
         assert!(mb < 0.5, "{name}: median centre error {mb} px");
         assert!(ma < 0.5, "{name}: median centre error {ma} px without image pose");
     }
+    let worst = all.iter().copied().fold(0.0f64, f64::max);
+    let beyond = all.iter().filter(|e| **e > 2.0).count();
+    eprintln!("all {} labels: worst {worst:.2} px, {beyond} beyond 2 px", all.len());
+    assert!(worst < 2.0, "worst centre error {worst} px");
 }
