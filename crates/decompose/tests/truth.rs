@@ -11,6 +11,8 @@ use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
 const SEED: u64 = 11;
+/// The mask test's second segment.
+const SECOND_SEED: u64 = 3;
 const FRAMES: usize = 2;
 
 struct Fixture {
@@ -21,29 +23,25 @@ struct Fixture {
     products: Vec<FrameProducts>,
 }
 
+fn build_fixture(seed: u64) -> Fixture {
+    let dir = tempfile::tempdir().unwrap();
+    let cfg = SynthConfig { frames: FRAMES, seed, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+    let out = generate_segment(dir.path(), &cfg).unwrap();
+    let frames: Vec<RingFrame> = FrameReader::open(&out.tfrecord, ReaderOptions::default())
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap();
+    let stages = Stages::default();
+    let maps = MapCache::default();
+    let products =
+        frames.iter().enumerate().map(|(i, f)| process_frame(f, i, &stages, &maps).unwrap()).collect();
+    let world = World::generate(seed, FRAMES as f64 / 10.0);
+    Fixture { tfrecord: out.tfrecord, frames, world, products, dir }
+}
+
 fn fixture() -> &'static Fixture {
     static F: OnceLock<Fixture> = OnceLock::new();
-    F.get_or_init(|| {
-        let dir = tempfile::tempdir().unwrap();
-        let cfg = SynthConfig {
-            frames: FRAMES,
-            seed: SEED,
-            scale: 0.5,
-            write_truth: false,
-            ..SynthConfig::default()
-        };
-        let out = generate_segment(dir.path(), &cfg).unwrap();
-        let frames: Vec<RingFrame> = FrameReader::open(&out.tfrecord, ReaderOptions::default())
-            .unwrap()
-            .collect::<Result<_, _>>()
-            .unwrap();
-        let stages = Stages::default();
-        let maps = MapCache::default();
-        let products =
-            frames.iter().enumerate().map(|(i, f)| process_frame(f, i, &stages, &maps).unwrap()).collect();
-        let world = World::generate(SEED, FRAMES as f64 / 10.0);
-        Fixture { tfrecord: out.tfrecord, frames, world, products, dir }
-    })
+    F.get_or_init(|| build_fixture(SEED))
 }
 
 fn pose(f: &Fixture, index: usize) -> (f64, Rigid3<WorldFrame, Vehicle>) {
@@ -101,9 +99,17 @@ fn dense_depth_is_within_three_percent() {
 
 #[test]
 fn masks_match_the_true_instances() {
-    // Every (object, camera) pair with ≥ 50 true pixels within 50 m, on both frames; the subset
-    // that passed the object-database filters is printed beside it, never instead of it.
-    let f = fixture();
+    // Two seeds; on each, every (object, camera) pair with ≥ 50 true pixels within 50 m, on both
+    // frames; the subset that passed the object-database filters is printed beside it, never
+    // instead of it.
+    let second = build_fixture(SECOND_SEED);
+    for (seed, f) in [(SEED, fixture()), (SECOND_SEED, &second)] {
+        eprintln!("seed {seed}:");
+        masks_of_one_segment(f);
+    }
+}
+
+fn masks_of_one_segment(f: &Fixture) {
     let movers: BTreeMap<&str, u16> = f.world.movers.iter().map(|m| (m.id.as_str(), m.instance)).collect();
     let (mut all, mut kept, mut by_class): (Vec<f64>, Vec<f64>, BTreeMap<&str, Vec<f64>>) =
         (Vec::new(), Vec::new(), BTreeMap::new());
@@ -172,9 +178,9 @@ fn masks_match_the_true_instances() {
         kept.len()
     );
     assert!(all.len() > 40);
-    assert!(q(&all, 0.5) >= 0.88, "median mask IoU {}", q(&all, 0.5));
-    assert!(q(&all, 0.1) >= 0.55, "p10 mask IoU {}", q(&all, 0.1));
-    assert!(q(&kept, 0.5) >= 0.90, "median mask IoU of the database objects {}", q(&kept, 0.5));
+    assert!(q(&all, 0.5) >= 0.90, "median mask IoU {}", q(&all, 0.5));
+    assert!(q(&all, 0.1) >= 0.70, "p10 mask IoU {}", q(&all, 0.1));
+    assert!(q(&kept, 0.5) >= 0.93, "median mask IoU of the database objects {}", q(&kept, 0.5));
 }
 
 #[test]
