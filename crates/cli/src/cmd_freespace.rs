@@ -49,7 +49,7 @@ fn one_frame(
     let labels: Vec<_> = frame.labels.iter().map(|l| l.box3).collect();
     let ground = fit_ground(&points, &labels, ground_cfg);
     let rig = cameras(frame);
-    let b = builders.get(cfg, &rig, &ground).context("freespace settings")?;
+    let b = builders.get(cfg, &rig).context("freespace settings")?;
     let movable = movable_boxes(&frame.labels);
     let map = b.build(&points, &ground, &movable);
     let png = render_png_bytes(&map, &movable).with_context(|| format!("encoding the view of {stem}"))?;

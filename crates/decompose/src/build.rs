@@ -271,9 +271,8 @@ impl MapCache {
         &self,
         cfg: &FreespaceConfig,
         cameras: &[ringaug_geometry::WaymoCameraModel],
-        ground: &GroundPlane,
     ) -> Result<std::sync::Arc<ringaug_freespace::FreespaceBuilder>, ringaug_freespace::FreespaceError> {
-        self.freespace.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(cfg, cameras, ground)
+        self.freespace.lock().unwrap_or_else(std::sync::PoisonError::into_inner).get(cfg, cameras)
     }
 
     fn get(
@@ -589,8 +588,7 @@ pub fn process_frame(
         None
     } else {
         let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
-        let builder =
-            maps.freespace(&stages.freespace, &cameras, &ground).map_err(|e| format!("freespace: {e}"))?;
+        let builder = maps.freespace(&stages.freespace, &cameras).map_err(|e| format!("freespace: {e}"))?;
         Some(builder.build(&columns, &ground, &boxes).to_png_bytes().map_err(|e| format!("freespace: {e}"))?)
     };
     Ok(FrameProducts { cameras, ground, objects, rejected, freespace_png })

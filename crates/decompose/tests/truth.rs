@@ -331,3 +331,30 @@ fn database_is_written_resumable_and_summarised() {
     std::fs::write(&pack, &bytes).unwrap();
     assert!(ringaug_decompose::db::read_blob(&pack, b).is_err());
 }
+
+#[test]
+fn builds_are_byte_identical_on_any_thread_count() {
+    // Frames are processed in parallel; nothing in the database may depend on which frame a
+    // thread reached first (the freespace builder's cache once did).
+    let f = fixture();
+    let build = |threads: usize, name: &str| {
+        let db = f.dir.path().join(name);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| build_segment(&f.tfrecord, &db, &Stages::default(), false, &NoProgress).unwrap());
+        db
+    };
+    let (one, two) = (build(1, "db_one_thread"), build(2, "db_two_threads"));
+    for sub in ["scenes", "objects"] {
+        let mut names: Vec<_> =
+            std::fs::read_dir(one.join(sub)).unwrap().map(|e| e.unwrap().file_name()).collect();
+        names.sort();
+        assert_eq!(names.len(), 2);
+        for n in names {
+            assert!(
+                std::fs::read(one.join(sub).join(&n)).unwrap()
+                    == std::fs::read(two.join(sub).join(&n)).unwrap(),
+                "{sub}/{n:?} differs between 1 and 2 threads"
+            );
+        }
+    }
+}

@@ -228,27 +228,28 @@ impl VisibilityMask {
 const NONE: u32 = u32::MAX;
 
 /// A [`FreespaceBuilder`] kept while the rig stays the same: the visibility mask and the polar
-/// tables depend only on the cameras (and the first frame's ground plane), so a segment builds
-/// them once.
+/// tables depend only on the cameras, so a segment builds them once. The mask is computed on
+/// the flat ground z = 0 of the vehicle frame (Waymo's vehicle origin sits at road level), never
+/// on some frame's fitted plane: frames processed in parallel would otherwise make the maps
+/// depend on which frame reached the cache first.
 #[derive(Debug, Default)]
 pub struct BuilderCache {
     current: Option<(Vec<WaymoCameraModel>, std::sync::Arc<FreespaceBuilder>)>,
 }
 
 impl BuilderCache {
-    /// The builder for `cameras`, made (with `ground`) only when the rig differs from the last one.
+    /// The builder for `cameras`, made only when the rig differs from the last one.
     pub fn get(
         &mut self,
         cfg: &FreespaceConfig,
         cameras: &[WaymoCameraModel],
-        ground: &GroundPlane,
     ) -> Result<std::sync::Arc<FreespaceBuilder>, FreespaceError> {
         if let Some((rig, b)) = &self.current
             && rig.as_slice() == cameras
         {
             return Ok(b.clone());
         }
-        let b = std::sync::Arc::new(FreespaceBuilder::for_rig(cfg, cameras, ground)?);
+        let b = std::sync::Arc::new(FreespaceBuilder::for_rig(cfg, cameras, &GroundPlane::flat())?);
         self.current = Some((cameras.to_vec(), b.clone()));
         Ok(b)
     }
