@@ -148,8 +148,8 @@ fn readme_picture_of_the_panoptic_masks() {
             4 => [x, 0.0, 255.0],
             _ => [255.0, 0.0, x],
         };
-        for k in 0..3 {
-            px.0[k] = (0.45 * f64::from(px.0[k]) + 0.55 * tint[k]) as u8;
+        for (c, t) in px.0.iter_mut().zip(tint) {
+            *c = (0.45 * f64::from(*c) + 0.55 * t) as u8;
         }
     }
     let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/real_front_left_masks.png");
