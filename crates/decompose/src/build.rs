@@ -138,9 +138,9 @@ pub struct SceneIndex {
 pub struct QualityFigures {
     /// BEV distance of the box centre from the ego (m).
     pub depth_m: f64,
-    /// A'_box / A_box in the best camera.
+    /// Share of the box's surface that some camera sees in its image (the ring's A'_box / A_box).
     pub truncation: f64,
-    /// A_seg / A'_box in the best camera.
+    /// A_seg / A'_box summed over the cameras the box projects into.
     pub occlusion: f64,
     /// Share of the box's projection, over every camera, that nearer surfaces hide.
     pub hidden: f64,
@@ -544,13 +544,20 @@ pub fn process_frame(
         };
         let model =
             build_model(id, b, &contributions, &in_box[k], cfg.n_nb, cfg.outlier_dilation_px as usize, &mesh);
-        // Figures from the camera with the largest mask.
-        let (best, area) =
-            seen.iter().map(|(c, _, n)| (*c, *n)).max_by_key(|(_, a)| *a).unwrap_or((seen[0].0, 0));
-        let (truncation, occlusion) = match projected_areas(&best.cam, b) {
-            Some((full, clipped)) if full > 0.0 && clipped > 0.0 => (clipped / full, area as f64 / clipped),
-            _ => (0.0, 0.0),
-        };
+        // Over the ring: truncation is the share of the box that some camera sees in its image
+        // (an object across a seam is whole); occlusion is its mask pixels over its clipped
+        // projected box areas, summed over the cameras it projects into.
+        let all_cams: Vec<&PinholeCamera> = cameras.iter().map(|c| &c.cam).collect();
+        let truncation = crate::masks::ring_truncation(&all_cams, b);
+        let (mask_px, box_px) = cameras
+            .iter()
+            .zip(&rects)
+            .filter_map(|(c, r)| {
+                let (_, clipped) = projected_areas(&c.cam, b)?;
+                Some((r.get(&id).map_or(0, |(_, n)| *n) as f64, clipped))
+            })
+            .fold((0.0, 0.0), |(a, b), (m, c)| (a + m, b + c));
+        let occlusion = if box_px > 0.0 { mask_px / box_px } else { 0.0 };
         let class = frame.labels[*label_index].class;
         let min_occlusion =
             if class == ObjectClass::Vehicle { cfg.min_occlusion_vehicle } else { cfg.min_occlusion_vru };

@@ -117,6 +117,42 @@ pub fn projected_areas(cam: &PinholeCamera, b: &Box3) -> Option<(f64, f64)> {
     Some((full, clipped))
 }
 
+/// The share of a box's surface that some camera sees in its image: 8 × 8 samples on each of
+/// its six faces, each seen when it lies in front of a camera and projects inside its image. A
+/// box across a seam is not truncated; one cut by the bottom of every image is.
+pub fn ring_truncation(cams: &[&PinholeCamera], b: &Box3) -> f64 {
+    const N: usize = 8;
+    let pose = b.frame_from_box();
+    let half = [b.length / 2.0, b.width / 2.0, b.height / 2.0];
+    let cfv: Vec<_> = cams.iter().map(|c| c.camera_from_vehicle()).collect();
+    let (mut seen, mut total) = (0usize, 0usize);
+    for axis in 0..3 {
+        for sign in [-1.0, 1.0] {
+            for i in 0..N {
+                for j in 0..N {
+                    let (a, c) =
+                        ((i as f64 + 0.5) / N as f64 * 2.0 - 1.0, (j as f64 + 0.5) / N as f64 * 2.0 - 1.0);
+                    let mut local = [0.0; 3];
+                    local[axis] = sign * half[axis];
+                    local[(axis + 1) % 3] = a * half[(axis + 1) % 3];
+                    local[(axis + 2) % 3] = c * half[(axis + 2) % 3];
+                    let p = pose
+                        * ringaug_geometry::Point3::<ringaug_geometry::BoxFrame>::new(
+                            local[0], local[1], local[2],
+                        );
+                    total += 1;
+                    let visible = cams.iter().zip(&cfv).any(|(cam, t)| {
+                        let q = *t * p;
+                        q.z() > 0.1 && cam.project_camera_point(q).is_some_and(|px| cam.contains(px))
+                    });
+                    seen += usize::from(visible);
+                }
+            }
+        }
+    }
+    seen as f64 / total as f64
+}
+
 /// Instance masks of one camera: 0 = background, k = labels[k − 1]. `seeds[k]` is the number of
 /// LiDAR points inside box k (objects without a LiDAR point get no mask).
 pub fn object_masks(
