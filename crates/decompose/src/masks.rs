@@ -153,6 +153,45 @@ pub fn ring_truncation(cams: &[&PinholeCamera], b: &Box3) -> f64 {
     seen as f64 / total as f64
 }
 
+/// Whether the point seen at a pixel with a given depth lies in a box grown by `margin_m` (on
+/// its sides and top) and at least `ground_clearance_m` above its bottom: the membership test of
+/// the masks.
+struct InBox {
+    box_from_camera: ringaug_geometry::Rigid3<ringaug_geometry::BoxFrame, ringaug_geometry::OpenCvCamera>,
+    half: (f64, f64, f64),
+    margin_m: f64,
+    ground_clearance_m: f64,
+}
+
+impl InBox {
+    fn new(cam: &PinholeCamera, b: &Box3, margin_m: f64, ground_clearance_m: f64) -> Self {
+        Self {
+            box_from_camera: b.frame_from_box().inverse() * cam.vehicle_from_camera,
+            half: (b.length / 2.0 + margin_m, b.width / 2.0 + margin_m, b.height / 2.0),
+            margin_m,
+            ground_clearance_m,
+        }
+    }
+
+    /// The test for pixel (c, r) at depth `d`, and the point in the box frame.
+    fn test(
+        &self,
+        cam: &PinholeCamera,
+        c: usize,
+        r: usize,
+        d: f32,
+    ) -> (bool, ringaug_geometry::Point3<ringaug_geometry::BoxFrame>) {
+        let q =
+            self.box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
+        let (hl, hw, hh) = self.half;
+        let inside = q.x().abs() <= hl
+            && q.y().abs() <= hw
+            && q.z() <= hh + self.margin_m
+            && q.z() >= -hh + self.ground_clearance_m;
+        (inside, q)
+    }
+}
+
 /// Instance masks of one camera: 0 = background, k = labels[k − 1]. `seeds[k]` is the number of
 /// LiDAR points inside box k (objects without a LiDAR point get no mask).
 pub fn object_masks(
@@ -171,8 +210,7 @@ pub fn object_masks(
             continue;
         }
         let Some((u0, v0, u1, v1)) = projected_rect(cam, b) else { continue };
-        let box_from_camera = b.frame_from_box().inverse() * cam.vehicle_from_camera;
-        let (hl, hw, hh) = (b.length / 2.0 + margin_m, b.width / 2.0 + margin_m, b.height / 2.0);
+        let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
         let id = u16::try_from(k + 1).unwrap_or(u16::MAX);
         for r in v0..v1.min(h) {
             let (u1, row) = (u1.min(w), r * w);
@@ -181,12 +219,7 @@ pub fn object_masks(
                 if d <= 0.0 {
                     continue;
                 }
-                let q =
-                    box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
-                let inside = q.x().abs() <= hl
-                    && q.y().abs() <= hw
-                    && q.z() <= hh + margin_m
-                    && q.z() >= -hh + ground_clearance_m;
+                let (inside, q) = in_box.test(cam, c, r, d);
                 if !inside {
                     continue;
                 }
@@ -308,8 +341,9 @@ pub fn refine_with_lidar(
     let snapshot = mask.clone();
     let rgb = image.as_raw();
     for (id, b, (u0, v0, u1, v1)) in masked_boxes(&snapshot, cam, boxes) {
-        let box_from_camera = b.frame_from_box().inverse() * cam.vehicle_from_camera;
-        let (hl, hw, hh) = (b.length / 2.0 + margin_m, b.width / 2.0 + margin_m, b.height / 2.0);
+        let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
+        let box_from_camera = in_box.box_from_camera;
+        let (hl, hw, hh) = in_box.half;
         // Returns around the rectangle, labelled, bucketed in cells of `radius` px.
         let (gx0, gy0) = (u0.saturating_sub(radius), v0.saturating_sub(radius));
         let (gx1, gy1) = ((u1 + radius).min(w), (v1 + radius).min(h));
@@ -323,12 +357,7 @@ pub fn refine_with_lidar(
                 if d <= 0.0 {
                     continue;
                 }
-                let q =
-                    box_from_camera * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), f64::from(d));
-                let inside = q.x().abs() <= hl
-                    && q.y().abs() <= hw
-                    && q.z() <= hh + margin_m
-                    && q.z() >= -hh + ground_clearance_m;
+                let (inside, _) = in_box.test(cam, c, r, d);
                 if inside {
                     n_obj += 1
                 } else {
