@@ -218,15 +218,15 @@ impl Recomposer {
         let total = key.rng(Stream::Count).random_range(self.cfg.min_objects..=self.cfg.max_objects);
         stats.wanted = total.saturating_sub(self.counted_originals(&scene));
         let plans = self.plan(&key, &scene, &mut stats);
-        let freespace = scene.freespace.clone();
+        let (segment, frame, freespace) = (scene.segment.clone(), scene.frame, scene.freespace.clone());
         let mut canvas = Canvas::new(scene);
         self.insert(&mut canvas, plans, &mut stats)?;
         let Canvas { cameras, mut objects, area, .. } = canvas;
         finish_labels(&cameras, &mut objects, &area);
         Ok(Sample {
             key,
-            segment: self.db.frame_record(index).map(|(s, _)| s.name.clone()).unwrap_or_default(),
-            frame: self.db.frame_record(index).map_or(0, |(_, f)| f.index),
+            segment,
+            frame,
             empty,
             rig: RigMotion::default(),
             cameras,
