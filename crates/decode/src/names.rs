@@ -163,6 +163,13 @@ impl ObjectClass {
         }
     }
 
+    /// The class named by [`Self::as_str`]; `None` for any other text.
+    pub fn parse(s: &str) -> Option<Self> {
+        [Self::Unknown, Self::Vehicle, Self::Pedestrian, Self::Sign, Self::Cyclist]
+            .into_iter()
+            .find(|c| c.as_str() == s)
+    }
+
     /// Lower-case name, as used in ringaug's JSON (`vehicle`, `pedestrian`, …).
     pub fn as_str(self) -> &'static str {
         match self {
@@ -172,5 +179,24 @@ impl ObjectClass {
             Self::Sign => "sign",
             Self::Cyclist => "cyclist",
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn class_names_round_trip() {
+        for c in [
+            ObjectClass::Unknown,
+            ObjectClass::Vehicle,
+            ObjectClass::Pedestrian,
+            ObjectClass::Sign,
+            ObjectClass::Cyclist,
+        ] {
+            assert_eq!(ObjectClass::parse(c.as_str()), Some(c));
+        }
+        assert_eq!(ObjectClass::parse("car"), None);
     }
 }

@@ -294,10 +294,6 @@ impl MapCache {
     }
 }
 
-fn is_movable(c: ObjectClass) -> bool {
-    matches!(c, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
-}
-
 fn import_path(dir: &Path, segment: &str, index: usize, cam: CameraName) -> PathBuf {
     dir.join(segment).join(format!("{index:06}_{cam}.png"))
 }
@@ -426,7 +422,7 @@ pub fn process_frame(
         .labels
         .iter()
         .enumerate()
-        .filter(|(_, l)| is_movable(l.class))
+        .filter(|(_, l)| ringaug_freespace::is_movable(l.class))
         .map(|(i, l)| (i, l.box3))
         .collect();
     let boxes: Vec<Box3> = labels.iter().map(|(_, b)| *b).collect();

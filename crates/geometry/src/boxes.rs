@@ -102,6 +102,12 @@ impl<F: Frame> Box3<F> {
         [c.x, c.y, c.z, self.length, self.width, self.height, self.heading]
     }
 
+    /// The box of Waymo's seven numbers, the inverse of [`Self::to_waymo_array`].
+    pub fn from_waymo_array(v: [f64; 7]) -> Self {
+        let [x, y, z, length, width, height, heading] = v;
+        Self { center: Point3::new(x, y, z), length, width, height, heading }
+    }
+
     /// Volume (m³).
     pub fn volume(&self) -> f64 {
         self.length * self.width * self.height
@@ -212,5 +218,16 @@ impl From<&NuScenesBox> for Box3<Vehicle> {
             height: b.size[2],
             heading: normalize_angle(b.yaw()),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn waymo_arrays_round_trip() {
+        let v = [1.0, -2.0, 0.5, 4.5, 1.9, 1.6, 0.3];
+        assert_eq!(Box3::<Vehicle>::from_waymo_array(v).to_waymo_array(), v);
     }
 }

@@ -388,7 +388,7 @@ impl Recomposer {
             let w = cam.cam.width_px as usize;
             for (i, z, _) in r.covered(w) {
                 t.own[cam.name.index()] += 1;
-                if self.hidden(canvas, cam, i, z) {
+                if Canvas::nearer(&canvas.objects, cam, i, z, &self.cfg) {
                     t.hidden += 1;
                 } else if cam.ids[i] != 0 {
                     *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += 1;
@@ -409,11 +409,6 @@ impl Recomposer {
             }
         }
         Ok(t)
-    }
-
-    /// Whether the pixel `i` of camera `cam` already shows something nearer than depth `z`.
-    fn hidden(&self, canvas: &Canvas, cam: &SampleCamera, i: usize, z: f32) -> bool {
-        canvas.nearer_there(cam, i, z, &self.cfg)
     }
 }
 
@@ -495,11 +490,6 @@ impl Canvas {
             0.0
         };
         d + tol < z
-    }
-
-    /// [`Self::nearer`] on this canvas.
-    fn nearer_there(&self, cam: &SampleCamera, i: usize, z: f32, cfg: &RecomposeConfig) -> bool {
-        Self::nearer(&self.objects, cam, i, z, cfg)
     }
 
     /// Add an object that passed the filter and draw its unhidden pixels.

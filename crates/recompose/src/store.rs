@@ -97,28 +97,8 @@ pub struct Scene {
     pub movable: Vec<(ObjectClass, Box3, String)>,
 }
 
-fn is_movable(c: ObjectClass) -> bool {
-    matches!(c, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
-}
-
 fn parse_class(s: &str) -> ObjectClass {
-    match s {
-        "vehicle" => ObjectClass::Vehicle,
-        "pedestrian" => ObjectClass::Pedestrian,
-        "cyclist" => ObjectClass::Cyclist,
-        "sign" => ObjectClass::Sign,
-        _ => ObjectClass::Unknown,
-    }
-}
-
-fn box_of(v: &[f64; 7]) -> Box3 {
-    Box3 {
-        center: ringaug_geometry::Point3::new(v[0], v[1], v[2]),
-        length: v[3],
-        width: v[4],
-        height: v[5],
-        heading: v[6],
-    }
+    ObjectClass::parse(s).unwrap_or(ObjectClass::Unknown)
 }
 
 /// The working pinhole of a stored camera.
@@ -165,9 +145,9 @@ impl Database {
             let scenes: SceneIndex = read_json(&file("scenes", "json"))?;
             let index: ObjectIndex = read_json(&file("objects", "json"))?;
             for record in index.objects {
-                let box3 = box_of(&record.box_waymo);
+                let box3 = Box3::from_waymo_array(record.box_waymo);
                 let class = parse_class(&record.class);
-                if !box3.is_valid() || !is_movable(class) {
+                if !box3.is_valid() || !ringaug_freespace::is_movable(class) {
                     return Err(RecomposeError::Corrupt {
                         path: file("objects", "json"),
                         segment: entry.segment.clone(),
@@ -421,8 +401,8 @@ impl Database {
 pub fn movable_labels(labels: &[LabelRecord]) -> Vec<(ObjectClass, Box3, String)> {
     labels
         .iter()
-        .map(|l| (parse_class(&l.class), box_of(&l.box_waymo), l.id.clone()))
-        .filter(|(c, _, _)| is_movable(*c))
+        .map(|l| (parse_class(&l.class), Box3::from_waymo_array(l.box_waymo), l.id.clone()))
+        .filter(|(c, _, _)| ringaug_freespace::is_movable(*c))
         .collect()
 }
 
