@@ -5,13 +5,17 @@
 //!
 //! Run: `cargo bench -p ringaug-recompose --bench recompose`. The database is built on the spot
 //! from a 4-frame synthetic segment (`ringaug synth` defaults: cameras at half size, rectified to
-//! 800 px like real frames). `sample_30_objects` prints how many objects were placed.
+//! 800 px like real frames). The narrow synthetic street cannot hold 30 objects under the
+//! default rules, so the bench samples with the footprint test on the box centre only, up to 40
+//! positions per object and τ_o = 1 (nothing rejected as hidden): every one of the 30 objects is
+//! drawn into every camera it reaches, which is what the cost depends on. `sample_30_objects`
+//! prints how many objects were placed.
 #![allow(clippy::unwrap_used, missing_docs)]
 
 use divan::{Bencher, black_box};
 use ringaug_decompose::build::NoProgress;
 use ringaug_decompose::{Stages, build_segment};
-use ringaug_recompose::{Database, RecomposeConfig, Recomposer, SampleKey};
+use ringaug_recompose::{Database, FootprintCheck, RecomposeConfig, Recomposer, SampleKey};
 use ringaug_synth::{SynthConfig, generate_segment};
 use std::sync::OnceLock;
 
@@ -34,8 +38,15 @@ fn fixture() -> &'static Fixture {
         let out = generate_segment(dir.path(), &cfg).unwrap();
         let db = dir.path().join("db");
         build_segment(&out.tfrecord, &db, &Stages::default(), false, &NoProgress).unwrap();
-        let cfg =
-            RecomposeConfig { r_empty: 1.0, min_objects: 30, max_objects: 30, ..RecomposeConfig::default() };
+        let cfg = RecomposeConfig {
+            r_empty: 1.0,
+            min_objects: 30,
+            max_objects: 30,
+            attempt_factor: 40.0,
+            footprint: FootprintCheck::Centre,
+            occlusion_thresholds: vec![1.0],
+            ..RecomposeConfig::default()
+        };
         let recomposer = Recomposer::new(Database::open(&db).unwrap(), cfg).unwrap();
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let s = pool.install(|| recomposer.sample(SampleKey::new(0, 0, 1)).unwrap());

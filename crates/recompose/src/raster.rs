@@ -420,27 +420,27 @@ pub fn render_object(
 /// nothing grows beyond the pairs; the outline of a convex silhouette never moves.
 fn fill_cracks(img: &mut ObjectImage) {
     let (w, h) = (img.width, img.height);
-    let src_z = img.inv_depth.clone();
-    let src_c = img.rgb.clone();
-    let covered = |c: usize, r: usize| src_z[r * w + c] > 0.0;
+    // Only uncovered pixels are written, and a pair is always of covered ones: the pairs read
+    // the image as it was.
+    let src: Vec<bool> = img.inv_depth.iter().map(|z| *z > 0.0).collect();
     for r in 0..h {
         for c in 0..w {
             let k = r * w + c;
-            if src_z[k] > 0.0 {
+            if src[k] {
                 continue;
             }
-            let up = (1..=2).find(|d| r >= *d && covered(c, r - d)).map(|d| (r - d) * w + c);
-            let down = (1..=2).find(|d| r + d < h && covered(c, r + d)).map(|d| (r + d) * w + c);
+            let up = (1..=2).find(|d| r >= *d && src[k - d * w]).map(|d| k - d * w);
+            let down = (1..=2).find(|d| r + d < h && src[k + d * w]).map(|d| k + d * w);
             let pair = match (up, down) {
                 (Some(a), Some(b)) => Some((a, b)),
-                _ if c >= 1 && c + 1 < w && covered(c - 1, r) && covered(c + 1, r) => Some((k - 1, k + 1)),
+                _ if c >= 1 && c + 1 < w && src[k - 1] && src[k + 1] => Some((k - 1, k + 1)),
                 _ => None,
             };
             if let Some((a, b)) = pair {
-                img.inv_depth[k] = src_z[a].max(src_z[b]);
-                img.rgb[k] = std::array::from_fn(|ch| {
-                    (u16::from(src_c[a][ch]) + u16::from(src_c[b][ch])).div_ceil(2) as u8
-                });
+                img.inv_depth[k] = img.inv_depth[a].max(img.inv_depth[b]);
+                let (ca, cb) = (img.rgb[a], img.rgb[b]);
+                img.rgb[k] =
+                    std::array::from_fn(|ch| (u16::from(ca[ch]) + u16::from(cb[ch])).div_ceil(2) as u8);
             }
         }
     }

@@ -312,19 +312,18 @@ impl Recomposer {
         let range = |b: &Box3| b.center.coords.truncate().length();
         plans.sort_by(|a, b| range(&a.box3).total_cmp(&range(&b.box3)));
         let tau = stats.occlusion_threshold;
+        let previews: Vec<PinholeCamera> = canvas.cameras.iter().map(|c| preview_camera(&c.cam)).collect();
         for plan in plans {
             let model = self.db.model(plan.object)?;
-            let render = |max_footprint_px: f32| -> Vec<Option<ObjectImage>> {
-                canvas
-                    .cameras
-                    .iter()
-                    .map(|c| {
-                        let camera_from_box = c.cam.camera_from_vehicle() * plan.box3.frame_from_box();
-                        sees_box(&c.cam, &plan.box3)
+            let render = |cams: &[PinholeCamera], max_footprint_px: f32| -> Vec<Option<ObjectImage>> {
+                cams.iter()
+                    .map(|cam| {
+                        let camera_from_box = cam.camera_from_vehicle() * plan.box3.frame_from_box();
+                        sees_box(cam, &plan.box3)
                             .then(|| {
                                 render_object_lod(
                                     &model,
-                                    &c.cam,
+                                    cam,
                                     &camera_from_box,
                                     &self.raster,
                                     max_footprint_px,
@@ -334,17 +333,19 @@ impl Recomposer {
                     })
                     .collect()
             };
-            // A quick look at a coarser level first: an object hidden far beyond τ_o there is
-            // rejected without its full render.
-            let preview = render(PREVIEW_FOOTPRINT_PX);
-            if let Err(reason) = self.occlusion(canvas, &preview, (tau + PREVIEW_MARGIN).min(1.0))
+            // A quick look first, at a quarter of the resolution and a coarse level of detail: an
+            // object hidden far beyond τ_o there is rejected without its full render.
+            let preview = render(&previews, PREVIEW_FOOTPRINT_PX);
+            if let Err(reason) =
+                self.occlusion(canvas, &preview, PREVIEW_SCALE, (tau + PREVIEW_MARGIN).min(1.0))
                 && reason != "not_visible"
             {
                 reject(stats, reason);
                 continue;
             }
-            let renders = render(LOD_MAX_FOOTPRINT_PX);
-            match self.occlusion(canvas, &renders, tau) {
+            let cams: Vec<PinholeCamera> = canvas.cameras.iter().map(|c| c.cam).collect();
+            let renders = render(&cams, LOD_MAX_FOOTPRINT_PX);
+            match self.occlusion(canvas, &renders, 1, tau) {
                 Err(reason) => reject(stats, reason),
                 Ok(test) => {
                     let o = &self.db.objects()[plan.object];
@@ -375,23 +376,31 @@ impl Recomposer {
     }
 
     /// The occlusion filter: own pixels over all cameras, the share hidden by what is already
-    /// there, and the pixels it would take from each object present.
+    /// there, and the pixels it would take from each object present. `renders` are at
+    /// 1/`scale` of the canvas resolution: each of their pixels tests the canvas pixel under its
+    /// centre and stands for `scale²` canvas pixels.
     fn occlusion(
         &self,
         canvas: &Canvas,
         renders: &[Option<ObjectImage>],
+        scale: usize,
         tau: f64,
     ) -> Result<Occlusion, &'static str> {
         let mut t = Occlusion::default();
+        let weight = scale * scale;
         for (cam, r) in canvas.cameras.iter().zip(renders) {
             let Some(r) = r else { continue };
-            let w = cam.cam.width_px as usize;
-            for (i, z, _) in r.covered(w) {
-                t.own[cam.name.index()] += 1;
+            let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
+            let rw = w.div_ceil(scale);
+            for (j, z, _) in r.covered(rw) {
+                let (x, y) =
+                    ((j % rw * scale + scale / 2).min(w - 1), (j / rw * scale + scale / 2).min(h - 1));
+                let i = y * w + x;
+                t.own[cam.name.index()] += weight;
                 if Canvas::nearer(&canvas.objects, cam, i, z, &self.cfg) {
-                    t.hidden += 1;
+                    t.hidden += weight;
                 } else if cam.ids[i] != 0 {
-                    *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += 1;
+                    *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += weight;
                 }
             }
         }
@@ -412,9 +421,10 @@ impl Recomposer {
     }
 }
 
-/// The preview of the occlusion filter renders the level of detail whose source pixel covers up
-/// to this many target pixels ...
-const PREVIEW_FOOTPRINT_PX: f32 = 16.0;
+/// The preview of the occlusion filter renders at 1/`PREVIEW_SCALE` of the resolution ...
+const PREVIEW_SCALE: usize = 4;
+/// ... the level of detail whose source pixel covers up to this many preview pixels ...
+const PREVIEW_FOOTPRINT_PX: f32 = 4.0;
 /// ... and rejects only beyond τ_o plus this margin (coarse silhouettes are a little larger).
 const PREVIEW_MARGIN: f64 = 0.15;
 
@@ -424,6 +434,13 @@ struct Occlusion {
     own: [usize; 5],
     hidden: usize,
     takes: BTreeMap<usize, usize>,
+}
+
+/// `cam` at 1/[`PREVIEW_SCALE`] of its resolution (pixel k of the preview spans the canvas
+/// pixels [k·s, (k+1)·s)).
+fn preview_camera(cam: &PinholeCamera) -> PinholeCamera {
+    let s = PREVIEW_SCALE as u32;
+    cam.resized_cropped(1.0 / f64::from(s), 0.0, 0.0, cam.width_px.div_ceil(s), cam.height_px.div_ceil(s))
 }
 
 /// Whether any part of the box can be in front of the camera and inside its image.
