@@ -242,7 +242,7 @@ fn sample_is_the_same_bytes_in_two_processes_and_reports_bad_input() {
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .collect();
     names.sort();
-    assert_eq!(names.len(), 17, "{names:?}");
+    assert_eq!(names.len(), 22, "{names:?}");
     for n in &names {
         assert_eq!(std::fs::read(a.join(n)).unwrap(), std::fs::read(b.join(n)).unwrap(), "{n} differs");
     }
@@ -252,7 +252,18 @@ fn sample_is_the_same_bytes_in_two_processes_and_reports_bad_input() {
     }
     assert_eq!(v["key"]["epoch"], 3);
     assert_eq!(v["cameras"].as_array().unwrap().len(), 5);
-    assert_eq!(v["rig"]["pitch_deg"], 0.0);
+    for key in ["pitch_deg", "roll_deg", "forward_m", "yaw_deg", "lateral_m", "vertical_m"] {
+        assert!(v["rig"][key].as_f64().is_some_and(|x| x.abs() <= 2.0), "rig.{key}: {}", v["rig"]);
+    }
+    // --no-rig: no motion, every pixel observed.
+    let out = Command::new(env!("CARGO_BIN_EXE_ringaug"))
+        .args(["sample", "--db", db.to_str().unwrap(), "--index", "1", "--epoch", "3", "--seed", "9"])
+        .args(["--json", "--no-rig"])
+        .output()
+        .unwrap();
+    let nominal: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(nominal["rig"].as_object().unwrap().values().all(|x| x.as_f64() == Some(0.0)));
+    assert!(nominal["cameras"].as_array().unwrap().iter().all(|c| c["observed"].as_f64() == Some(1.0)));
     let objects = v["objects"].as_array().unwrap();
     assert!(!objects.is_empty());
     for o in objects {

@@ -3,7 +3,7 @@
 use crate::settings::Settings;
 use anyhow::Context as _;
 use image::{Rgb, RgbImage};
-use ringaug_decode::encode::{PngLevel, depth_png, png_gray16, png_rgb, write_atomic};
+use ringaug_decode::encode::{PngLevel, depth_png, png_gray8, png_gray16, png_rgb, write_atomic};
 use ringaug_recompose::{Database, Recomposer, Sample, SampleKey};
 use ringaug_viz::canvas;
 use ringaug_viz::montage::PANORAMA_ORDER;
@@ -24,10 +24,11 @@ pub struct SampleArgs {
     /// Seed.
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// No rig perturbation (the rig block stays zero).
+    /// No rig perturbation (the rig block stays zero), whatever `[recompose.rig]` says.
     #[arg(long)]
     pub no_rig: bool,
-    /// Write per camera NAME.png, NAME_ids.png, NAME_depth.png, plus montage.png and bev.png.
+    /// Write per camera NAME.png, NAME_ids.png, NAME_depth.png, NAME_observed.png, plus
+    /// montage.png and bev.png.
     #[arg(long, value_name = "DIR")]
     pub png: Option<PathBuf>,
     /// Print the sample's labels and statistics as JSON.
@@ -46,7 +47,11 @@ fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 /// Run `ringaug sample`.
 pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
     let db = Database::open(&args.db)?;
-    let recomposer = Recomposer::new(db, settings.recompose.clone())?;
+    let mut cfg = settings.recompose.clone();
+    if args.no_rig {
+        cfg.rig.enabled = false;
+    }
+    let recomposer = Recomposer::new(db, cfg)?;
     let key = SampleKey::new(args.seed, args.epoch, args.index);
     let sample = recomposer.sample(key).with_context(|| format!("sample {key:?}"))?;
     if let Some(dir) = &args.png {
@@ -57,8 +62,9 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&sample.to_json())?);
     }
     let s = &sample.stats;
+    let r = &sample.rig;
     eprintln!(
-        "{} frame {} ({}): {} objects, {} inserted of {} wanted ({} positions tried; rejected {:?})",
+        "{} frame {} ({}): {} objects, {} inserted of {} wanted ({} positions tried; rejected {:?}); rig pitch {:.2}° roll {:.2}° forward {:.2} m",
         sample.segment,
         sample.frame,
         if sample.empty { "empty" } else { "raw" },
@@ -66,7 +72,10 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
         s.placed,
         s.wanted,
         s.tried,
-        s.rejected
+        s.rejected,
+        r.pitch_deg,
+        r.roll_deg,
+        r.forward_m
     );
     Ok(())
 }
@@ -79,6 +88,8 @@ fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<()> {
         write(&dir.join(format!("{name}.png")), &png_rgb(w, h, &c.rgb, PngLevel::Default)?)?;
         write(&dir.join(format!("{name}_ids.png")), &png_gray16(w, h, &c.ids, PngLevel::Default)?)?;
         write(&dir.join(format!("{name}_depth.png")), &depth_png(w, h, &c.depth, PngLevel::Default)?)?;
+        let observed: Vec<u8> = c.observed.iter().map(|o| if *o { 255 } else { 0 }).collect();
+        write(&dir.join(format!("{name}_observed.png")), &png_gray8(w, h, &observed, PngLevel::Default)?)?;
     }
     ringaug_viz::write_png(&dir.join("montage.png"), &montage(sample))
         .with_context(|| format!("writing {}", dir.join("montage.png").display()))?;
@@ -90,7 +101,8 @@ fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<()> {
 }
 
 /// The five cameras side by side (panorama order) at half size, each object's silhouette
-/// outlined: inserted in magenta, original in cyan.
+/// outlined: inserted in magenta, original in cyan; after rig perturbation the pixels no source
+/// pixel explains (filled) are tinted blue.
 fn montage(sample: &Sample) -> RgbImage {
     const S: u32 = 2;
     let cams: Vec<_> =
@@ -115,6 +127,10 @@ fn montage(sample: &Sample) -> RgbImage {
                     }
                 }
                 let mut colour = Rgb(acc.map(|a| (a / (S * S)) as u8));
+                if !c.observed[(y * S as usize) * w + x * S as usize] {
+                    let [r, g, b] = colour.0;
+                    colour = Rgb([r / 2, g / 2, b / 2 + 110]);
+                }
                 let id = id_at(x, y);
                 let edge = id != 0
                     && [(x.wrapping_sub(1), y), (x + 1, y), (x, y.wrapping_sub(1)), (x, y + 1)]

@@ -150,14 +150,25 @@ fn continuous(z: [f32; 3], max_step: f32) -> bool {
 /// The triangles of one camera's kept pixels: `index` holds, over the object's rectangle
 /// (`width` columns), the point index of each kept pixel or `u32::MAX`, and `depth` its depth.
 pub fn grid_triangles(index: &[u32], depth: &[f32], width: usize, params: &ModelParams) -> Vec<[u32; 3]> {
+    grid_triangles_by(index, depth, width, |z| continuous(z, params.max_depth_step))
+}
+
+/// [`grid_triangles`] with the surface test given: a triangle of three kept pixels is kept when
+/// `same_surface` holds for their three `depth` values. Per quad, the diagonal that keeps more
+/// triangles is chosen, ties to the one with the smaller `depth` step.
+pub fn grid_triangles_by(
+    index: &[u32],
+    depth: &[f32],
+    width: usize,
+    same_surface: impl Fn([f32; 3]) -> bool,
+) -> Vec<[u32; 3]> {
     let mut out = Vec::new();
     if width < 2 {
         return out;
     }
     let height = index.len() / width;
     let ok = |t: [usize; 3]| {
-        t.iter().all(|&i| index[i] != u32::MAX)
-            && continuous([depth[t[0]], depth[t[1]], depth[t[2]]], params.max_depth_step)
+        t.iter().all(|&i| index[i] != u32::MAX) && same_surface([depth[t[0]], depth[t[1]], depth[t[2]]])
     };
     for r in 0..height.saturating_sub(1) {
         for c in 0..width - 1 {

@@ -25,6 +25,12 @@ frame!(
     Vehicle
 );
 frame!(
+    /// The vehicle frame of a perturbed rig (rig perturbation): where the nominal calibrations
+    /// place the moved cameras, so the labels of a perturbed sample live here. The nominal
+    /// vehicle frame holds it at `vehicle_from_moved`.
+    MovedVehicle
+);
+frame!(
     /// Waymo's global (ENU-style) world frame. `Frame.pose` is `global_from_vehicle`.
     Global
 );

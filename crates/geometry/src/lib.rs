@@ -40,7 +40,9 @@ pub use camera::{
     CameraError, DistortionIntrinsics, PinholeCamera, PinholeIntrinsics, Pixel, Projection, WaymoCameraModel,
     opencv_from_waymo_camera,
 };
-pub use frame::{BoxFrame, Frame, Global, LidarSensor, OpenCvCamera, Vehicle, WaymoCamera, World};
+pub use frame::{
+    BoxFrame, Frame, Global, LidarSensor, MovedVehicle, OpenCvCamera, Vehicle, WaymoCamera, World,
+};
 pub use point::{Point3, Vector3};
 pub use polygon::{convex_intersection_area, polygon_area};
 pub use transform::{Rigid3, TransformError};

@@ -15,7 +15,10 @@
 use divan::{Bencher, black_box};
 use ringaug_decompose::build::NoProgress;
 use ringaug_decompose::{Stages, build_segment};
-use ringaug_recompose::{Database, FootprintCheck, RecomposeConfig, Recomposer, SampleKey};
+use ringaug_recompose::{
+    Database, FootprintCheck, RecomposeConfig, Recomposer, RewarpParams, RgbdView, RigConfig, RigMotion,
+    SampleKey, rewarp_ring,
+};
 use ringaug_synth::{SynthConfig, generate_segment};
 use std::sync::OnceLock;
 
@@ -45,6 +48,7 @@ fn fixture() -> &'static Fixture {
             attempt_factor: 40.0,
             footprint: FootprintCheck::Centre,
             occlusion_thresholds: vec![1.0],
+            rig: RigConfig::off(),
             ..RecomposeConfig::default()
         };
         let recomposer = Recomposer::new(Database::open(&db).unwrap(), cfg).unwrap();
@@ -130,4 +134,23 @@ fn render_largest_object(b: Bencher) {
             black_box(ringaug_recompose::raster::render_object(&levels[0], cam, &cfb, &params));
         }
     });
+}
+
+/// Rig perturbation alone: the five cameras of the stored raw scene re-rendered from a rig
+/// pitched 1°, rolled −1° and moved 1 m forward, from all five (mesh, points, ground plane,
+/// propagation).
+#[divan::bench(sample_count = 10)]
+fn rewarp_ring_sample(b: Bencher) {
+    let f = fixture();
+    let scene = f.recomposer.database().load_scene(1, false).unwrap();
+    let views: Vec<RgbdView> = scene
+        .cameras
+        .iter()
+        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
+        .collect();
+    let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
+    let params = RewarpParams::default();
+    let pixels: usize = scene.cameras.iter().map(|c| c.depth.len()).sum();
+    eprintln!("rewarp: {pixels} pixels per ring sample");
+    b.bench(|| f.pool.install(|| black_box(rewarp_ring(&views, &motion, &scene.ground, &params))));
 }

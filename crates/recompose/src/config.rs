@@ -80,6 +80,8 @@ pub struct RecomposeConfig {
     pub max_triangle_px: f64,
     /// Largest side of a point's footprint splat (px).
     pub max_footprint_px: f64,
+    /// Rig perturbation (`[recompose.rig]`).
+    pub rig: crate::rig::RigConfig,
 }
 
 impl Default for RecomposeConfig {
@@ -104,6 +106,7 @@ impl Default for RecomposeConfig {
             depth_tolerance_ratio: 0.01,
             max_triangle_px: 64.0,
             max_footprint_px: 6.0,
+            rig: crate::rig::RigConfig::default(),
         }
     }
 }
@@ -165,6 +168,6 @@ impl RecomposeConfig {
         if !(self.max_footprint_px >= 1.0 && self.max_footprint_px <= 64.0) {
             return bad("max_footprint_px", "must be in [1, 64]");
         }
-        Ok(())
+        self.rig.validate().map_err(|(key, message)| ConfigError { key, message: message.into() })
     }
 }

@@ -19,6 +19,9 @@
 //! * **Rendering** ([`raster`]): one z-buffered rasterizer per camera from the same 3D model
 //!   (its source-pixel mesh, then per-point footprints into what the mesh left empty), so views
 //!   agree at seams; scene pixels nearer than the object keep the scene.
+//! * **Rig perturbation** ([`rig`], [`rewarp`]): the whole rig moves as one body (pitch, roll,
+//!   forward shift by default); every camera is re-rendered from the RGB-D of all five, with an
+//!   `observed` mask, and the labels move into the moved rig's frame.
 //! * **Occlusion** (τ_o drawn per sample): measured over the object's pixels in all cameras
 //!   together; a newcomer hidden beyond τ_o, or that would hide more than τ_o of an object
 //!   already present, is rejected. Objects are inserted near → far.
@@ -40,11 +43,15 @@ mod error;
 mod key;
 pub mod place;
 pub mod raster;
+pub mod rewarp;
+pub mod rig;
 pub mod sample;
 pub mod store;
 
 pub use config::{ClassBalance, FootprintCheck, RecomposeConfig, ViewRule};
 pub use error::RecomposeError;
 pub use key::{SampleKey, Stream};
-pub use sample::{CameraView, Recomposer, RigMotion, Sample, SampleCamera, SampleObject, Source, Stats};
+pub use rewarp::{RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring};
+pub use rig::{RigConfig, RigMotion};
+pub use sample::{CameraView, Recomposer, Sample, SampleCamera, SampleObject, Source, Stats};
 pub use store::{Database, DbObject, Scene, SceneCamera};

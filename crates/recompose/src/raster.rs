@@ -15,7 +15,7 @@
 //! splatted pixel) is kept as [`render_object_reference`] so tests can measure against it.
 
 use ringaug_decompose::objects::ObjectModel;
-use ringaug_geometry::{BoxFrame, OpenCvCamera, PinholeCamera, Rigid3};
+use ringaug_geometry::{BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
 
 /// Rasterizer settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -93,10 +93,10 @@ impl ObjectImage {
 /// A model vertex projected into the target camera: (u, v) in px, 1/z; `iz = 0` when behind
 /// the near plane.
 #[derive(Clone, Copy, Debug)]
-struct Vertex {
-    u: f32,
-    v: f32,
-    iz: f32,
+pub(crate) struct Vertex {
+    pub(crate) u: f32,
+    pub(crate) v: f32,
+    pub(crate) iz: f32,
 }
 
 /// Points are projected in chunks of this many; a chunk whose bounding box cannot reach the image
@@ -142,15 +142,17 @@ fn may_reach(
     }
 }
 
-fn project(
-    model: &ObjectModel,
+/// `points` (in frame `F`) projected into `cam` placed by `camera_from_src`; chunks that cannot
+/// reach the image (grown by `grow` px) are not projected and come out hidden.
+pub(crate) fn project<F: Frame>(
+    points: &[[f32; 3]],
     cam: &PinholeCamera,
-    camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
+    camera_from_src: &Rigid3<OpenCvCamera, F>,
     near: f32,
     grow: f32,
 ) -> Vec<Vertex> {
-    let r = camera_from_box.rotation();
-    let t = camera_from_box.translation();
+    let r = camera_from_src.rotation();
+    let t = camera_from_src.translation();
     let m = [
         [r.x_axis.x as f32, r.y_axis.x as f32, r.z_axis.x as f32],
         [r.x_axis.y as f32, r.y_axis.y as f32, r.z_axis.y as f32],
@@ -160,8 +162,8 @@ fn project(
     let i = &cam.intrinsics;
     let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
     let hidden = Vertex { u: 0.0, v: 0.0, iz: 0.0 };
-    let mut out = Vec::with_capacity(model.points.len());
-    for chunk in model.points.chunks(CHUNK) {
+    let mut out = Vec::with_capacity(points.len());
+    for chunk in points.chunks(CHUNK) {
         let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
         for p in chunk {
             for k in 0..3 {
@@ -230,26 +232,49 @@ const SUBPIXEL_SHIFT: i32 = 4;
 /// A vertex in fixed point (1/16 px, rectangle pixel-centre coordinates), or `None` when it is
 /// behind the camera or absurdly far outside the image.
 #[inline]
-fn fixed(p: &Vertex) -> Option<(i32, i32)> {
+pub(crate) fn fixed(p: &Vertex) -> Option<(i32, i32)> {
     const LIMIT: f32 = 1.0e6;
     (p.iz > 0.0 && p.u.abs() < LIMIT && p.v.abs() < LIMIT)
         .then(|| (round_i(p.u * SUBPIXEL), round_i(p.v * SUBPIXEL)))
 }
 
-/// The mesh pass: every triangle z-buffered into `img.inv_depth`; the winner's triangle and
-/// barycentric weights are kept per pixel and its colour is computed once, at the end.
-/// `verts` are in the rectangle's pixel-centre coordinates (pixel (c, r) has its centre at
-/// (c, r)). Coverage is decided exactly on 1/16-px fixed-point positions (a pixel centre on an
-/// edge belongs to both triangles; the z-test picks one).
-fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max_px: f32) {
-    let n = img.width * img.height;
-    let mut winner = vec![u32::MAX; n];
-    let mut weights = vec![[0f32; 2]; n];
-    let (w, h) = (img.width as i32, img.height as i32);
+/// The winner of a pixel in a z-buffered triangle pass: the triangle's tag and the barycentric
+/// weights of its first two vertices at the pixel centre; [`NO_TRIANGLE`] where none.
+pub(crate) type Winner = (u32, [f32; 2]);
+/// No triangle covers the pixel centre.
+pub(crate) const NO_TRIANGLE: u32 = u32::MAX;
+
+/// A z-buffer over a `width`-wide image (1/z, 0 = empty) and the winning triangle per pixel.
+pub(crate) struct ZBuffer {
+    pub(crate) width: usize,
+    pub(crate) height: usize,
+    pub(crate) inv_depth: Vec<f32>,
+    pub(crate) winner: Vec<Winner>,
+}
+
+impl ZBuffer {
+    pub(crate) fn new(width: usize, height: usize) -> Self {
+        let n = width * height;
+        Self { width, height, inv_depth: vec![0.0; n], winner: vec![(NO_TRIANGLE, [0.0; 2]); n] }
+    }
+}
+
+/// Every triangle z-buffered into `zb`, tagged `tag_base + its index`. `verts` are in the
+/// buffer's pixel-centre coordinates (pixel (c, r) has its centre at (c, r)). Coverage is
+/// decided exactly on 1/16-px fixed-point positions (a pixel centre on an edge belongs to both
+/// triangles; the z-test picks one). Triangles whose bounding box exceeds `max_px` are skipped.
+pub(crate) fn raster_triangles(
+    zb: &mut ZBuffer,
+    verts: &[Vertex],
+    triangles: &[[u32; 3]],
+    tag_base: u32,
+    max_px: f32,
+) {
+    let (w, h) = (zb.width as i32, zb.height as i32);
     let max_fx = (max_px * SUBPIXEL) as i32;
     let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
     let one = 1i32 << SUBPIXEL_SHIFT;
-    for (ti, t) in model.triangles.iter().enumerate() {
+    for (ti, t) in triangles.iter().enumerate() {
         let (Some(a), Some(b), Some(c)) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]) else {
             continue;
         };
@@ -271,7 +296,8 @@ fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max
         }
         // The division only for triangles that cover a pixel centre (about half of them).
         let mut inv_area = f32::NAN;
-        let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
+        let (za, zb_, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
+        let tag = tag_base + ti as u32;
         for r in cy0..cy1 {
             let y = i64::from(r) << SUBPIXEL_SHIFT;
             for cc in cx0..cx1 {
@@ -287,35 +313,50 @@ fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max
                     inv_area = 1.0 / area as f32;
                 }
                 let (l0, l1) = (e0 as f32 * inv_area, e1 as f32 * inv_area);
-                let k = r as usize * img.width + cc as usize;
-                let iz = l0 * za + l1 * zb + (1.0 - l0 - l1) * zc;
-                if iz > img.inv_depth[k] {
-                    img.inv_depth[k] = iz;
-                    winner[k] = ti as u32;
-                    weights[k] = [l0, l1];
+                let k = r as usize * zb.width + cc as usize;
+                let iz = l0 * za + l1 * zb_ + (1.0 - l0 - l1) * zc;
+                if iz > zb.inv_depth[k] {
+                    zb.inv_depth[k] = iz;
+                    zb.winner[k] = (tag, [l0, l1]);
                 }
             }
         }
     }
-    // Perspective-correct colour of each winning triangle.
-    for k in 0..n {
-        let ti = winner[k];
-        if ti == u32::MAX {
+}
+
+/// The perspective-correct weights of a winner's three vertices at a pixel of depth 1/`iz`.
+#[inline]
+pub(crate) fn perspective_weights(w: [f32; 2], vertex_iz: [f32; 3], iz: f32) -> [f32; 3] {
+    let l = [w[0], w[1], 1.0 - w[0] - w[1]];
+    std::array::from_fn(|j| l[j] * vertex_iz[j] / iz)
+}
+
+/// Colours mixed by `weights`, rounded to sRGB8.
+#[inline]
+pub(crate) fn mix_colours(weights: [f32; 3], cols: [[u8; 3]; 3]) -> [u8; 3] {
+    std::array::from_fn(|ch| {
+        let v = weights[0] * f32::from(cols[0][ch])
+            + weights[1] * f32::from(cols[1][ch])
+            + weights[2] * f32::from(cols[2][ch]);
+        (v + 0.5).clamp(0.0, 255.0) as u8
+    })
+}
+
+/// The mesh pass of an object: its triangles z-buffered into the image's rectangle, then the
+/// perspective-correct colour of each pixel's winner, computed once.
+fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max_px: f32) {
+    let mut zb = ZBuffer::new(img.width, img.height);
+    raster_triangles(&mut zb, verts, &model.triangles, 0, max_px);
+    for (k, &(ti, w)) in zb.winner.iter().enumerate() {
+        if ti == NO_TRIANGLE {
             continue;
         }
         let t = model.triangles[ti as usize];
-        let [l0, l1] = weights[k];
-        let l = [l0, l1, 1.0 - l0 - l1];
-        let iz = img.inv_depth[k];
-        let wts: [f32; 3] = std::array::from_fn(|j| l[j] * verts[t[j] as usize].iz / iz);
+        let vz = [verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz];
         let cols = [model.colours[t[0] as usize], model.colours[t[1] as usize], model.colours[t[2] as usize]];
-        img.rgb[k] = std::array::from_fn(|ch| {
-            let v = wts[0] * f32::from(cols[0][ch])
-                + wts[1] * f32::from(cols[1][ch])
-                + wts[2] * f32::from(cols[2][ch]);
-            (v + 0.5).clamp(0.0, 255.0) as u8
-        });
+        img.rgb[k] = mix_colours(perspective_weights(w, vz, zb.inv_depth[k]), cols);
     }
+    img.inv_depth = zb.inv_depth;
 }
 
 /// The median source-pixel footprint of the model in the target image (px), at the depth of the
@@ -368,7 +409,7 @@ pub fn render_object(
     params: &RasterParams,
 ) -> Option<ObjectImage> {
     let grow = params.max_footprint_px / 2.0 + 1.0;
-    let mut verts = project(model, cam, camera_from_box, params.near_m, grow);
+    let mut verts = project(&model.points, cam, camera_from_box, params.near_m, grow);
     let rect = bounds(&verts, grow, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
@@ -456,7 +497,7 @@ pub fn render_object_reference(
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     params: &RasterParams,
 ) -> Option<ObjectImage> {
-    let verts = project(model, cam, camera_from_box, params.near_m, 2.0);
+    let verts = project(&model.points, cam, camera_from_box, params.near_m, 2.0);
     let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     let (ox, oy) = (img.x0 as f32, img.y0 as f32);

@@ -9,24 +9,16 @@ use crate::error::RecomposeError;
 use crate::key::{SampleKey, Stream};
 use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box, sampling_cells};
 use crate::raster::{LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, render_object_lod};
+use crate::rewarp::{RewarpParams, RewarpStats, RgbdView, rewarp_ring};
+use crate::rig::RigMotion;
 use crate::store::{Database, Scene};
 use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
 use ringaug_decode::{CameraName, ObjectClass};
-use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
+use ringaug_freespace::GroundPlane;
+use ringaug_geometry::{Box3, MmdetBox, PinholeCamera, Point3};
 use serde::Serialize;
 use std::collections::BTreeMap;
-
-/// The rig perturbation applied to a sample (all zero until rig perturbation is enabled).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize)]
-pub struct RigMotion {
-    /// Pitch of the rig (deg).
-    pub pitch_deg: f64,
-    /// Roll of the rig (deg).
-    pub roll_deg: f64,
-    /// Forward shift of the rig (m).
-    pub forward_m: f64,
-}
 
 /// Where an inserted object came from.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -83,6 +75,11 @@ pub struct SampleCamera {
     pub depth: Vec<f32>,
     /// 1 + the object's index in [`Sample::objects`], 0 where none.
     pub ids: Vec<u16>,
+    /// Pixels some source pixel explains: all of them without rig perturbation; after it, the
+    /// pixels the re-render did not have to fill (train with the rest masked out of the loss).
+    pub observed: Vec<bool>,
+    /// What each stage of the re-render gave (all zero without rig perturbation).
+    pub rewarp: RewarpStats,
 }
 
 /// What placement did.
@@ -113,7 +110,8 @@ pub struct Sample {
     pub frame: usize,
     /// Whether the scene is the empty one.
     pub empty: bool,
-    /// Rig motion.
+    /// Rig motion (the labels are in the moved rig's frame; the cameras keep their nominal
+    /// calibration).
     pub rig: RigMotion,
     /// Cameras in Waymo's order.
     pub cameras: Vec<SampleCamera>,
@@ -131,6 +129,7 @@ pub struct Recomposer {
     cfg: RecomposeConfig,
     candidates: Candidates,
     raster: RasterParams,
+    rewarp: RewarpParams,
 }
 
 /// A planned insertion: the database object and its new box.
@@ -165,7 +164,7 @@ impl Recomposer {
             max_footprint_px: cfg.max_footprint_px as f32,
             ..RasterParams::default()
         };
-        Ok(Self { db, cfg, candidates, raster })
+        Ok(Self { db, cfg, candidates, raster, rewarp: RewarpParams::default() })
     }
 
     /// The database.
@@ -219,21 +218,16 @@ impl Recomposer {
         stats.wanted = total.saturating_sub(self.counted_originals(&scene));
         let plans = self.plan(&key, &scene, &mut stats);
         let (segment, frame, freespace) = (scene.segment.clone(), scene.frame, scene.freespace.clone());
+        let ground = scene.ground;
         let mut canvas = Canvas::new(scene);
         self.insert(&mut canvas, plans, &mut stats)?;
-        let Canvas { cameras, mut objects, area, .. } = canvas;
+        let Canvas { mut cameras, mut objects, area, .. } = canvas;
+        let rig = RigMotion::draw(&key, &self.cfg.rig);
+        if !rig.is_identity() {
+            perturb(&mut cameras, &mut objects, &rig, &ground, &self.rewarp);
+        }
         finish_labels(&cameras, &mut objects, &area);
-        Ok(Sample {
-            key,
-            segment,
-            frame,
-            empty,
-            rig: RigMotion::default(),
-            cameras,
-            objects,
-            stats,
-            freespace,
-        })
+        Ok(Sample { key, segment, frame, empty, rig, cameras, objects, stats, freespace })
     }
 
     /// The scene's own objects that count towards a sample's object total: those within
@@ -472,8 +466,17 @@ impl Canvas {
                         area[usize::from(m) - 1][c.name.index()] += 1;
                     }
                 }
-                let ids = c.mask.iter().map(|&m| if usize::from(m) <= n { m } else { 0 }).collect();
-                SampleCamera { name: c.name, cam: c.cam, rgb: c.rgb, depth: c.depth, ids }
+                let ids: Vec<u16> = c.mask.iter().map(|&m| if usize::from(m) <= n { m } else { 0 }).collect();
+                let observed = vec![true; ids.len()];
+                SampleCamera {
+                    name: c.name,
+                    cam: c.cam,
+                    rgb: c.rgb,
+                    depth: c.depth,
+                    ids,
+                    observed,
+                    rewarp: RewarpStats::default(),
+                }
             })
             .collect();
         let objects = scene
@@ -545,6 +548,28 @@ impl Canvas {
                 cam.ids[i] = id;
             }
         }
+    }
+}
+
+/// The rig moved by `rig`: every camera re-rendered from all five, the labels moved into the
+/// moved rig's frame.
+fn perturb(
+    cameras: &mut [SampleCamera],
+    objects: &mut [SampleObject],
+    rig: &RigMotion,
+    ground: &GroundPlane,
+    params: &RewarpParams,
+) {
+    let views: Vec<RgbdView> =
+        cameras.iter().map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids }).collect();
+    let warped = rewarp_ring(&views, rig, ground, params);
+    for (c, w) in cameras.iter_mut().zip(warped) {
+        (c.rgb, c.depth, c.ids, c.observed, c.rewarp) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
+    }
+    for o in objects {
+        let m = rig.move_box(&o.box3);
+        o.box3 = Box3 { center: Point3::from_coords(m.center.coords), ..o.box3 };
+        o.box3.heading = m.heading;
     }
 }
 
@@ -628,8 +653,13 @@ pub struct CameraJson {
     pub height: u32,
     /// Intrinsics, 4×4.
     pub cam2img: [[f64; 4]; 4],
-    /// Pose of the OpenCV camera frame in the vehicle frame, 4×4.
+    /// Pose of the OpenCV camera frame in the vehicle frame, 4×4 (nominal: the detector's
+    /// calibration, also after rig perturbation).
     pub vehicle_from_camera: [[f64; 4]; 4],
+    /// Share of the pixels some source pixel explains (1 without rig perturbation).
+    pub observed: f64,
+    /// Pixels per re-render stage.
+    pub rewarp: RewarpStats,
 }
 
 /// One object.
@@ -668,6 +698,9 @@ impl Sample {
                     height: c.cam.height_px,
                     cam2img: c.cam.cam2img(),
                     vehicle_from_camera: c.cam.vehicle_from_camera.to_rows(),
+                    observed: c.observed.iter().filter(|o| **o).count() as f64
+                        / c.observed.len().max(1) as f64,
+                    rewarp: c.rewarp,
                 })
                 .collect(),
             objects: self

@@ -13,7 +13,9 @@ use ringaug_decode::ObjectClass;
 use ringaug_freespace::FreespaceMap;
 use ringaug_geometry::{Box3, DVec3, Point3, normalize_angle};
 use ringaug_recompose::place::footprint_cells;
-use ringaug_recompose::{Database, RecomposeConfig, RecomposeError, Recomposer, Sample, SampleKey};
+use ringaug_recompose::{
+    Database, RecomposeConfig, RecomposeError, Recomposer, RigConfig, Sample, SampleKey,
+};
 use ringaug_synth::{BEV_CELL_M, BEV_CELLS, PlacedObject, bev_occupancy};
 use std::collections::BTreeMap;
 
@@ -47,7 +49,8 @@ struct PairFigure {
 
 #[test]
 fn inserted_objects_match_the_true_render_of_the_moved_objects() {
-    let r = recomposer(RecomposeConfig::default());
+    // Against the truth at the nominal rig: no rig perturbation.
+    let r = recomposer(RecomposeConfig { rig: RigConfig::off(), ..RecomposeConfig::default() });
     let cams = working_cameras();
     // Samples with insertions, two raw and two empty, over both segments.
     let mut picked: Vec<Sample> = Vec::new();
@@ -212,7 +215,8 @@ fn true_ground_z(
 
 #[test]
 fn placement_holds_over_a_thousand_samples() {
-    let r = recomposer(RecomposeConfig::default());
+    // Boxes against the nominal vehicle frame's truth (and a thousand re-renders would be slow).
+    let r = recomposer(RecomposeConfig { rig: RigConfig::off(), ..RecomposeConfig::default() });
     let frames = r.len();
     let per_frame: usize = 1000usize.div_ceil(frames);
     // Truth per frame: occupancy, ground, movers (vehicle frame).
@@ -347,6 +351,7 @@ fn samples_are_a_function_of_the_key() {
         pool.install(|| keys.par_iter().map(|k| r.sample(*k).unwrap()).collect())
     };
     let (one, two) = (on(1), on(2));
+    assert!(one.iter().any(|s| !s.rig.is_identity()), "no key moved the rig: the re-render is untested here");
     assert!(one == two, "samples differ between 1 and 2 threads");
     // A fresh database handle gives the same bytes.
     let again = recomposer(RecomposeConfig::default()).sample(keys[0]).unwrap();

@@ -266,7 +266,7 @@ impl PlacedObject {
                 ));
                 for (fx, fy) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
                     parts.push(cuboid(
-                        at(fx * 0.32 * l, fy * 0.44 * w, bottom + rw),
+                        at(fx * 0.32 * l, fy * 0.43 * w, bottom + rw),
                         DVec3::new(rw, 0.06 * w, rw),
                         yaw,
                         Material::Wheel,
@@ -310,7 +310,7 @@ impl PlacedObject {
                 for fx in [0.36, -0.15, -0.38] {
                     for fy in [1.0, -1.0] {
                         parts.push(cuboid(
-                            at(fx * l, fy * 0.44 * w, bottom + rw),
+                            at(fx * l, fy * 0.43 * w, bottom + rw),
                             DVec3::new(rw, 0.06 * w, rw),
                             yaw,
                             Material::Wheel,

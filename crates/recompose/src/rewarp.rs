@@ -1,0 +1,552 @@
+//! Rig perturbation, the pixels: every camera of the moved rig re-rendered from the RGB-D of all
+//! five cameras (DESIGN 9, `rewarp-study.md` §7 method C3 and "our fill").
+//!
+//! Per target camera, in stages:
+//! 1. **Mesh**: each source camera that can reach the target is a grid mesh of its pixels (two
+//!    triangles per 2×2 quad, cut where the inverse depths of a triangle span more than
+//!    `max_inv_depth_step` and its depths more than `max_depth_ratio`), z-buffered on 1/z with
+//!    perspective-correct colour. Pixels without
+//!    depth (sky, beyond the LiDAR) stand at `far_m`: they move by the rotation only and lose
+//!    every depth test.
+//! 2. **Points**: every source pixel as a 1-px point, z-buffered among points, into the pixels
+//!    the mesh left empty (the sub-pixel gaps along depth edges).
+//! 3. **Ground plane**: a hole whose ray meets the frame's ground plane (fixed in the nominal
+//!    vehicle frame, so it moves with the rig relative to the cameras) within
+//!    `plane_max_range_m` takes the colour of a source pixel that sees that road point (its depth
+//!    agrees within `plane_depth_tolerance`), the target's own camera first.
+//! 4. **Propagation**: until no hole is left, a hole with filled 8-neighbours takes the mean of
+//!    those within `fill_depth_band` of the farthest (background-biased), in fronts.
+//!
+//! Stages 1–3 are what some source pixel explains: the `observed` mask. The paper's recipe (1-px
+//! splat with no z-buffer from the camera's own image, one 5×5 max-pool fill, a 3×3 Gaussian
+//! into the holes) is [`rewarp_camera_reference`], for comparison only.
+
+use crate::raster::{
+    NO_TRIANGLE, Vertex, ZBuffer, mix_colours, perspective_weights, project, raster_triangles,
+};
+use crate::rig::RigMotion;
+use rayon::prelude::*;
+use ringaug_decompose::objects::grid_triangles_by;
+use ringaug_freespace::GroundPlane;
+use ringaug_geometry::{DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
+use serde::Serialize;
+
+/// Re-render settings (the study's values).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RewarpParams {
+    /// A mesh triangle is cut when its vertices' inverse depths span more than this (1/m) ...
+    pub max_inv_depth_step: f32,
+    /// ... and their depths more than this share (near slanted surfaces step by more than the
+    /// inverse-depth bound from pixel to pixel yet stay one surface).
+    pub max_depth_ratio: f32,
+    /// Triangles whose screen bounding box is larger than this are skipped (px).
+    pub max_triangle_px: f32,
+    /// Depth given to pixels without depth (m): "at infinity" for any rig shift.
+    pub far_m: f32,
+    /// The ground-plane fill reaches this far from the vehicle origin (m, BEV).
+    pub plane_max_range_m: f64,
+    /// A source pixel sees a road point when its depth agrees within this share.
+    pub plane_depth_tolerance: f64,
+    /// The propagation fill averages the neighbours within this share of the farthest one.
+    pub fill_depth_band: f32,
+}
+
+impl Default for RewarpParams {
+    fn default() -> Self {
+        Self {
+            max_inv_depth_step: 0.005,
+            max_depth_ratio: 0.03,
+            max_triangle_px: 64.0,
+            far_m: 1.0e5,
+            plane_max_range_m: 80.0,
+            plane_depth_tolerance: 0.05,
+            fill_depth_band: 0.10,
+        }
+    }
+}
+
+/// One camera's RGB-D, the input of a re-render.
+#[derive(Clone, Copy, Debug)]
+pub struct RgbdView<'a> {
+    /// The camera (nominal pose).
+    pub cam: &'a PinholeCamera,
+    /// sRGB8, row-major.
+    pub rgb: &'a [u8],
+    /// Depth along the optical axis (m), 0 where unknown.
+    pub depth: &'a [f32],
+    /// Object ids per pixel (0 = none).
+    pub ids: &'a [u16],
+}
+
+/// What each stage gave, in pixels of one re-rendered camera.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]
+pub struct RewarpStats {
+    /// Covered by a source mesh.
+    pub meshed: usize,
+    /// Covered by the point pass.
+    pub points: usize,
+    /// Filled from the ground plane.
+    pub plane: usize,
+    /// Filled by propagation.
+    pub propagated: usize,
+    /// Still empty (only when no pixel at all was covered).
+    pub unfilled: usize,
+}
+
+/// One camera re-rendered from the moved rig.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Rewarped {
+    /// sRGB8, row-major.
+    pub rgb: Vec<u8>,
+    /// Depth along the optical axis (m), 0 where unknown (sky, far) or unfilled.
+    pub depth: Vec<f32>,
+    /// Object ids (of the source pixel that explains the pixel; 0 where filled).
+    pub ids: Vec<u16>,
+    /// Pixels some source pixel explains (stages 1–3); the rest was filled.
+    pub observed: Vec<bool>,
+    /// Pixel counts per stage.
+    pub stats: RewarpStats,
+}
+
+/// A source camera as a mesh in its own (OpenCV) camera frame: one vertex per pixel.
+struct SourceMesh {
+    points: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    /// A coarse grid of its points, for the reach test.
+    probes: Vec<[f32; 3]>,
+}
+
+/// Source pixels (every `PROBE_STEP` px and the last row and column) projected to decide whether
+/// a source can reach a target at all.
+const PROBE_STEP: usize = 16;
+
+fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
+    let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
+    let i = &view.cam.intrinsics;
+    let (fx, fy, cx, cy) = (i.f_x_px, i.f_y_px, i.c_x_px, i.c_y_px);
+    let point = |k: usize| -> [f32; 3] {
+        let z = if view.depth[k] > 0.0 { f64::from(view.depth[k]) } else { f64::from(p.far_m) };
+        let (c, r) = ((k % w) as f64 + 0.5, (k / w) as f64 + 0.5);
+        [((c - cx) / fx * z) as f32, ((r - cy) / fy * z) as f32, z as f32]
+    };
+    let points: Vec<[f32; 3]> = (0..w * h).map(point).collect();
+    let inv: Vec<f32> = points.iter().map(|q| 1.0 / q[2]).collect();
+    let index: Vec<u32> = (0..(w * h) as u32).collect();
+    let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
+    // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo.
+    let triangles = grid_triangles_by(&index, &inv, w, |z| {
+        let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
+        hi - lo <= step || hi - lo <= ratio * lo
+    });
+    let rows = (0..h).step_by(PROBE_STEP).chain([h - 1]);
+    let probes = rows
+        .flat_map(|r| (0..w).step_by(PROBE_STEP).chain([w - 1]).map(move |c| r * w + c))
+        .map(|k| points[k])
+        .collect();
+    SourceMesh { points, triangles, probes }
+}
+
+/// Whether any probe of `mesh` lands in `target` (grown by a probe step).
+fn reaches(
+    mesh: &SourceMesh,
+    target: &PinholeCamera,
+    target_from_source: &Rigid3<OpenCvCamera, OpenCvCamera>,
+) -> bool {
+    let grow = PROBE_STEP as f64;
+    mesh.probes.iter().any(|q| {
+        let p = *target_from_source * Point3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
+        target.project_camera_point(p).is_some_and(|px| {
+            px.u > -grow
+                && px.v > -grow
+                && px.u < f64::from(target.width_px) + grow
+                && px.v < f64::from(target.height_px) + grow
+        })
+    })
+}
+
+/// Every camera of `views` re-rendered from the rig moved by `motion`, from all of `views`.
+pub fn rewarp_ring(
+    views: &[RgbdView],
+    motion: &RigMotion,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+) -> Vec<Rewarped> {
+    let meshes: Vec<SourceMesh> = views.par_iter().map(|v| source_mesh(v, p)).collect();
+    (0..views.len())
+        .into_par_iter()
+        .map(|j| render_target(views, &meshes, j, &motion.moved_camera(views[j].cam), ground, p))
+        .collect()
+}
+
+/// A pixel's winner after the mesh and point passes: which source, which vertex weights.
+enum Explained {
+    Mesh { source: usize, triangle: [u32; 3], weights: [f32; 3] },
+    Point { source: usize, vertex: usize },
+    Hole,
+}
+
+fn render_target(
+    views: &[RgbdView],
+    meshes: &[SourceMesh],
+    own: usize,
+    target: &PinholeCamera,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+) -> Rewarped {
+    let (w, h) = (target.width_px as usize, target.height_px as usize);
+    let n = w * h;
+    let mut verts: Vec<Option<Vec<Vertex>>> = vec![None; views.len()];
+    // 1. The meshes of every source that reaches the target: the target's own camera, then the
+    //    others, which take a pixel from it only when nearer by more than `OWN_CAMERA_MARGIN`
+    //    (where both see a surface, the own camera sees it head-on and the neighbour obliquely).
+    let mut own_zb = ZBuffer::new(w, h);
+    let mut zb = ZBuffer::new(w, h);
+    for (s, (view, mesh)) in views.iter().zip(meshes).enumerate() {
+        let target_from_source = target.camera_from_vehicle().then_from(&view.cam.vehicle_from_camera);
+        if !reaches(mesh, target, &target_from_source) {
+            continue;
+        }
+        let mut v = project(&mesh.points, target, &target_from_source, 0.1, 1.0);
+        for q in v.iter_mut() {
+            q.u -= 0.5;
+            q.v -= 0.5;
+        }
+        let into = if s == own { &mut own_zb } else { &mut zb };
+        raster_triangles(into, &v, &mesh.triangles, (s as u32) << SOURCE_SHIFT, p.max_triangle_px);
+        verts[s] = Some(v);
+    }
+    for i in 0..n {
+        if own_zb.winner[i].0 != NO_TRIANGLE
+            && zb.inv_depth[i] <= own_zb.inv_depth[i] * (1.0 + OWN_CAMERA_MARGIN)
+        {
+            zb.inv_depth[i] = own_zb.inv_depth[i];
+            zb.winner[i] = own_zb.winner[i];
+        }
+    }
+    drop(own_zb);
+    // 2. 1-px points into what the meshes left empty.
+    let mut point = vec![(0f32, usize::MAX, 0usize); n];
+    for s in std::iter::once(own).chain((0..views.len()).filter(|s| *s != own)) {
+        let Some(v) = &verts[s] else { continue };
+        for (k, q) in v.iter().enumerate() {
+            let (c, r) = (q.u.round(), q.v.round());
+            if q.iz <= 0.0 || c < 0.0 || r < 0.0 || c >= w as f32 || r >= h as f32 {
+                continue;
+            }
+            let i = r as usize * w + c as usize;
+            let margin = if point[i].1 == own && s != own { 1.0 + OWN_CAMERA_MARGIN } else { 1.0 };
+            if zb.winner[i].0 == NO_TRIANGLE && q.iz > point[i].0 * margin {
+                point[i] = (q.iz, s, k);
+            }
+        }
+    }
+    let explained = |i: usize| -> Explained {
+        let (tag, wts) = zb.winner[i];
+        if tag != NO_TRIANGLE {
+            let (s, ti) = ((tag >> SOURCE_SHIFT) as usize, (tag & TRIANGLE_MASK) as usize);
+            let (Some(v), t) = (&verts[s], meshes[s].triangles[ti]) else { return Explained::Hole };
+            let vz = [v[t[0] as usize].iz, v[t[1] as usize].iz, v[t[2] as usize].iz];
+            return Explained::Mesh {
+                source: s,
+                triangle: t,
+                weights: perspective_weights(wts, vz, zb.inv_depth[i]),
+            };
+        }
+        match point[i] {
+            (iz, s, k) if iz > 0.0 => Explained::Point { source: s, vertex: k },
+            _ => Explained::Hole,
+        }
+    };
+    let mut out = Rewarped {
+        rgb: vec![0; n * 3],
+        depth: vec![0.0; n],
+        ids: vec![0; n],
+        observed: vec![false; n],
+        stats: RewarpStats::default(),
+    };
+    // Internal depth: +∞ for "far" (sky), 0 for a hole.
+    let far_iz = 2.0 / p.far_m;
+    let mut z = vec![0f32; n];
+    let rgb_at = |s: usize, k: usize| -> [u8; 3] {
+        let c = &views[s].rgb[k * 3..k * 3 + 3];
+        [c[0], c[1], c[2]]
+    };
+    for i in 0..n {
+        let (rgb, id, iz) = match explained(i) {
+            Explained::Mesh { source, triangle, weights } => {
+                out.stats.meshed += 1;
+                let cols = triangle.map(|k| rgb_at(source, k as usize));
+                let nearest = (0..3).max_by(|a, b| weights[*a].total_cmp(&weights[*b])).unwrap_or(0);
+                (mix_colours(weights, cols), views[source].ids[triangle[nearest] as usize], zb.inv_depth[i])
+            }
+            Explained::Point { source, vertex } => {
+                out.stats.points += 1;
+                (rgb_at(source, vertex), views[source].ids[vertex], point[i].0)
+            }
+            Explained::Hole => continue,
+        };
+        out.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
+        out.ids[i] = id;
+        out.observed[i] = true;
+        z[i] = if iz < far_iz { f32::INFINITY } else { 1.0 / iz };
+    }
+    // 3. Holes that see the road.
+    out.stats.plane = plane_fill(&mut out, &mut z, views, own, target, ground, p);
+    // 4. Whatever is left.
+    out.stats.propagated = propagate(&mut out.rgb, &mut z, &mut out.ids, w, h, p.fill_depth_band);
+    out.stats.unfilled = z.iter().filter(|v| **v == 0.0).count();
+    for (d, v) in out.depth.iter_mut().zip(&z) {
+        *d = if v.is_finite() { *v } else { 0.0 };
+    }
+    out
+}
+
+/// Another camera's surface replaces the target's own camera's only when nearer by more than
+/// this share of the depth.
+const OWN_CAMERA_MARGIN: f32 = 0.02;
+
+/// Mesh-winner tags: source camera in the top bits, triangle index below.
+const SOURCE_SHIFT: u32 = 24;
+const TRIANGLE_MASK: u32 = (1 << SOURCE_SHIFT) - 1;
+
+/// Stage 3: re-sample holes that see the ground plane from a source that sees the same road
+/// point. Returns how many pixels it filled.
+fn plane_fill(
+    out: &mut Rewarped,
+    z: &mut [f32],
+    views: &[RgbdView],
+    own: usize,
+    target: &PinholeCamera,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+) -> usize {
+    let w = target.width_px as usize;
+    let origin = target.vehicle_from_camera.translation();
+    let rot = target.vehicle_from_camera.rotation();
+    let normal = ground.normal();
+    // The target's own camera first; each source's camera_from_vehicle once.
+    let sources: Vec<(&RgbdView, Rigid3<OpenCvCamera, Vehicle>)> = std::iter::once(own)
+        .chain((0..views.len()).filter(|s| *s != own))
+        .map(|s| (&views[s], views[s].cam.camera_from_vehicle()))
+        .collect();
+    let mut filled = 0;
+    for (i, zi) in z.iter_mut().enumerate() {
+        if *zi != 0.0 {
+            continue;
+        }
+        let ray = target.unproject(Pixel::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5), 1.0);
+        let d = rot * ray.coords;
+        let denom = normal.dot(d);
+        let t = -(normal.dot(origin) + ground.d) / denom;
+        if !(denom < 0.0 && t > 0.0) {
+            continue;
+        }
+        let g = origin + d * t;
+        if g.x.hypot(g.y) > p.plane_max_range_m {
+            continue;
+        }
+        let Some(rgb) = sources.iter().find_map(|(view, cfv)| sample_road(view, cfv, g, p)) else { continue };
+        out.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
+        out.observed[i] = true;
+        // The ray's depth along the target's optical axis is t (the ray has unit z there).
+        *zi = t as f32;
+        filled += 1;
+    }
+    filled
+}
+
+/// The colour (bilinear) at which `view` (`camera_from_vehicle`: its pose) sees the road point
+/// `g` of the vehicle frame, if its depth there agrees.
+fn sample_road(
+    view: &RgbdView,
+    camera_from_vehicle: &Rigid3<OpenCvCamera, Vehicle>,
+    g: DVec3,
+    p: &RewarpParams,
+) -> Option<[u8; 3]> {
+    let cam = view.cam;
+    let q = *camera_from_vehicle * Point3::<Vehicle>::from_coords(g);
+    let px = cam.project_camera_point(q)?;
+    let (w, h) = (cam.width_px as usize, cam.height_px as usize);
+    let (x, y) = (px.u - 0.5, px.v - 0.5);
+    if !(x >= 0.0 && y >= 0.0 && x <= (w - 1) as f64 && y <= (h - 1) as f64) {
+        return None;
+    }
+    let nearest = y.round() as usize * w + x.round() as usize;
+    let d = f64::from(view.depth[nearest]);
+    if !(d > 0.0 && (d - q.z()).abs() <= p.plane_depth_tolerance * q.z()) {
+        return None;
+    }
+    let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+    let (x1, y1) = ((x0 + 1).min(w - 1), (y0 + 1).min(h - 1));
+    let (fx, fy) = (x - x0 as f64, y - y0 as f64);
+    let at = |c: usize, r: usize, ch: usize| f64::from(view.rgb[(r * w + c) * 3 + ch]);
+    let rgb = std::array::from_fn(|ch| {
+        let top = at(x0, y0, ch) * (1.0 - fx) + at(x1, y0, ch) * fx;
+        let bottom = at(x0, y1, ch) * (1.0 - fx) + at(x1, y1, ch) * fx;
+        (top * (1.0 - fy) + bottom * fy).round().clamp(0.0, 255.0) as u8
+    });
+    Some(rgb)
+}
+
+const NEIGHBOURS: [(i64, i64); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0), (-1, 1), (0, 1), (1, 1)];
+
+/// Stage 4: background-biased propagation in fronts until no hole is left (or none can be
+/// reached). `z`: +∞ far, 0 hole. Returns how many pixels it filled.
+fn propagate(rgb: &mut [u8], z: &mut [f32], ids: &mut [u16], w: usize, h: usize, band: f32) -> usize {
+    let neighbours = |i: usize| {
+        let (c, r) = ((i % w) as i64, (i / w) as i64);
+        NEIGHBOURS.iter().filter_map(move |(dc, dr)| {
+            let (x, y) = (c + dc, r + dr);
+            (x >= 0 && y >= 0 && x < w as i64 && y < h as i64).then(|| y as usize * w + x as usize)
+        })
+    };
+    let mut queued = vec![false; z.len()];
+    let mut front: Vec<usize> = Vec::new();
+    for i in 0..z.len() {
+        if z[i] == 0.0 && neighbours(i).any(|j| z[j] != 0.0) {
+            queued[i] = true;
+            front.push(i);
+        }
+    }
+    let mut filled = 0;
+    while !front.is_empty() {
+        // Every value of one front is computed from the image before the front.
+        let updates: Vec<(usize, [u8; 3], f32, u16)> = front
+            .iter()
+            .filter_map(|&i| {
+                let far = neighbours(i).map(|j| z[j]).fold(0f32, f32::max);
+                if far == 0.0 {
+                    return None;
+                }
+                let chosen = || neighbours(i).filter(|&j| z[j] != 0.0 && z[j] >= far * (1.0 - band));
+                let (mut sum, mut count, mut depth) = ([0u32; 3], 0u32, 0f32);
+                for j in chosen() {
+                    for (s, v) in sum.iter_mut().zip(&rgb[j * 3..j * 3 + 3]) {
+                        *s += u32::from(*v);
+                    }
+                    count += 1;
+                    depth += if z[j].is_finite() { z[j] } else { 0.0 };
+                }
+                let id = chosen().max_by(|a, b| z[*a].total_cmp(&z[*b])).map_or(0, |j| ids[j]);
+                let depth = if far.is_finite() { depth / count as f32 } else { f32::INFINITY };
+                Some((i, std::array::from_fn(|ch| ((sum[ch] + count / 2) / count) as u8), depth, id))
+            })
+            .collect();
+        let mut next = Vec::new();
+        for &(i, c, d, id) in &updates {
+            rgb[i * 3..i * 3 + 3].copy_from_slice(&c);
+            z[i] = d;
+            ids[i] = id;
+            filled += 1;
+        }
+        for &(i, ..) in &updates {
+            for j in neighbours(i) {
+                if z[j] == 0.0 && !queued[j] {
+                    queued[j] = true;
+                    next.push(j);
+                }
+            }
+        }
+        next.sort_unstable();
+        front = next;
+    }
+    filled
+}
+
+/// The paper's re-render of one camera (`reference-implementation.md` §1.12), for comparison
+/// only: the camera's own pixels with depth splatted to their nearest pixel with no z-buffer
+/// (the last write wins), then one 5×5 max-pool per channel into the holes and a 3×3 Gaussian
+/// (σ = 1) of the result written back into the holes. Pixels more than 2 px from any splat stay
+/// black (depth 0, not observed). Points that land behind the camera are dropped (the paper's
+/// code does not test, but its motions never put any there).
+pub fn rewarp_camera_reference(view: &RgbdView, motion: &RigMotion) -> Rewarped {
+    let target = motion.moved_camera(view.cam);
+    let (w, h) = (target.width_px as usize, target.height_px as usize);
+    let n = w * h;
+    let target_from_source = target.camera_from_vehicle().then_from(&view.cam.vehicle_from_camera);
+    let mut rgb = vec![0u8; n * 3];
+    let mut depth = vec![0f32; n];
+    let mut ids = vec![0u16; n];
+    for k in 0..view.depth.len() {
+        let d = f64::from(view.depth[k]);
+        if d <= 0.0 {
+            continue;
+        }
+        let px = Pixel::new((k % w) as f64 + 0.5, (k / w) as f64 + 0.5);
+        let q = target_from_source * view.cam.unproject(px, d);
+        let Some(t) = target.project_camera_point(q) else { continue };
+        let (c, r) = (t.u.floor(), t.v.floor());
+        if c >= 0.0 && r >= 0.0 && c < w as f64 && r < h as f64 {
+            let i = r as usize * w + c as usize;
+            rgb[i * 3..i * 3 + 3].copy_from_slice(&view.rgb[k * 3..k * 3 + 3]);
+            depth[i] = q.z() as f32;
+            ids[i] = view.ids[k];
+        }
+    }
+    let observed: Vec<bool> = depth.iter().map(|d| *d > 0.0).collect();
+    // One 5×5 max-pool per channel (RGB and depth) into the holes.
+    let pooled = |i: usize, ch: usize, read: &dyn Fn(usize, usize) -> f32| -> f32 {
+        let (c, r) = ((i % w) as i64, (i / w) as i64);
+        let mut m = 0f32;
+        for y in (r - 2).max(0)..=(r + 2).min(h as i64 - 1) {
+            for x in (c - 2).max(0)..=(c + 2).min(w as i64 - 1) {
+                m = m.max(read(y as usize * w + x as usize, ch));
+            }
+        }
+        m
+    };
+    let mut rgbd: Vec<[f32; 4]> = (0..n)
+        .map(|i| [f32::from(rgb[i * 3]), f32::from(rgb[i * 3 + 1]), f32::from(rgb[i * 3 + 2]), depth[i]])
+        .collect();
+    let splat = rgbd.clone();
+    let read = |i: usize, ch: usize| splat[i][ch];
+    for i in 0..n {
+        if !observed[i] {
+            rgbd[i] = std::array::from_fn(|ch| pooled(i, ch, &read));
+        }
+    }
+    // The 3×3 Gaussian (σ = 1) of the whole RGB-D, written into the holes only.
+    let g = [(-1.0f32 / 2.0).exp(), 1.0, (-1.0f32 / 2.0).exp()];
+    let norm: f32 = g.iter().sum::<f32>().powi(2);
+    let pooled_img = rgbd.clone();
+    for i in 0..n {
+        if observed[i] {
+            continue;
+        }
+        let (c, r) = ((i % w) as i64, (i / w) as i64);
+        let mut acc = [0f32; 4];
+        for (dy, gy) in (-1i64..=1).zip(g) {
+            for (dx, gx) in (-1i64..=1).zip(g) {
+                // Borders replicate the edge pixel.
+                let (x, y) = ((c + dx).clamp(0, w as i64 - 1), (r + dy).clamp(0, h as i64 - 1));
+                let v = pooled_img[y as usize * w + x as usize];
+                for ch in 0..4 {
+                    acc[ch] += gx * gy * v[ch];
+                }
+            }
+        }
+        rgbd[i] = acc.map(|a| a / norm);
+    }
+    for i in 0..n {
+        if !observed[i] {
+            for ch in 0..3 {
+                rgb[i * 3 + ch] = rgbd[i][ch].round().clamp(0.0, 255.0) as u8;
+            }
+            depth[i] = rgbd[i][3];
+        }
+    }
+    let unfilled = depth.iter().filter(|d| **d <= 0.0).count();
+    let splatted = observed.iter().filter(|o| **o).count();
+    Rewarped {
+        rgb,
+        depth,
+        ids,
+        observed,
+        stats: RewarpStats {
+            points: splatted,
+            propagated: n - splatted - unfilled,
+            unfilled,
+            ..RewarpStats::default()
+        },
+    }
+}

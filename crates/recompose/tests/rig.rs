@@ -1,0 +1,486 @@
+//! Rig perturbation against the synthetic world's truth: the five cameras re-rendered from a
+//! moved rig, compared with the world rendered from that rig; the paper's recipe side by side;
+//! the seams; the moved labels.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+mod common;
+
+use common::fixture::{database, pose, world_of};
+use common::*;
+use rayon::prelude::*;
+use ringaug_decompose::masks::{in_hull, projected_hull};
+use ringaug_freespace::GroundPlane;
+use ringaug_geometry::{Box3, DVec3, PinholeCamera, Pixel, Point3, Rigid3, Vehicle, World as WorldFrame};
+use ringaug_recompose::rewarp::rewarp_camera_reference;
+use ringaug_recompose::{Database, RewarpParams, Rewarped, RgbdView, RigMotion, rewarp_ring};
+use ringaug_synth::RenderOutput;
+
+/// The scene of the test: database frame `INDEX` (a raw scene) and its world.
+const INDEX: usize = 1;
+
+struct Truth {
+    cams: Vec<PinholeCamera>,
+    statics: Vec<ringaug_synth::Primitive>,
+    objects: Vec<ringaug_synth::PlacedObject>,
+    seed: u64,
+    world_from_vehicle: Rigid3<WorldFrame, Vehicle>,
+    /// The true ground plane in the vehicle frame.
+    ground: GroundPlane,
+    nominal: Vec<RenderOutput>,
+}
+
+impl Truth {
+    fn new(segment: &str, frame: usize) -> Self {
+        let world = world_of(segment);
+        let (t, world_from_vehicle) = pose(&world, frame);
+        let cams: Vec<PinholeCamera> = working_cameras().into_iter().map(|(_, c)| c).collect();
+        let objects = world.objects_at(t);
+        let nominal = cams
+            .par_iter()
+            .map(|c| truth_render_aa(&world.statics, &objects, world.seed, c, &world_from_vehicle))
+            .collect();
+        // World ground z = 0: in the vehicle frame, row 3 of world_from_vehicle.
+        let r = world_from_vehicle.rotation();
+        let ground = GroundPlane::from_coefficients(
+            r.x_axis.z,
+            r.y_axis.z,
+            r.z_axis.z,
+            world_from_vehicle.translation().z,
+        )
+        .unwrap();
+        Self { cams, statics: world.statics, objects, seed: world.seed, world_from_vehicle, ground, nominal }
+    }
+
+    fn moved(&self, m: &RigMotion) -> Vec<RenderOutput> {
+        self.cams
+            .par_iter()
+            .map(|c| {
+                truth_render_aa(
+                    &self.statics,
+                    &self.objects,
+                    self.seed,
+                    &m.moved_camera(c),
+                    &self.world_from_vehicle,
+                )
+            })
+            .collect()
+    }
+
+    fn views(&self) -> Vec<RgbdView<'_>> {
+        self.cams
+            .iter()
+            .zip(&self.nominal)
+            .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.instance })
+            .collect()
+    }
+}
+
+/// The truth through `cam`, anti-aliased as a camera is: colour the mean of 3×3 samples per
+/// pixel, depth and instance those of the centre sample (the pixel centre itself).
+fn truth_render_aa(
+    statics: &[ringaug_synth::Primitive],
+    objects: &[ringaug_synth::PlacedObject],
+    seed: u64,
+    cam: &PinholeCamera,
+    pose: &Rigid3<WorldFrame, Vehicle>,
+) -> RenderOutput {
+    let (w, h) = (cam.width_px as usize, cam.height_px as usize);
+    let fine = cam.resized_cropped(3.0, 0.0, 0.0, cam.width_px * 3, cam.height_px * 3);
+    let r = truth_render(statics, objects, seed, &fine, pose);
+    let mut out = RenderOutput {
+        width: cam.width_px,
+        height: cam.height_px,
+        rgb: vec![0; w * h * 3],
+        depth: vec![0.0; w * h],
+        instance: vec![0; w * h],
+    };
+    for i in 0..w * h {
+        let (c, row) = (i % w, i / w);
+        let centre = (3 * row + 1) * 3 * w + 3 * c + 1;
+        out.depth[i] = r.depth[centre];
+        out.instance[i] = r.instance[centre];
+        for ch in 0..3 {
+            let mut sum = 0u32;
+            for dy in 0..3 {
+                for dx in 0..3 {
+                    sum += u32::from(r.rgb[((3 * row + dy) * 3 * w + 3 * c + dx) * 3 + ch]);
+                }
+            }
+            out.rgb[i * 3 + ch] = ((sum + 4) / 9) as u8;
+        }
+    }
+    out
+}
+
+/// Who sees a target pixel's true surface point in the nominal rig (depth within 3 %).
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Seen {
+    /// The target's own camera (the study's "co-visible").
+    Own,
+    /// Only another camera (content that crosses a seam).
+    Neighbour,
+    /// No camera: truly unobserved.
+    Nobody,
+}
+
+/// Per target pixel of camera `own`: who sees its true surface point. Sky pixels (no true depth)
+/// are `None`: every figure leaves them out.
+fn covisible(truth: &Truth, own: usize, target: &PinholeCamera, moved: &RenderOutput) -> Vec<Option<Seen>> {
+    let w = target.width_px as usize;
+    (0..moved.depth.len())
+        .map(|i| {
+            let d = f64::from(moved.depth[i]);
+            if d <= 0.0 {
+                return None;
+            }
+            let px = Pixel::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+            let p = target.vehicle_from_camera * target.unproject(px, d);
+            let sees = |(c, r): (&PinholeCamera, &RenderOutput)| {
+                let q = c.camera_from_vehicle() * p;
+                // Seen when the source samples the surface within a pixel of the projection
+                // (the nearest pixel alone misjudges silhouettes by a sub-pixel offset).
+                c.project_camera_point(q).filter(|_| q.z() > 0.1).is_some_and(|s| {
+                    let (x, y) = (s.u.floor() as i64, s.v.floor() as i64);
+                    (-1..=1).any(|dy| {
+                        (-1..=1).any(|dx| {
+                            let (x, y) = (x + dx, y + dy);
+                            if !(x >= 0 && y >= 0 && x < i64::from(c.width_px) && y < i64::from(c.height_px))
+                            {
+                                return false;
+                            }
+                            let z = f64::from(r.depth[y as usize * c.width_px as usize + x as usize]);
+                            z > 0.0 && (z - q.z()).abs() <= 0.03 * q.z()
+                        })
+                    })
+                })
+            };
+            Some(if sees((&truth.cams[own], &truth.nominal[own])) {
+                Seen::Own
+            } else if truth.cams.iter().zip(&truth.nominal).any(sees) {
+                Seen::Neighbour
+            } else {
+                Seen::Nobody
+            })
+        })
+        .collect()
+}
+
+fn rgb(img: &[u8], i: usize) -> [u8; 3] {
+    [img[i * 3], img[i * 3 + 1], img[i * 3 + 2]]
+}
+
+/// Figures of one camera of one motion.
+#[derive(Clone, Copy, Debug, Default)]
+struct CameraFigure {
+    /// Over the pixels the own camera saw.
+    psnr_covis: f64,
+    /// Over the pixels only a neighbour saw (NaN when none).
+    psnr_neighbour: f64,
+    neighbour: usize,
+    /// Over the pixels some camera saw.
+    psnr_seen: f64,
+    /// Over those of them within `SEAM_PX` of a border that faces a neighbour camera ...
+    psnr_seam: f64,
+    /// ... and the rest.
+    psnr_interior: f64,
+    /// Squared errors and channel counts of the seam band, the interior and the pixels only a
+    /// neighbour saw, to pool over cameras.
+    pooled: [(f64, usize); 3],
+    psnr_all: f64,
+    holes: f64,
+    /// Of the truly unobserved non-sky pixels, the share the observed mask marks unobserved.
+    unobserved_marked: f64,
+    unobserved: usize,
+    /// Pixels the reference left black (its holes after the fill).
+    black: f64,
+}
+
+/// Squared error and channel count of `out` against `truth` over `over`.
+fn sq_err(over: &[usize], a: &[u8], b: &[u8]) -> (f64, usize) {
+    let se = over
+        .iter()
+        .flat_map(|i| (0..3).map(move |ch| (f64::from(a[i * 3 + ch]) - f64::from(b[i * 3 + ch])).powi(2)))
+        .sum();
+    (se, over.len() * 3)
+}
+
+fn pooled_psnr(parts: impl Iterator<Item = (f64, usize)>) -> f64 {
+    let (se, n) = parts.fold((0.0, 0), |(s, n), (a, b)| (s + a, n + b));
+    if n == 0 { f64::NAN } else { 10.0 * (255.0f64.powi(2) / (se / n as f64)).log10() }
+}
+
+/// Which borders of camera `k` (Waymo order) face a neighbour: (left, right). The side cameras
+/// meet the front-side cameras with their forward border only.
+fn seam_borders(k: usize) -> (bool, bool) {
+    match k {
+        3 => (false, true),
+        4 => (true, false),
+        _ => (true, true),
+    }
+}
+
+fn figure(k: usize, out: &Rewarped, moved: &RenderOutput, covis: &[Option<Seen>]) -> CameraFigure {
+    let n = covis.len();
+    let px = |keep: &dyn Fn(Seen) -> bool| -> Vec<usize> {
+        (0..n).filter(|i| covis[*i].is_some_and(keep)).collect()
+    };
+    let covis_px = px(&|s| s == Seen::Own);
+    let neighbour_px = px(&|s| s == Seen::Neighbour);
+    let seen_px = px(&|s| s != Seen::Nobody);
+    let all_px = px(&|_| true);
+    let unobserved = px(&|s| s == Seen::Nobody);
+    let marked = unobserved.iter().filter(|i| !out.observed[**i]).count();
+    let w = moved.width as usize;
+    let (left, right) = seam_borders(k);
+    let near_seam = |i: &usize| (left && i % w < SEAM_PX) || (right && i % w >= w - SEAM_PX);
+    let (seam_px, interior_px): (Vec<usize>, Vec<usize>) = seen_px.iter().partition(|i| near_seam(i));
+    let score = |over: &[usize]| {
+        if over.is_empty() {
+            f64::NAN
+        } else {
+            psnr(over.iter().copied(), |i| rgb(&out.rgb, i), |i| rgb(&moved.rgb, i))
+        }
+    };
+    CameraFigure {
+        psnr_covis: score(&covis_px),
+        psnr_neighbour: score(&neighbour_px),
+        neighbour: neighbour_px.len(),
+        psnr_seen: score(&seen_px),
+        psnr_seam: score(&seam_px),
+        psnr_interior: score(&interior_px),
+        pooled: [seam_px, interior_px, neighbour_px.clone()].map(|px| sq_err(&px, &out.rgb, &moved.rgb)),
+        psnr_all: psnr(all_px.iter().copied(), |i| rgb(&out.rgb, i), |i| rgb(&moved.rgb, i)),
+        holes: out.stats.unfilled as f64 / n as f64,
+        unobserved_marked: if unobserved.is_empty() { 1.0 } else { marked as f64 / unobserved.len() as f64 },
+        unobserved: unobserved.len(),
+        black: out.stats.unfilled as f64 / n as f64,
+    }
+}
+
+/// The band along the left and right borders where content crosses between cameras (px).
+const SEAM_PX: usize = 48;
+
+fn motion(pitch: f64, roll: f64, forward: f64) -> RigMotion {
+    RigMotion { pitch_deg: pitch, roll_deg: roll, forward_m: forward, ..RigMotion::default() }
+}
+
+/// The paper's recipe on one camera, given the same depth as ours (pixels without depth at the
+/// far distance, as a completed depth map would have them).
+fn reference(view: &RgbdView, m: &RigMotion, far: f32) -> Rewarped {
+    let depth: Vec<f32> = view.depth.iter().map(|d| if *d > 0.0 { *d } else { far }).collect();
+    rewarp_camera_reference(&RgbdView { depth: &depth, ..*view }, m)
+}
+
+fn line(label: &str, f: &[CameraFigure], pick: impl Fn(&CameraFigure) -> f64) -> String {
+    let v: Vec<String> = f.iter().map(|x| format!("{:6.2}", pick(x))).collect();
+    format!("{label:<26} {}", v.join(" "))
+}
+
+/// Of the objects' true pixels in `renders`, how many lie inside the projected corners of their
+/// boxes moved by `m` (through the nominal cameras): (inside, total, worst share of an object
+/// with ≥ 50 px, object-camera pairs with a corner behind the camera).
+fn label_enclosure(
+    cams: &[PinholeCamera],
+    renders: &[RenderOutput],
+    boxes: &[(u16, Box3)],
+    m: &RigMotion,
+) -> (usize, usize, f64, usize) {
+    let (mut inside_all, mut total, mut worst, mut skipped) = (0, 0, 1.0f64, 0);
+    for (cam, r) in cams.iter().zip(renders) {
+        let w = cam.width_px as usize;
+        for (instance, b) in boxes {
+            let px: Vec<usize> = (0..r.instance.len()).filter(|i| r.instance[*i] == *instance).collect();
+            if px.is_empty() {
+                continue;
+            }
+            let mb = m.move_box(b);
+            let labelled = Box3 {
+                center: Point3::from_coords(mb.center.coords),
+                length: mb.length,
+                width: mb.width,
+                height: mb.height,
+                heading: mb.heading,
+            };
+            let Some(hull) = projected_hull(cam, &labelled) else {
+                skipped += 1;
+                continue;
+            };
+            let inside =
+                px.iter().filter(|i| in_hull(&hull, (*i % w) as f64 + 0.5, (*i / w) as f64 + 0.5)).count();
+            inside_all += inside;
+            total += px.len();
+            if px.len() >= 50 {
+                worst = worst.min(inside as f64 / px.len() as f64);
+            }
+        }
+    }
+    (inside_all, total, worst, skipped)
+}
+
+#[test]
+fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
+    let db = Database::open(&database()).unwrap();
+    let scene = db.load_scene(INDEX, false).unwrap();
+    let truth = Truth::new(&scene.segment, scene.frame);
+    let params = RewarpParams::default();
+    let views = truth.views();
+    let stored: Vec<RgbdView> = scene
+        .cameras
+        .iter()
+        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
+        .collect();
+    let motions = [
+        ("pitch +2", motion(2.0, 0.0, 0.0), true),
+        ("pitch -2", motion(-2.0, 0.0, 0.0), true),
+        ("roll +2", motion(0.0, 2.0, 0.0), true),
+        ("roll -2", motion(0.0, -2.0, 0.0), true),
+        ("fwd +2", motion(0.0, 0.0, 2.0), false),
+        ("fwd -2", motion(0.0, 0.0, -2.0), false),
+        ("p+1 r-1 f+1", motion(1.0, -1.0, 1.0), false),
+        ("p-2 r+2 f-2", motion(-2.0, 2.0, -2.0), false),
+    ];
+    println!("per camera (FRONT FRONT_LEFT FRONT_RIGHT SIDE_LEFT SIDE_RIGHT); PSNR dB over non-sky pixels");
+    let mut rotation_covis = Vec::new();
+    let mut shift_holes = Vec::new();
+    let (mut unobserved, mut marked) = (0usize, 0f64);
+    let mut ours_vs_paper = Vec::new();
+    let mut seams = Vec::new();
+    let (mut label_inside, mut label_total, mut label_worst, mut label_skipped) =
+        (0usize, 0usize, 1.0f64, 0usize);
+    let vehicle_from_world = truth.world_from_vehicle.inverse();
+    let boxes: Vec<(u16, Box3)> = truth
+        .objects
+        .iter()
+        .map(|o| {
+            let axis =
+                vehicle_from_world.rotation() * DVec3::new(o.box3.heading.cos(), o.box3.heading.sin(), 0.0);
+            let center = vehicle_from_world * o.box3.center;
+            (
+                o.instance,
+                Box3 {
+                    center,
+                    length: o.box3.length,
+                    width: o.box3.width,
+                    height: o.box3.height,
+                    heading: axis.y.atan2(axis.x),
+                },
+            )
+        })
+        .collect();
+    for (label, m, rotation) in &motions {
+        let moved = truth.moved(m);
+        let ours = rewarp_ring(&views, m, &truth.ground, &params);
+        let built = rewarp_ring(&stored, m, &scene.ground, &params);
+        let paper: Vec<Rewarped> = views.par_iter().map(|v| reference(v, m, params.far_m)).collect();
+        let covis: Vec<Vec<Option<Seen>>> = (0..truth.cams.len())
+            .into_par_iter()
+            .map(|k| covisible(&truth, k, &m.moved_camera(&truth.cams[k]), &moved[k]))
+            .collect();
+        let of = |outs: &[Rewarped]| -> Vec<CameraFigure> {
+            outs.iter()
+                .zip(&moved)
+                .zip(&covis)
+                .enumerate()
+                .map(|(k, ((o, t), c))| figure(k, o, t, c))
+                .collect()
+        };
+        let (f_ours, f_built, f_paper) = (of(&ours), of(&built), of(&paper));
+        println!("{label}");
+        println!("{}", line("  ours covis (true depth)", &f_ours, |f| f.psnr_covis));
+        println!("{}", line("  ours only a neighbour saw", &f_ours, |f| f.psnr_neighbour));
+        println!("{}", line("  ours some camera saw", &f_ours, |f| f.psnr_seen));
+        println!("{}", line("    pixels only a neighbour saw", &f_ours, |f| f.neighbour as f64));
+        println!("{}", line("    within 48 px of a seam", &f_ours, |f| f.psnr_seam));
+        println!("{}", line("    interior", &f_ours, |f| f.psnr_interior));
+        println!("{}", line("  ours all", &f_ours, |f| f.psnr_all));
+        println!("{}", line("  ours covis (built depth)", &f_built, |f| f.psnr_covis));
+        println!("{}", line("  ours all (built depth)", &f_built, |f| f.psnr_all));
+        println!("{}", line("  paper covis", &f_paper, |f| f.psnr_covis));
+        println!("{}", line("  paper all", &f_paper, |f| f.psnr_all));
+        println!("{}", line("  paper black %", &f_paper, |f| 100.0 * f.black));
+        println!("{}", line("  ours holes after fill %", &f_ours, |f| 100.0 * f.holes));
+        println!("{}", line("  unobserved marked %", &f_ours, |f| 100.0 * f.unobserved_marked));
+        // The moved labels against the objects' true pixels from the moved rig, through the
+        // nominal calibrations (what the detector is given).
+        let l = label_enclosure(&truth.cams, &moved, &boxes, m);
+        // The same boxes tilted with the rig (what a 7-number label cannot say): the nominal
+        // boxes through the moved cameras.
+        let moved_cams: Vec<PinholeCamera> = truth.cams.iter().map(|c| m.moved_camera(c)).collect();
+        let tilted = label_enclosure(&moved_cams, &moved, &boxes, &RigMotion::default());
+        println!(
+            "  labels: upright moved boxes enclose {:.2} % (worst object {:.1} %); tilted with the rig {:.2} % (worst {:.1} %)",
+            100.0 * l.0 as f64 / l.1 as f64,
+            100.0 * l.2,
+            100.0 * tilted.0 as f64 / tilted.1 as f64,
+            100.0 * tilted.2
+        );
+        (label_inside, label_total, label_skipped) =
+            (label_inside + l.0, label_total + l.1, label_skipped + l.3);
+        label_worst = label_worst.min(l.2);
+        if label.starts_with("roll") {
+            let pool = |j: usize| pooled_psnr(f_ours.iter().map(|f| f.pooled[j]));
+            let (seam, interior, neighbour) = (pool(0), pool(1), pool(2));
+            println!(
+                "  all cameras: seam bands {seam:.2} dB, interior {interior:.2} dB, pixels only a neighbour saw {neighbour:.2} dB"
+            );
+            seams.push((seam, interior, neighbour));
+        }
+        for (o, p) in f_ours.iter().zip(&f_paper) {
+            if *rotation {
+                rotation_covis.push(o.psnr_covis);
+            } else {
+                shift_holes.push(o.holes);
+            }
+            unobserved += o.unobserved;
+            marked += o.unobserved_marked * o.unobserved as f64;
+            ours_vs_paper.push((o.psnr_covis - p.psnr_covis, o.psnr_all - p.psnr_all));
+        }
+    }
+    let marked_share = marked / unobserved.max(1) as f64;
+    println!("rotations: co-visible PSNR {} (per camera and motion)", summary(&rotation_covis));
+    println!(
+        "all motions: truly unobserved non-sky pixels {unobserved}, marked unobserved {:.1} %",
+        100.0 * marked_share
+    );
+    let covis_not_better = ours_vs_paper.iter().filter(|(c, _)| *c <= 0.0).count();
+    let all_not_better = ours_vs_paper.iter().filter(|(_, a)| *a <= 0.0).count();
+    let mean_gain =
+        |k: usize| ours_vs_paper.iter().map(|p| [p.0, p.1][k]).sum::<f64>() / ours_vs_paper.len() as f64;
+    println!(
+        "ours − paper over {} (camera, motion) pairs: co-visible {:+.2} dB on average, not better in {covis_not_better}; all pixels {:+.2} dB on average, not better in {all_not_better}",
+        ours_vs_paper.len(),
+        mean_gain(0),
+        mean_gain(1)
+    );
+    assert!(
+        rotation_covis.iter().all(|p| *p >= 30.0),
+        "a rotation below 30 dB co-visible: {rotation_covis:?}"
+    );
+    assert!(shift_holes.iter().all(|h| *h <= 0.005), "holes after the fill: {shift_holes:?}");
+    let label_share = label_inside as f64 / label_total.max(1) as f64;
+    let nominal = label_enclosure(&truth.cams, &truth.nominal, &boxes, &RigMotion::default());
+    println!(
+        "nominal labels (the synthetic truth's own fit, for scale): {:.2} % inside, worst object with ≥ 50 px {:.1} %",
+        100.0 * nominal.0 as f64 / nominal.1 as f64,
+        100.0 * nominal.2
+    );
+    println!(
+        "moved labels: {:.2} % of {label_total} true object pixels inside their box's projected corners (worst object with ≥ 50 px {:.1} %; {label_skipped} object-camera pairs with a corner behind the camera left out)",
+        100.0 * label_share,
+        100.0 * label_worst
+    );
+    assert!(label_share >= 0.99, "moved labels enclose {label_share} of the true pixels");
+    for (seam, interior, neighbour) in &seams {
+        assert!(
+            seam >= interior,
+            "after a roll the seam bands ({seam} dB) are worse than the interior ({interior} dB)"
+        );
+        assert!(*neighbour >= 30.0, "content only a neighbour saw comes out at {neighbour} dB");
+    }
+    assert!(marked_share >= 0.95, "observed mask marks {marked_share} of the unobserved pixels");
+    assert_eq!(
+        all_not_better, 0,
+        "the paper's recipe is not worse on all pixels everywhere: {ours_vs_paper:?}"
+    );
+    assert!(mean_gain(0) > 1.0, "co-visible gain over the paper only {} dB", mean_gain(0));
+}
