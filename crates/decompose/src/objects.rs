@@ -162,7 +162,7 @@ pub fn grid_triangles_by(
     width: usize,
     same_surface: impl Fn([f32; 3]) -> bool,
 ) -> Vec<[u32; 3]> {
-    let mut out = Vec::new();
+    let mut out = Vec::with_capacity(2 * index.len());
     if width < 2 {
         return out;
     }
@@ -178,12 +178,15 @@ pub fn grid_triangles_by(
                 (r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1);
             let main = [[a, d, e], [a, e, b]];
             let anti = [[a, d, b], [b, d, e]];
-            let count = |tris: &[[usize; 3]; 2]| tris.iter().filter(|t| ok(**t)).count();
-            let (nm, na) = (count(&main), count(&anti));
+            // Each of the four candidate triangles tested once.
+            let (km, ka) = (main.map(ok), anti.map(ok));
+            let count = |k: [bool; 2]| usize::from(k[0]) + usize::from(k[1]);
+            let (nm, na) = (count(km), count(ka));
             let step = |i: usize, j: usize| (depth[i] - depth[j]).abs();
-            let chosen = if nm > na || (nm == na && step(a, e) <= step(b, d)) { main } else { anti };
-            for t in chosen {
-                if ok(t) {
+            let (chosen, keep) =
+                if nm > na || (nm == na && step(a, e) <= step(b, d)) { (main, km) } else { (anti, ka) };
+            for (t, k) in chosen.into_iter().zip(keep) {
+                if k {
                     out.push([index[t[0]], index[t[1]], index[t[2]]]);
                 }
             }

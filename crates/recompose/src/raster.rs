@@ -143,13 +143,16 @@ fn may_reach(
 }
 
 /// `points` (in frame `F`) projected into `cam` placed by `camera_from_src`; chunks that cannot
-/// reach the image (grown by `grow` px) are not projected and come out hidden.
+/// reach the image (grown by `grow` px) are not projected and come out hidden. Points with
+/// `z ≥ far_from` (a scene's pixels without depth, all at one far distance) are bounded apart
+/// from the others, so a chunk's sky does not make its bounding box reach everywhere.
 pub(crate) fn project<F: Frame>(
     points: &[[f32; 3]],
     cam: &PinholeCamera,
     camera_from_src: &Rigid3<OpenCvCamera, F>,
     near: f32,
     grow: f32,
+    far_from: f32,
 ) -> Vec<Vertex> {
     let r = camera_from_src.rotation();
     let t = camera_from_src.translation();
@@ -164,13 +167,18 @@ pub(crate) fn project<F: Frame>(
     let hidden = Vertex { u: 0.0, v: 0.0, iz: 0.0 };
     let mut out = Vec::with_capacity(points.len());
     for chunk in points.chunks(CHUNK) {
-        let (mut lo, mut hi) = ([f32::MAX; 3], [f32::MIN; 3]);
+        // [near points, far points]: (lo, hi, any).
+        let mut b = [([f32::MAX; 3], [f32::MIN; 3], false); 2];
         for p in chunk {
+            let (lo, hi, any) = &mut b[usize::from(p[2] >= far_from)];
             for k in 0..3 {
                 (lo[k], hi[k]) = (lo[k].min(p[k]), hi[k].max(p[k]));
             }
+            *any = true;
         }
-        if !may_reach(lo, hi, &m, [tx, ty, tz], cam, near, grow) {
+        let reaches =
+            b.iter().any(|(lo, hi, any)| *any && may_reach(*lo, *hi, &m, [tx, ty, tz], cam, near, grow));
+        if !reaches {
             out.extend(std::iter::repeat_n(hidden, chunk.len()));
             continue;
         }
@@ -221,7 +229,7 @@ fn blank(rect: (usize, usize, usize, usize)) -> ObjectImage {
 
 /// x rounded half away from zero, for |x| < 2³¹, without a libm call.
 #[inline]
-fn round_i(x: f32) -> i32 {
+pub(crate) fn round_i(x: f32) -> i32 {
     (x + 0.5f32.copysign(x)) as i32
 }
 
@@ -327,8 +335,8 @@ pub(crate) fn raster_triangles(
 /// The perspective-correct weights of a winner's three vertices at a pixel of depth 1/`iz`.
 #[inline]
 pub(crate) fn perspective_weights(w: [f32; 2], vertex_iz: [f32; 3], iz: f32) -> [f32; 3] {
-    let l = [w[0], w[1], 1.0 - w[0] - w[1]];
-    std::array::from_fn(|j| l[j] * vertex_iz[j] / iz)
+    let (l, z) = ([w[0], w[1], 1.0 - w[0] - w[1]], 1.0 / iz);
+    std::array::from_fn(|j| l[j] * vertex_iz[j] * z)
 }
 
 /// Colours mixed by `weights`, rounded to sRGB8.
@@ -409,7 +417,7 @@ pub fn render_object(
     params: &RasterParams,
 ) -> Option<ObjectImage> {
     let grow = params.max_footprint_px / 2.0 + 1.0;
-    let mut verts = project(&model.points, cam, camera_from_box, params.near_m, grow);
+    let mut verts = project(&model.points, cam, camera_from_box, params.near_m, grow, f32::INFINITY);
     let rect = bounds(&verts, grow, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
@@ -497,7 +505,7 @@ pub fn render_object_reference(
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     params: &RasterParams,
 ) -> Option<ObjectImage> {
-    let verts = project(&model.points, cam, camera_from_box, params.near_m, 2.0);
+    let verts = project(&model.points, cam, camera_from_box, params.near_m, 2.0, f32::INFINITY);
     let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     let (ox, oy) = (img.x0 as f32, img.y0 as f32);

@@ -22,7 +22,7 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, mix_colours, perspective_weights, project, raster_triangles,
+    NO_TRIANGLE, Vertex, ZBuffer, mix_colours, perspective_weights, project, raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
 use rayon::prelude::*;
@@ -124,12 +124,17 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
     let i = &view.cam.intrinsics;
     let (fx, fy, cx, cy) = (i.f_x_px, i.f_y_px, i.c_x_px, i.c_y_px);
-    let point = |k: usize| -> [f32; 3] {
-        let z = if view.depth[k] > 0.0 { f64::from(view.depth[k]) } else { f64::from(p.far_m) };
-        let (c, r) = ((k % w) as f64 + 0.5, (k / w) as f64 + 0.5);
-        [((c - cx) / fx * z) as f32, ((r - cy) / fy * z) as f32, z as f32]
-    };
-    let points: Vec<[f32; 3]> = (0..w * h).map(point).collect();
+    // The ray of pixel (c, r) at unit depth: ((c + ½ − c_x) / f_x, (r + ½ − c_y) / f_y, 1).
+    let xs: Vec<f32> = (0..w).map(|c| ((c as f64 + 0.5 - cx) / fx) as f32).collect();
+    let ys: Vec<f32> = (0..h).map(|r| ((r as f64 + 0.5 - cy) / fy) as f32).collect();
+    let mut points: Vec<[f32; 3]> = Vec::with_capacity(w * h);
+    for (r, y) in ys.iter().enumerate() {
+        for (c, x) in xs.iter().enumerate() {
+            let d = view.depth[r * w + c];
+            let z = if d > 0.0 { d } else { p.far_m };
+            points.push([x * z, y * z, z]);
+        }
+    }
     let inv: Vec<f32> = points.iter().map(|q| 1.0 / q[2]).collect();
     let index: Vec<u32> = (0..(w * h) as u32).collect();
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
@@ -206,7 +211,7 @@ fn render_target(
         if !reaches(mesh, target, &target_from_source) {
             continue;
         }
-        let mut v = project(&mesh.points, target, &target_from_source, 0.1, 1.0);
+        let mut v = project(&mesh.points, target, &target_from_source, 0.1, 1.0, p.far_m);
         for q in v.iter_mut() {
             q.u -= 0.5;
             q.v -= 0.5;
@@ -225,18 +230,30 @@ fn render_target(
     }
     drop(own_zb);
     // 2. 1-px points into what the meshes left empty.
-    let mut point = vec![(0f32, usize::MAX, 0usize); n];
+    // Per pixel: 1/z and the tag (source, vertex) of the nearest point.
+    let mut point = vec![(0f32, NO_TRIANGLE); n];
+    let own_tag = (own as u32) << SOURCE_SHIFT;
     for s in std::iter::once(own).chain((0..views.len()).filter(|s| *s != own)) {
         let Some(v) = &verts[s] else { continue };
+        let base = (s as u32) << SOURCE_SHIFT;
         for (k, q) in v.iter().enumerate() {
-            let (c, r) = (q.u.round(), q.v.round());
-            if q.iz <= 0.0 || c < 0.0 || r < 0.0 || c >= w as f32 || r >= h as f32 {
+            // Off-image points are rejected before rounding (|u|, |v| may be huge).
+            if q.iz <= 0.0 || !(q.u > -0.5 && q.v > -0.5 && q.u < w as f32 - 0.5 && q.v < h as f32 - 0.5) {
                 continue;
             }
-            let i = r as usize * w + c as usize;
-            let margin = if point[i].1 == own && s != own { 1.0 + OWN_CAMERA_MARGIN } else { 1.0 };
-            if zb.winner[i].0 == NO_TRIANGLE && q.iz > point[i].0 * margin {
-                point[i] = (q.iz, s, k);
+            let (c, r) = (round_i(q.u) as usize, round_i(q.v) as usize);
+            if c >= w || r >= h {
+                continue;
+            }
+            let i = r * w + c;
+            if zb.winner[i].0 != NO_TRIANGLE {
+                continue;
+            }
+            let (iz, tag) = point[i];
+            let from_own = tag != NO_TRIANGLE && tag & !TRIANGLE_MASK == own_tag;
+            let margin = if from_own && s != own { 1.0 + OWN_CAMERA_MARGIN } else { 1.0 };
+            if q.iz > iz * margin {
+                point[i] = (q.iz, base | k as u32);
             }
         }
     }
@@ -253,7 +270,10 @@ fn render_target(
             };
         }
         match point[i] {
-            (iz, s, k) if iz > 0.0 => Explained::Point { source: s, vertex: k },
+            (iz, tag) if iz > 0.0 => Explained::Point {
+                source: (tag >> SOURCE_SHIFT) as usize,
+                vertex: (tag & TRIANGLE_MASK) as usize,
+            },
             _ => Explained::Hole,
         }
     };
@@ -276,7 +296,13 @@ fn render_target(
             Explained::Mesh { source, triangle, weights } => {
                 out.stats.meshed += 1;
                 let cols = triangle.map(|k| rgb_at(source, k as usize));
-                let nearest = (0..3).max_by(|a, b| weights[*a].total_cmp(&weights[*b])).unwrap_or(0);
+                let nearest = if weights[0] >= weights[1] && weights[0] >= weights[2] {
+                    0
+                } else if weights[1] >= weights[2] {
+                    1
+                } else {
+                    2
+                };
                 (mix_colours(weights, cols), views[source].ids[triangle[nearest] as usize], zb.inv_depth[i])
             }
             Explained::Point { source, vertex } => {
@@ -305,7 +331,7 @@ fn render_target(
 /// this share of the depth.
 const OWN_CAMERA_MARGIN: f32 = 0.02;
 
-/// Mesh-winner tags: source camera in the top bits, triangle index below.
+/// Mesh-winner and point tags: source camera in the top bits, triangle or vertex index below.
 const SOURCE_SHIFT: u32 = 24;
 const TRIANGLE_MASK: u32 = (1 << SOURCE_SHIFT) - 1;
 
