@@ -152,5 +152,5 @@ fn rewarp_ring_sample(b: Bencher) {
     let params = RewarpParams::default();
     let pixels: usize = scene.cameras.iter().map(|c| c.depth.len()).sum();
     eprintln!("rewarp: {pixels} pixels per ring sample");
-    b.bench(|| f.pool.install(|| black_box(rewarp_ring(&views, &motion, &scene.ground, &params))));
+    b.bench(|| f.pool.install(|| black_box(rewarp_ring(&views, &motion, &scene.ground, &params).unwrap())));
 }

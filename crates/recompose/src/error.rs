@@ -63,4 +63,7 @@ pub enum RecomposeError {
     /// The settings are unusable.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
+    /// The re-render of a perturbed rig refused its inputs.
+    #[error(transparent)]
+    Rewarp(#[from] crate::rewarp::RewarpError),
 }

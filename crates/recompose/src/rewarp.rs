@@ -108,6 +108,57 @@ pub struct Rewarped {
     pub stats: RewarpStats,
 }
 
+/// Inputs a re-render cannot take.
+#[derive(Debug, thiserror::Error, PartialEq, Eq)]
+pub enum RewarpError {
+    /// A view whose buffers do not match its camera, or too large for the re-render's tags.
+    #[error("view {view} ({width}x{height} px): {what}")]
+    BadView {
+        /// Index of the view.
+        view: usize,
+        /// Its camera's width (px).
+        width: u32,
+        /// Its camera's height (px).
+        height: u32,
+        /// What is wrong.
+        what: String,
+    },
+    /// More views than the tags can name.
+    #[error("{0} views: at most {MAX_VIEWS} can be re-rendered together")]
+    TooManyViews(usize),
+}
+
+/// Views one re-render takes at most (the source part of a tag).
+pub const MAX_VIEWS: usize = 1 << (32 - SOURCE_SHIFT - 1);
+
+fn check_views(views: &[RgbdView]) -> Result<(), RewarpError> {
+    if views.len() > MAX_VIEWS {
+        return Err(RewarpError::TooManyViews(views.len()));
+    }
+    for (k, v) in views.iter().enumerate() {
+        let (width, height) = (v.cam.width_px, v.cam.height_px);
+        let n = width as usize * height as usize;
+        let bad = |what: String| Err(RewarpError::BadView { view: k, width, height, what });
+        if n == 0 {
+            return bad("empty image".into());
+        }
+        // Two triangles per pixel must fit the triangle part of a tag.
+        if 2 * n > TRIANGLE_MASK as usize {
+            return bad(format!("more than {} pixels", TRIANGLE_MASK / 2));
+        }
+        if v.rgb.len() != 3 * n || v.depth.len() != n || v.ids.len() != n {
+            return bad(format!(
+                "buffers of {} colour bytes, {} depths and {} ids (expected {}, {n}, {n})",
+                v.rgb.len(),
+                v.depth.len(),
+                v.ids.len(),
+                3 * n
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// A source camera as a mesh in its own (OpenCV) camera frame: one vertex per pixel.
 struct SourceMesh {
     points: Vec<[f32; 3]>,
@@ -175,12 +226,13 @@ pub fn rewarp_ring(
     motion: &RigMotion,
     ground: &GroundPlane,
     p: &RewarpParams,
-) -> Vec<Rewarped> {
+) -> Result<Vec<Rewarped>, RewarpError> {
+    check_views(views)?;
     let meshes: Vec<SourceMesh> = views.par_iter().map(|v| source_mesh(v, p)).collect();
-    (0..views.len())
+    Ok((0..views.len())
         .into_par_iter()
         .map(|j| render_target(views, &meshes, j, &motion.moved_camera(views[j].cam), ground, p))
-        .collect()
+        .collect())
 }
 
 /// A pixel's winner after the mesh and point passes: which source, which vertex weights.
@@ -485,7 +537,8 @@ fn propagate(rgb: &mut [u8], z: &mut [f32], ids: &mut [u16], w: usize, h: usize,
 /// (σ = 1) of the result written back into the holes. Pixels more than 2 px from any splat stay
 /// black (depth 0, not observed). Points that land behind the camera are dropped (the paper's
 /// code does not test, but its motions never put any there).
-pub fn rewarp_camera_reference(view: &RgbdView, motion: &RigMotion) -> Rewarped {
+pub fn rewarp_camera_reference(view: &RgbdView, motion: &RigMotion) -> Result<Rewarped, RewarpError> {
+    check_views(std::slice::from_ref(view))?;
     let target = motion.moved_camera(view.cam);
     let (w, h) = (target.width_px as usize, target.height_px as usize);
     let n = w * h;
@@ -563,7 +616,7 @@ pub fn rewarp_camera_reference(view: &RgbdView, motion: &RigMotion) -> Rewarped 
     }
     let unfilled = depth.iter().filter(|d| **d <= 0.0).count();
     let splatted = observed.iter().filter(|o| **o).count();
-    Rewarped {
+    Ok(Rewarped {
         rgb,
         depth,
         ids,
@@ -574,5 +627,71 @@ pub fn rewarp_camera_reference(view: &RgbdView, motion: &RigMotion) -> Rewarped 
             unfilled,
             ..RewarpStats::default()
         },
+    })
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+    use ringaug_geometry::{DMat3, PinholeIntrinsics};
+
+    /// A forward-looking 40×30 camera 1.5 m above the vehicle origin.
+    fn camera() -> PinholeCamera {
+        // OpenCV camera (x right, y down, z forward) in the vehicle frame (x forward, y left, z up).
+        let r = DMat3::from_cols(
+            DVec3::new(0.0, -1.0, 0.0),
+            DVec3::new(0.0, 0.0, -1.0),
+            DVec3::new(1.0, 0.0, 0.0),
+        );
+        PinholeCamera {
+            intrinsics: PinholeIntrinsics { f_x_px: 30.0, f_y_px: 30.0, c_x_px: 20.0, c_y_px: 15.0 },
+            width_px: 40,
+            height_px: 30,
+            vehicle_from_camera: Rigid3::from_parts(r, DVec3::new(0.0, 0.0, 1.5)),
+        }
+    }
+
+    #[test]
+    fn the_nominal_rig_reproduces_its_input_and_bad_buffers_are_refused() {
+        let cam = camera();
+        let n = 40 * 30;
+        let rgb: Vec<u8> = (0..n * 3).map(|i| (i * 7 % 251) as u8).collect();
+        // A wall 10 m ahead, the top rows without depth (sky).
+        let depth: Vec<f32> = (0..n).map(|i| if i < 40 * 5 { 0.0 } else { 10.0 }).collect();
+        let ids = vec![0u16; n];
+        let view = RgbdView { cam: &cam, rgb: &rgb, depth: &depth, ids: &ids };
+        let out = rewarp_ring(&[view], &RigMotion::default(), &GroundPlane::flat(), &RewarpParams::default())
+            .unwrap();
+        assert_eq!(out[0].rgb, rgb);
+        assert!(out[0].observed.iter().all(|o| *o));
+        assert_eq!(&out[0].depth[40 * 5..], &depth[40 * 5..]);
+        let short = RgbdView { depth: &depth[1..], ..view };
+        let err =
+            rewarp_ring(&[short], &RigMotion::default(), &GroundPlane::flat(), &RewarpParams::default());
+        assert!(matches!(err, Err(RewarpError::BadView { view: 0, .. })), "{err:?}");
+        assert!(rewarp_camera_reference(&short, &RigMotion::default()).is_err());
+    }
+
+    #[test]
+    fn a_backward_move_leaves_an_unobserved_band_that_the_fill_closes() {
+        let cam = camera();
+        let n = 40 * 30;
+        let rgb = vec![128u8; n * 3];
+        // The ground plane z = 0 below the horizon, sky above.
+        let depth: Vec<f32> = (0..n)
+            .map(|i| {
+                let v = (i / 40) as f64 + 0.5 - 15.0;
+                if v > 0.5 { (1.5 * 30.0 / v) as f32 } else { 0.0 }
+            })
+            .collect();
+        let ids = vec![0u16; n];
+        let view = RgbdView { cam: &cam, rgb: &rgb, depth: &depth, ids: &ids };
+        let back = RigMotion { forward_m: -2.0, ..RigMotion::default() };
+        let out = rewarp_ring(&[view], &back, &GroundPlane::flat(), &RewarpParams::default()).unwrap();
+        let unobserved = out[0].observed.iter().filter(|o| !**o).count();
+        assert!(unobserved > 0, "moving back must expose ground no source saw");
+        assert_eq!(out[0].stats.unfilled, 0);
+        assert!(out[0].rgb.iter().all(|v| *v == 128), "a uniform scene stays uniform through the fills");
     }
 }

@@ -224,7 +224,7 @@ impl Recomposer {
         let Canvas { mut cameras, mut objects, area, .. } = canvas;
         let rig = RigMotion::draw(&key, &self.cfg.rig);
         if !rig.is_identity() {
-            perturb(&mut cameras, &mut objects, &rig, &ground, &self.rewarp);
+            perturb(&mut cameras, &mut objects, &rig, &ground, &self.rewarp)?;
         }
         finish_labels(&cameras, &mut objects, &area);
         Ok(Sample { key, segment, frame, empty, rig, cameras, objects, stats, freespace })
@@ -559,10 +559,10 @@ fn perturb(
     rig: &RigMotion,
     ground: &GroundPlane,
     params: &RewarpParams,
-) {
+) -> Result<(), RecomposeError> {
     let views: Vec<RgbdView> =
         cameras.iter().map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids }).collect();
-    let warped = rewarp_ring(&views, rig, ground, params);
+    let warped = rewarp_ring(&views, rig, ground, params)?;
     for (c, w) in cameras.iter_mut().zip(warped) {
         (c.rgb, c.depth, c.ids, c.observed, c.rewarp) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
     }
@@ -571,6 +571,7 @@ fn perturb(
         o.box3 = Box3 { center: Point3::from_coords(m.center.coords), ..o.box3 };
         o.box3.heading = m.heading;
     }
+    Ok(())
 }
 
 /// Per object and camera: the final pixels, their 2D box and visible fractions.

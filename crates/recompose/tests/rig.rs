@@ -268,7 +268,7 @@ fn motion(pitch: f64, roll: f64, forward: f64) -> RigMotion {
 /// far distance, as a completed depth map would have them).
 fn reference(view: &RgbdView, m: &RigMotion, far: f32) -> Rewarped {
     let depth: Vec<f32> = view.depth.iter().map(|d| if *d > 0.0 { *d } else { far }).collect();
-    rewarp_camera_reference(&RgbdView { depth: &depth, ..*view }, m)
+    rewarp_camera_reference(&RgbdView { depth: &depth, ..*view }, m).unwrap()
 }
 
 fn line(label: &str, f: &[CameraFigure], pick: impl Fn(&CameraFigure) -> f64) -> String {
@@ -369,8 +369,8 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
         .collect();
     for (label, m, rotation) in &motions {
         let moved = truth.moved(m);
-        let ours = rewarp_ring(&views, m, &truth.ground, &params);
-        let built = rewarp_ring(&stored, m, &scene.ground, &params);
+        let ours = rewarp_ring(&views, m, &truth.ground, &params).unwrap();
+        let built = rewarp_ring(&stored, m, &scene.ground, &params).unwrap();
         let paper: Vec<Rewarped> = views.par_iter().map(|v| reference(v, m, params.far_m)).collect();
         let covis: Vec<Vec<Option<Seen>>> = (0..truth.cams.len())
             .into_par_iter()
