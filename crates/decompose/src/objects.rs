@@ -162,32 +162,54 @@ pub fn grid_triangles_by(
     width: usize,
     same_surface: impl Fn([f32; 3]) -> bool,
 ) -> Vec<[u32; 3]> {
-    let mut out = Vec::with_capacity(2 * index.len());
+    grid_mesh(depth, width, |i| index[i] != u32::MAX, |i| index[i], same_surface)
+}
+
+/// [`grid_triangles_by`] over a full grid: every one of the `depth.len()` pixels is a vertex,
+/// numbered row-major (a camera image as a mesh).
+pub fn full_grid_triangles(
+    depth: &[f32],
+    width: usize,
+    same_surface: impl Fn([f32; 3]) -> bool,
+) -> Vec<[u32; 3]> {
+    grid_mesh(depth, width, |_| true, |i| i as u32, same_surface)
+}
+
+/// The grid mesh over `depth` (`width` columns): which pixels are vertices (`kept`), their ids.
+fn grid_mesh(
+    depth: &[f32],
+    width: usize,
+    kept: impl Fn(usize) -> bool,
+    id: impl Fn(usize) -> u32,
+    same_surface: impl Fn([f32; 3]) -> bool,
+) -> Vec<[u32; 3]> {
+    let mut out = Vec::with_capacity(2 * depth.len());
     if width < 2 {
         return out;
     }
-    let height = index.len() / width;
-    let ok = |t: [usize; 3]| {
-        t.iter().all(|&i| index[i] != u32::MAX) && same_surface([depth[t[0]], depth[t[1]], depth[t[2]]])
-    };
+    let height = depth.len() / width;
+    // Corners of a quad:  0 1
+    //                     2 3   (rows grow downwards); the main diagonal joins 0 and 3.
+    const MAIN: [[usize; 3]; 2] = [[0, 2, 3], [0, 3, 1]];
+    const ANTI: [[usize; 3]; 2] = [[0, 2, 1], [1, 2, 3]];
     for r in 0..height.saturating_sub(1) {
         for c in 0..width - 1 {
-            // a b
-            // d e   (rows grow downwards)
-            let (a, b, d, e) =
-                (r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1);
-            let main = [[a, d, e], [a, e, b]];
-            let anti = [[a, d, b], [b, d, e]];
+            let q = [r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1];
+            let (k, z) = (q.map(&kept), q.map(|i| depth[i]));
             // Each of the four candidate triangles tested once.
-            let (km, ka) = (main.map(ok), anti.map(ok));
+            let ok =
+                |t: [usize; 3]| k[t[0]] && k[t[1]] && k[t[2]] && same_surface([z[t[0]], z[t[1]], z[t[2]]]);
+            let (km, ka) = (MAIN.map(ok), ANTI.map(ok));
             let count = |k: [bool; 2]| usize::from(k[0]) + usize::from(k[1]);
             let (nm, na) = (count(km), count(ka));
-            let step = |i: usize, j: usize| (depth[i] - depth[j]).abs();
-            let (chosen, keep) =
-                if nm > na || (nm == na && step(a, e) <= step(b, d)) { (main, km) } else { (anti, ka) };
+            let (chosen, keep) = if nm > na || (nm == na && (z[0] - z[3]).abs() <= (z[1] - z[2]).abs()) {
+                (MAIN, km)
+            } else {
+                (ANTI, ka)
+            };
             for (t, k) in chosen.into_iter().zip(keep) {
                 if k {
-                    out.push([index[t[0]], index[t[1]], index[t[2]]]);
+                    out.push(t.map(|j| id(q[j])));
                 }
             }
         }

@@ -278,9 +278,22 @@ pub(crate) fn raster_triangles(
     tag_base: u32,
     max_px: f32,
 ) {
+    let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
+    raster_fixed(zb, verts, &fx, triangles, tag_base, max_px);
+}
+
+/// [`raster_triangles`] given the vertices in fixed point too (`fx[i] = fixed(&verts[i])`), for
+/// callers that draw one vertex set's triangles in several slices.
+pub(crate) fn raster_fixed(
+    zb: &mut ZBuffer,
+    verts: &[Vertex],
+    fx: &[Option<(i32, i32)>],
+    triangles: &[[u32; 3]],
+    tag_base: u32,
+    max_px: f32,
+) {
     let (w, h) = (zb.width as i32, zb.height as i32);
     let max_fx = (max_px * SUBPIXEL) as i32;
-    let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
     let one = 1i32 << SUBPIXEL_SHIFT;
     for (ti, t) in triangles.iter().enumerate() {
         let (Some(a), Some(b), Some(c)) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]) else {

@@ -22,11 +22,11 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, mix_colours, perspective_weights, project, raster_triangles, round_i,
+    NO_TRIANGLE, Vertex, ZBuffer, fixed, mix_colours, perspective_weights, project, raster_fixed, round_i,
 };
 use crate::rig::RigMotion;
 use rayon::prelude::*;
-use ringaug_decompose::objects::grid_triangles_by;
+use ringaug_decompose::objects::full_grid_triangles;
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use serde::Serialize;
@@ -161,8 +161,13 @@ fn check_views(views: &[RgbdView]) -> Result<(), RewarpError> {
 
 /// A source camera as a mesh in its own (OpenCV) camera frame: one vertex per pixel.
 struct SourceMesh {
+    /// Image width (px): vertex k is pixel (k mod width, k div width).
+    width: usize,
     points: Vec<[f32; 3]>,
+    /// Row-major by quad: the triangles of quad row r are `row_start[r]..row_start[r + 1]`,
+    /// ordered by their first vertex's column.
     triangles: Vec<[u32; 3]>,
+    row_start: Vec<usize>,
     /// A coarse grid of its points, for the reach test.
     probes: Vec<[f32; 3]>,
 }
@@ -187,10 +192,9 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
         }
     }
     let inv: Vec<f32> = points.iter().map(|q| 1.0 / q[2]).collect();
-    let index: Vec<u32> = (0..(w * h) as u32).collect();
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
     // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo.
-    let triangles = grid_triangles_by(&index, &inv, w, |z| {
+    let triangles = full_grid_triangles(&inv, w, |z| {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
         hi - lo <= step || hi - lo <= ratio * lo
     });
@@ -199,7 +203,8 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
         .flat_map(|r| (0..w).step_by(PROBE_STEP).chain([w - 1]).map(move |c| r * w + c))
         .map(|k| points[k])
         .collect();
-    SourceMesh { points, triangles, probes }
+    let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
+    SourceMesh { width: w, points, triangles, row_start, probes }
 }
 
 /// Whether any probe of `mesh` lands in `target` (grown by a probe step).
@@ -252,7 +257,7 @@ fn render_target(
 ) -> Rewarped {
     let (w, h) = (target.width_px as usize, target.height_px as usize);
     let n = w * h;
-    let mut verts: Vec<Option<Vec<Vertex>>> = vec![None; views.len()];
+    let mut verts: Vec<Option<Reaching>> = vec![None; views.len()];
     // 1. The meshes of every source that reaches the target: the target's own camera, then the
     //    others, which take a pixel from it only when nearer by more than `OWN_CAMERA_MARGIN`
     //    (where both see a surface, the own camera sees it head-on and the neighbour obliquely).
@@ -269,8 +274,25 @@ fn render_target(
             q.v -= 0.5;
         }
         let into = if s == own { &mut own_zb } else { &mut zb };
-        raster_triangles(into, &v, &mesh.triangles, (s as u32) << SOURCE_SHIFT, p.max_triangle_px);
-        verts[s] = Some(v);
+        // Only the quads that can touch the target: a triangle no larger than max_triangle_px
+        // that reaches the image has every vertex within that distance of it.
+        let cols = reaching_columns(&v, mesh.width, w, h, p.max_triangle_px);
+        let fx: Vec<Option<(i32, i32)>> = v.iter().map(fixed).collect();
+        for r in 0..cols.len().saturating_sub(1) {
+            let (c0, c1) = (cols[r].0.min(cols[r + 1].0), cols[r].1.max(cols[r + 1].1));
+            if c0 >= c1 {
+                continue;
+            }
+            // Quads c0 − 1 ..= c1 − 1 hold every vertex in [c0, c1); their triangles' first
+            // vertices lie in columns c0 − 1 ..= c1.
+            let row = &mesh.triangles[mesh.row_start[r]..mesh.row_start[r + 1]];
+            let col = |t: &[u32; 3]| t[0] as usize % mesh.width;
+            let lo = row.partition_point(|t| col(t) + 1 < c0);
+            let hi = row.partition_point(|t| col(t) <= c1);
+            let tag = ((s as u32) << SOURCE_SHIFT) + (mesh.row_start[r] + lo) as u32;
+            raster_fixed(into, &v, &fx, &row[lo..hi], tag, p.max_triangle_px);
+        }
+        verts[s] = Some((v, cols));
     }
     for i in 0..n {
         if own_zb.winner[i].0 != NO_TRIANGLE
@@ -286,9 +308,12 @@ fn render_target(
     let mut point = vec![(0f32, NO_TRIANGLE); n];
     let own_tag = (own as u32) << SOURCE_SHIFT;
     for s in std::iter::once(own).chain((0..views.len()).filter(|s| *s != own)) {
-        let Some(v) = &verts[s] else { continue };
+        let Some((v, cols)) = &verts[s] else { continue };
         let base = (s as u32) << SOURCE_SHIFT;
-        for (k, q) in v.iter().enumerate() {
+        let sw = meshes[s].width;
+        let reaching = cols.iter().enumerate().flat_map(|(r, &(c0, c1))| r * sw + c0..r * sw + c1);
+        for k in reaching {
+            let q = &v[k];
             // Off-image points are rejected before rounding (|u|, |v| may be huge).
             if q.iz <= 0.0 || !(q.u > -0.5 && q.v > -0.5 && q.u < w as f32 - 0.5 && q.v < h as f32 - 0.5) {
                 continue;
@@ -313,7 +338,7 @@ fn render_target(
         let (tag, wts) = zb.winner[i];
         if tag != NO_TRIANGLE {
             let (s, ti) = ((tag >> SOURCE_SHIFT) as usize, (tag & TRIANGLE_MASK) as usize);
-            let (Some(v), t) = (&verts[s], meshes[s].triangles[ti]) else { return Explained::Hole };
+            let (Some((v, _)), t) = (&verts[s], meshes[s].triangles[ti]) else { return Explained::Hole };
             let vz = [v[t[0] as usize].iz, v[t[1] as usize].iz, v[t[2] as usize].iz];
             return Explained::Mesh {
                 source: s,
@@ -382,6 +407,23 @@ fn render_target(
 /// Another camera's surface replaces the target's own camera's only when nearer by more than
 /// this share of the depth.
 const OWN_CAMERA_MARGIN: f32 = 0.02;
+
+/// A source that reaches a target: its vertices projected there and, per source row, the columns
+/// that can reach it ([`reaching_columns`]).
+type Reaching = (Vec<Vertex>, Vec<(usize, usize)>);
+
+/// Per source row (of a `width`-wide source), the columns [c0, c1) between the first and the last
+/// vertex that lands within `grow` px of the `w`×`h` target; (0, 0) where none does.
+fn reaching_columns(v: &[Vertex], width: usize, w: usize, h: usize, grow: f32) -> Vec<(usize, usize)> {
+    let (x1, y1) = (w as f32 + grow, h as f32 + grow);
+    let near = |q: &Vertex| q.iz > 0.0 && q.u > -grow && q.v > -grow && q.u < x1 && q.v < y1;
+    v.chunks(width)
+        .map(|row| match row.iter().position(near) {
+            Some(c0) => (c0, width - row.iter().rev().position(near).unwrap_or(0)),
+            None => (0, 0),
+        })
+        .collect()
+}
 
 /// Mesh-winner and point tags: source camera in the top bits, triangle or vertex index below.
 const SOURCE_SHIFT: u32 = 24;
