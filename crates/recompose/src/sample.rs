@@ -594,7 +594,11 @@ fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &
     for (k, o) in objects.iter_mut().enumerate() {
         let total: usize = area[k].iter().sum();
         let seen: usize = boxes[k].iter().map(|b| b.4).sum();
-        o.visible = if total > 0 { seen as f64 / total as f64 } else { 0.0 };
+        // After rig motion the denominators are the nominal ones: an object can grow past them (a
+        // forward shift) or enter a camera that did not see it (a roll), so the fractions are
+        // capped at 1 and a camera without a nominal area takes the overall fraction.
+        let visible = if total > 0 { (seen as f64 / total as f64).min(1.0) } else { 0.0 };
+        o.visible = visible;
         o.per_camera = CameraName::ALL
             .iter()
             .filter_map(|name| {
@@ -606,7 +610,7 @@ fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &
                         CameraView {
                             bbox2d: [x0, y0, x1, y1],
                             pixels: px,
-                            visible: if a > 0 { px as f64 / a as f64 } else { 0.0 },
+                            visible: if a > 0 { (px as f64 / a as f64).min(1.0) } else { visible },
                         },
                     )
                 })

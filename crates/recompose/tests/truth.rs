@@ -353,6 +353,15 @@ fn samples_are_a_function_of_the_key() {
     let (one, two) = (on(1), on(2));
     assert!(one.iter().any(|s| !s.rig.is_identity()), "no key moved the rig: the re-render is untested here");
     assert!(one == two, "samples differ between 1 and 2 threads");
+    // Visible fractions stay fractions after rig motion, and a camera that shows an object says so.
+    for s in &one {
+        for o in &s.objects {
+            assert!((0.0..=1.0).contains(&o.visible), "visible {}", o.visible);
+            for (name, v) in &o.per_camera {
+                assert!(v.pixels > 0 && v.visible > 0.0 && v.visible <= 1.0, "{name:?}: {v:?}");
+            }
+        }
+    }
     // A fresh database handle gives the same bytes.
     let again = recomposer(RecomposeConfig::default()).sample(keys[0]).unwrap();
     assert!(again == one[0]);
