@@ -150,23 +150,12 @@ fn continuous(z: [f32; 3], max_step: f32) -> bool {
 /// The triangles of one camera's kept pixels: `index` holds, over the object's rectangle
 /// (`width` columns), the point index of each kept pixel or `u32::MAX`, and `depth` its depth.
 pub fn grid_triangles(index: &[u32], depth: &[f32], width: usize, params: &ModelParams) -> Vec<[u32; 3]> {
-    grid_triangles_by(index, depth, width, |z| continuous(z, params.max_depth_step))
+    grid_mesh(depth, width, |i| index[i] != u32::MAX, |i| index[i], |z| continuous(z, params.max_depth_step))
 }
 
-/// [`grid_triangles`] with the surface test given: a triangle of three kept pixels is kept when
-/// `same_surface` holds for their three `depth` values. Per quad, the diagonal that keeps more
-/// triangles is chosen, ties to the one with the smaller `depth` step.
-pub fn grid_triangles_by(
-    index: &[u32],
-    depth: &[f32],
-    width: usize,
-    same_surface: impl Fn([f32; 3]) -> bool,
-) -> Vec<[u32; 3]> {
-    grid_mesh(depth, width, |i| index[i] != u32::MAX, |i| index[i], same_surface)
-}
-
-/// [`grid_triangles_by`] over a full grid: every one of the `depth.len()` pixels is a vertex,
-/// numbered row-major (a camera image as a mesh).
+/// The grid mesh of a full grid (a camera image as a mesh): every one of the `depth.len()` pixels
+/// is a vertex, numbered row-major, and a triangle is kept when `same_surface` holds for its
+/// three `depth` values (the quad rule of [`grid_triangles`]).
 pub fn full_grid_triangles(
     depth: &[f32],
     width: usize,
@@ -176,6 +165,8 @@ pub fn full_grid_triangles(
 }
 
 /// The grid mesh over `depth` (`width` columns): which pixels are vertices (`kept`), their ids.
+/// Per quad, the diagonal that keeps more triangles is chosen, ties to the one with the smaller
+/// `depth` step.
 fn grid_mesh(
     depth: &[f32],
     width: usize,
