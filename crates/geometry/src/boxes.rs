@@ -34,6 +34,31 @@ pub const BOX_EDGES: [(usize, usize); 12] =
     [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)];
 
 impl<F: Frame> Box3<F> {
+    /// The box moved into frame `G`: centre transformed, heading from the rotated heading axis
+    /// (the box stays upright in `G`; a tilt of `g_from_f` is dropped).
+    pub fn transformed<G: Frame>(&self, g_from_f: &Rigid3<G, F>) -> Box3<G> {
+        let axis = g_from_f.rotation() * glam::DVec3::new(self.heading.cos(), self.heading.sin(), 0.0);
+        Box3 {
+            center: *g_from_f * self.center,
+            length: self.length,
+            width: self.width,
+            height: self.height,
+            heading: axis.y.atan2(axis.x),
+        }
+    }
+
+    /// Reinterpret the frame tag (same numbers): an explicit escape hatch for frames that
+    /// coincide by construction, as [`Rigid3::cast_frames`].
+    pub fn cast_frame<G: Frame>(&self) -> Box3<G> {
+        Box3 {
+            center: Point3::from_coords(self.center.coords),
+            length: self.length,
+            width: self.width,
+            height: self.height,
+            heading: self.heading,
+        }
+    }
+
     /// The box pose: maps box-frame coordinates to `F`.
     pub fn frame_from_box(&self) -> Rigid3<F, BoxFrame> {
         Rigid3::from_yaw_translation(self.heading, self.center.coords)

@@ -146,15 +146,7 @@ impl RigMotion {
     /// the rotated heading axis (the tilt the rig adds is the motion's pitch and roll, recorded in
     /// the sample, not in the box).
     pub fn move_box(&self, b: &Box3) -> Box3<MovedVehicle> {
-        let moved_from_vehicle = self.vehicle_from_moved().inverse();
-        let axis = moved_from_vehicle.rotation() * DVec3::new(b.heading.cos(), b.heading.sin(), 0.0);
-        Box3 {
-            center: moved_from_vehicle * b.center,
-            length: b.length,
-            width: b.width,
-            height: b.height,
-            heading: axis.y.atan2(axis.x),
-        }
+        b.transformed(&self.vehicle_from_moved().inverse())
     }
 }
 

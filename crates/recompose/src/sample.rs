@@ -16,7 +16,7 @@ use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
 use ringaug_decode::{CameraName, ObjectClass};
 use ringaug_freespace::GroundPlane;
-use ringaug_geometry::{Box3, MmdetBox, PinholeCamera, Point3};
+use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -566,10 +566,9 @@ fn perturb(
     for (c, w) in cameras.iter_mut().zip(warped) {
         (c.rgb, c.depth, c.ids, c.observed, c.rewarp) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
     }
+    // The detector takes the moved rig's frame for its vehicle frame.
     for o in objects {
-        let m = rig.move_box(&o.box3);
-        o.box3 = Box3 { center: Point3::from_coords(m.center.coords), ..o.box3 };
-        o.box3.heading = m.heading;
+        o.box3 = rig.move_box(&o.box3).cast_frame();
     }
     Ok(())
 }

@@ -135,14 +135,7 @@ fn mesh_renderer_matches_the_true_render_of_moved_objects() {
     let mut objects = Vec::new();
     for o in world.objects_at(t) {
         let wb = &o.box3;
-        let axis = vehicle_from_world.rotation() * DVec3::new(wb.heading.cos(), wb.heading.sin(), 0.0);
-        let b = Box3 {
-            center: vehicle_from_world * wb.center,
-            heading: axis.y.atan2(axis.x),
-            length: wb.length,
-            width: wb.width,
-            height: wb.height,
-        };
+        let b = wb.transformed(&vehicle_from_world);
         let r = b.center.coords.truncate().length();
         if !(8.0..30.0).contains(&r) || b.center.x() < 2.0 {
             continue;

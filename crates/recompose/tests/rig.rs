@@ -10,7 +10,7 @@ use common::*;
 use rayon::prelude::*;
 use ringaug_decompose::masks::{in_hull, projected_hull};
 use ringaug_freespace::GroundPlane;
-use ringaug_geometry::{Box3, DVec3, PinholeCamera, Pixel, Point3, Rigid3, Vehicle, World as WorldFrame};
+use ringaug_geometry::{Box3, PinholeCamera, Pixel, Rigid3, Vehicle, World as WorldFrame};
 use ringaug_recompose::rewarp::rewarp_camera_reference;
 use ringaug_recompose::{Database, RewarpParams, Rewarped, RgbdView, RigMotion, rewarp_ring};
 use ringaug_synth::RenderOutput;
@@ -293,14 +293,7 @@ fn label_enclosure(
             if px.is_empty() {
                 continue;
             }
-            let mb = m.move_box(b);
-            let labelled = Box3 {
-                center: Point3::from_coords(mb.center.coords),
-                length: mb.length,
-                width: mb.width,
-                height: mb.height,
-                heading: mb.heading,
-            };
+            let labelled: Box3 = m.move_box(b).cast_frame();
             let Some(hull) = projected_hull(cam, &labelled) else {
                 skipped += 1;
                 continue;
@@ -348,25 +341,8 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
     let (mut label_inside, mut label_total, mut label_worst, mut label_skipped) =
         (0usize, 0usize, 1.0f64, 0usize);
     let vehicle_from_world = truth.world_from_vehicle.inverse();
-    let boxes: Vec<(u16, Box3)> = truth
-        .objects
-        .iter()
-        .map(|o| {
-            let axis =
-                vehicle_from_world.rotation() * DVec3::new(o.box3.heading.cos(), o.box3.heading.sin(), 0.0);
-            let center = vehicle_from_world * o.box3.center;
-            (
-                o.instance,
-                Box3 {
-                    center,
-                    length: o.box3.length,
-                    width: o.box3.width,
-                    height: o.box3.height,
-                    heading: axis.y.atan2(axis.x),
-                },
-            )
-        })
-        .collect();
+    let boxes: Vec<(u16, Box3)> =
+        truth.objects.iter().map(|o| (o.instance, o.box3.transformed(&vehicle_from_world))).collect();
     for (label, m, rotation) in &motions {
         let moved = truth.moved(m);
         let ours = rewarp_ring(&views, m, &truth.ground, &params).unwrap();

@@ -233,19 +233,7 @@ fn placement_holds_over_a_thousand_samples() {
             let occ = bev_occupancy(&world, &objects, &world_from_vehicle);
             let grid = FreespaceMap::from_states(BEV_CELLS, BEV_CELL_M, occ).unwrap();
             let vfw = world_from_vehicle.inverse();
-            let movers = objects
-                .iter()
-                .map(|o| {
-                    let axis = vfw.rotation() * DVec3::new(o.box3.heading.cos(), o.box3.heading.sin(), 0.0);
-                    Box3 {
-                        center: vfw * o.box3.center,
-                        heading: axis.y.atan2(axis.x),
-                        length: o.box3.length,
-                        width: o.box3.width,
-                        height: o.box3.height,
-                    }
-                })
-                .collect();
+            let movers = objects.iter().map(|o| o.box3.transformed(&vfw)).collect();
             (grid, world_from_vehicle, movers)
         })
         .collect();

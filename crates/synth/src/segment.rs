@@ -120,14 +120,7 @@ pub fn segment_name(cfg: &SynthConfig) -> String {
 }
 
 fn box_in_vehicle(vehicle_from_world: &Rigid3<Vehicle, WorldFrame>, b: &Box3<WorldFrame>) -> Box3<Vehicle> {
-    let axis = *vehicle_from_world * Vector3::<WorldFrame>::new(b.heading.cos(), b.heading.sin(), 0.0);
-    Box3 {
-        center: *vehicle_from_world * b.center,
-        length: b.length,
-        width: b.width,
-        height: b.height,
-        heading: axis.coords.y.atan2(axis.coords.x),
-    }
+    b.transformed(vehicle_from_world)
 }
 
 /// Simulate frame `index`: render the cameras, cast the LiDARs, build the labels.

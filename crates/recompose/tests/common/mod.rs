@@ -19,15 +19,7 @@ pub fn working_cameras() -> Vec<(CameraName, PinholeCamera)> {
 /// `b` (vehicle frame of a pose) in the world frame of that pose: centre moved, heading from the
 /// rotated axis (the boxes stay upright).
 pub fn box_to_world(world_from_vehicle: &Rigid3<WorldFrame, Vehicle>, b: &Box3) -> Box3<WorldFrame> {
-    let axis =
-        world_from_vehicle.rotation() * ringaug_geometry::DVec3::new(b.heading.cos(), b.heading.sin(), 0.0);
-    Box3 {
-        center: *world_from_vehicle * b.center,
-        length: b.length,
-        width: b.width,
-        height: b.height,
-        heading: axis.y.atan2(axis.x),
-    }
+    b.transformed(world_from_vehicle)
 }
 
 /// Render `objects` over `statics` through `cam` from `pose`.
