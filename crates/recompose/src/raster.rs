@@ -271,20 +271,9 @@ impl ZBuffer {
 /// buffer's pixel-centre coordinates (pixel (c, r) has its centre at (c, r)). Coverage is
 /// decided exactly on 1/16-px fixed-point positions (a pixel centre on an edge belongs to both
 /// triangles; the z-test picks one). Triangles whose bounding box exceeds `max_px` are skipped.
+/// `fx[i] = fixed(&verts[i])`, computed once by the caller (which may draw one vertex set's
+/// triangles in several slices).
 pub(crate) fn raster_triangles(
-    zb: &mut ZBuffer,
-    verts: &[Vertex],
-    triangles: &[[u32; 3]],
-    tag_base: u32,
-    max_px: f32,
-) {
-    let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
-    raster_fixed(zb, verts, &fx, triangles, tag_base, max_px);
-}
-
-/// [`raster_triangles`] given the vertices in fixed point too (`fx[i] = fixed(&verts[i])`), for
-/// callers that draw one vertex set's triangles in several slices.
-pub(crate) fn raster_fixed(
     zb: &mut ZBuffer,
     verts: &[Vertex],
     fx: &[Option<(i32, i32)>],
@@ -367,7 +356,8 @@ pub(crate) fn mix_colours(weights: [f32; 3], cols: [[u8; 3]; 3]) -> [u8; 3] {
 /// perspective-correct colour of each pixel's winner, computed once.
 fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max_px: f32) {
     let mut zb = ZBuffer::new(img.width, img.height);
-    raster_triangles(&mut zb, verts, &model.triangles, 0, max_px);
+    let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
+    raster_triangles(&mut zb, verts, &fx, &model.triangles, 0, max_px);
     for (k, &(ti, w)) in zb.winner.iter().enumerate() {
         if ti == NO_TRIANGLE {
             continue;

@@ -22,7 +22,7 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, fixed, mix_colours, perspective_weights, project, raster_fixed, round_i,
+    NO_TRIANGLE, Vertex, ZBuffer, fixed, mix_colours, perspective_weights, project, raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
 use rayon::prelude::*;
@@ -290,7 +290,7 @@ fn render_target(
             let lo = row.partition_point(|t| col(t) + 1 < c0);
             let hi = row.partition_point(|t| col(t) <= c1);
             let tag = ((s as u32) << SOURCE_SHIFT) + (mesh.row_start[r] + lo) as u32;
-            raster_fixed(into, &v, &fx, &row[lo..hi], tag, p.max_triangle_px);
+            raster_triangles(into, &v, &fx, &row[lo..hi], tag, p.max_triangle_px);
         }
         verts[s] = Some((v, cols));
     }
