@@ -206,7 +206,7 @@ fn sq_err(over: &[usize], a: &[u8], b: &[u8]) -> (f64, usize) {
 
 fn pooled_psnr(parts: impl Iterator<Item = (f64, usize)>) -> f64 {
     let (se, n) = parts.fold((0.0, 0), |(s, n), (a, b)| (s + a, n + b));
-    if n == 0 { f64::NAN } else { 10.0 * (255.0f64.powi(2) / (se / n as f64)).log10() }
+    if n == 0 { f64::NAN } else { psnr_of(se, n) }
 }
 
 /// Which borders of camera `k` (Waymo order) face a neighbour: (left, right). The side cameras

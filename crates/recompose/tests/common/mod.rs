@@ -68,6 +68,12 @@ pub fn psnr(
         se += (0..3).map(|k| (f64::from(p[k]) - f64::from(q[k])).powi(2)).sum::<f64>();
         n += 3;
     }
+    psnr_of(se, n)
+}
+
+/// PSNR (dB, 8-bit) of a squared error summed over `n` channel values; 99 when there is no error
+/// or nothing to compare.
+pub fn psnr_of(se: f64, n: usize) -> f64 {
     if n == 0 || se == 0.0 { 99.0 } else { 10.0 * (255.0f64.powi(2) / (se / n as f64)).log10() }
 }
 
