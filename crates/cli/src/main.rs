@@ -4,6 +4,7 @@
 mod cmd_build;
 mod cmd_demo;
 mod cmd_eval;
+mod cmd_export;
 mod cmd_freespace;
 mod cmd_inspect;
 mod cmd_sample;
@@ -43,6 +44,12 @@ enum Command {
     Sample(cmd_sample::SampleArgs),
     /// Draw freespace maps (valid, invalid, not visible, boxes) of segments' frames.
     Freespace(cmd_freespace::FreespaceArgs),
+    /// Pre-cache E epochs of recomposed samples for mmdet3d's PETR (JPEGs and info files).
+    Epochs(cmd_export::EpochsArgs),
+    /// Export the un-augmented frames (validation set), their NDS* ground truth and camera rig.
+    Export(cmd_export::ExportArgs),
+    /// Convert mmdet3d predictions (DumpResults pickle or JSON) to the nuScenes results format.
+    ExportPreds(cmd_export::ExportPredsArgs),
     /// NDS* of predictions against ground truth (nuScenes detection results format).
     Eval(cmd_eval::EvalArgs),
 }
@@ -83,6 +90,18 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
         Command::Freespace(args) => {
             let errors = cmd_freespace::run(args, &settings.freespace, &settings.ground)?;
             Ok(if errors == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
+        }
+        Command::Epochs(args) => {
+            cmd_export::run_epochs(args, &settings)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Export(args) => {
+            cmd_export::run_export(args, &settings)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::ExportPreds(args) => {
+            cmd_export::run_export_preds(args)?;
+            Ok(ExitCode::SUCCESS)
         }
         Command::Eval(args) => {
             cmd_eval::run(args)?;

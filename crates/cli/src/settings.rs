@@ -34,6 +34,16 @@ pub struct InspectSettings {
     pub bev_px_per_m: f64,
 }
 
+/// `[export]`: how `ringaug epochs` and `ringaug export` write views.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExportSettings {
+    /// Output size of every view, `HxW`, multiples of 32.
+    pub size: String,
+    /// JPEG quality.
+    pub jpeg_quality: u8,
+}
+
 /// All settings.
 #[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -50,6 +60,8 @@ pub struct Settings {
     pub build: ringaug_decompose::BuildConfig,
     /// Recomposition (`ringaug sample`).
     pub recompose: ringaug_recompose::RecomposeConfig,
+    /// Epochs and exports.
+    pub export: ExportSettings,
 }
 
 fn merge(base: &mut toml::Table, over: toml::Table) {
@@ -106,6 +118,10 @@ impl Settings {
         self.freespace.validate()?;
         self.build.validate().map_err(anyhow::Error::msg)?;
         self.recompose.validate()?;
+        self.export.size.parse::<ringaug_export::Size>().context("export.size")?;
+        if !(1..=100).contains(&self.export.jpeg_quality) {
+            bail!("export.jpeg_quality must be in 1..=100, got {}", self.export.jpeg_quality);
+        }
         Ok(())
     }
 }

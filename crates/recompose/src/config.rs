@@ -1,9 +1,9 @@
 //! `[recompose]` settings: the paper's Waymo-Ring defaults, validated on load.
 
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 /// How a database object is matched to a sampled position.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum ViewRule {
     /// Rotate the object about the vehicle z axis from its source bearing to the target bearing
@@ -16,7 +16,7 @@ pub enum ViewRule {
 }
 
 /// How the object is drawn among the candidates that satisfy the view rule.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum ClassBalance {
     /// Uniform over the candidate objects (classes as frequent as in the database).
@@ -26,7 +26,7 @@ pub enum ClassBalance {
 }
 
 /// Which part of a placed box's BEV footprint must lie on valid freespace cells.
-#[derive(Clone, Copy, Debug, Deserialize, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
 #[serde(rename_all = "snake_case")]
 pub enum FootprintCheck {
     /// The cell of the box centre.
@@ -37,8 +37,18 @@ pub enum FootprintCheck {
     All,
 }
 
+/// Which segments' raw scenes a sample may use (sparse supervision, the paper's two stages).
+#[derive(Clone, Copy, Debug, Deserialize, Serialize, PartialEq, Eq)]
+#[serde(rename_all = "snake_case")]
+pub enum RawScenes {
+    /// Every segment's (the full-label setting).
+    All,
+    /// Only the fully annotated segments'; the others give their empty scene (fine-tuning).
+    FullyAnnotated,
+}
+
 /// Settings of recomposition (`ringaug sample`, `ringaug epochs`, the Python `Augmenter`).
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RecomposeConfig {
     /// Share of samples drawn from the empty scene (r_empty).
@@ -62,6 +72,8 @@ pub struct RecomposeConfig {
     pub class_balance: ClassBalance,
     /// Sparse supervision: insert only objects flagged `sparse_keep`.
     pub sparse_only: bool,
+    /// Which segments may give raw scenes (the others give their empty scene).
+    pub raw_scenes: RawScenes,
     /// Footprint test against the freespace map.
     pub footprint: FootprintCheck,
     /// Placed box centres at least this far from the vehicle origin (m, BEV).
@@ -97,6 +109,7 @@ impl Default for RecomposeConfig {
             view_rule: ViewRule::Consistent,
             class_balance: ClassBalance::Objects,
             sparse_only: false,
+            raw_scenes: RawScenes::All,
             footprint: FootprintCheck::All,
             min_range_m: 4.0,
             max_range_m: 50.0,

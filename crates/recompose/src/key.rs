@@ -37,6 +37,8 @@ pub enum Stream {
     Object = 5,
     /// Rig perturbation.
     Rig = 6,
+    /// The order of an epoch's samples in an exported info file (`ringaug epochs`).
+    Order = 7,
 }
 
 fn mix64(mut z: u64) -> u64 {

@@ -48,7 +48,7 @@ pub mod rig;
 pub mod sample;
 pub mod store;
 
-pub use config::{ClassBalance, FootprintCheck, RecomposeConfig, ViewRule};
+pub use config::{ClassBalance, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};
 pub use error::RecomposeError;
 pub use key::{SampleKey, Stream};
 pub use rewarp::{RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring};

@@ -14,7 +14,7 @@ use ringaug_geometry::{Box3, DMat3, DVec3, MovedVehicle, PinholeCamera, Rigid3, 
 use serde::{Deserialize, Serialize};
 
 /// `[recompose.rig]` settings: the paper's ranges, each motion on with probability `p_on`.
-#[derive(Clone, Debug, Deserialize, PartialEq)]
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct RigConfig {
     /// Rig perturbation at all (`ringaug sample --no-rig` turns it off).

@@ -4,7 +4,7 @@
 //! counts and τ_o, plan the placements (freespace, view rule, ground, footprint, collision),
 //! then render near → far into every camera with the occlusion filter, and write the labels.
 
-use crate::config::RecomposeConfig;
+use crate::config::{RawScenes, RecomposeConfig};
 use crate::error::RecomposeError;
 use crate::key::{SampleKey, Stream};
 use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box, sampling_cells};
@@ -197,6 +197,16 @@ impl Recomposer {
         slots[(key.index % block as u64) as usize]
     }
 
+    /// Whether frame `index` may give its raw scene (`raw_scenes`).
+    fn raw_allowed(&self, index: usize) -> bool {
+        match self.cfg.raw_scenes {
+            RawScenes::All => true,
+            RawScenes::FullyAnnotated => {
+                self.db.frames().get(index).is_some_and(|&(s, _)| self.db.segments()[s].fully_annotated)
+            }
+        }
+    }
+
     /// The sample of `key`.
     pub fn sample(&self, key: SampleKey) -> Result<Sample, RecomposeError> {
         let frames = self.db.frames().len();
@@ -204,7 +214,7 @@ impl Recomposer {
             .ok()
             .filter(|i| *i < frames)
             .ok_or(RecomposeError::IndexOutOfRange { index: key.index, frames })?;
-        let empty = self.is_empty_scene(&key);
+        let empty = self.is_empty_scene(&key) || !self.raw_allowed(index);
         let scene = self.db.load_scene(index, empty)?;
         let mut stats = Stats {
             occlusion_threshold: *self

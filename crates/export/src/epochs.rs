@@ -1,0 +1,580 @@
+//! `ringaug epochs`: E epochs of recomposed samples written for mmdet3d's PETR, resumable and
+//! shardable (docs/formats.md, "Epochs").
+//!
+//! [`run_epochs`] reads as its stages: the run's identity (database, settings, seed, size)
+//! checked against the folder's manifest; stale temporaries of killed runs removed; the samples
+//! of this shard that have no part file yet recomposed and written (five views, then the
+//! sample's info entry as `parts/epoch_EEE/IIIIII.json`, last, so a part marks a finished
+//! sample); then, once every part of every shard exists, the info files assembled.
+//!
+//! Every file is written to a temporary sibling and renamed, and a finished sample is never
+//! written again, so a run killed at any moment and started again gives the same tree as an
+//! uninterrupted one; the tree does not depend on `jobs` either (each sample is a function of
+//! its key; the order in an info file is drawn from (seed, epoch)).
+
+use crate::error::{ExportError, io};
+use crate::infos::{Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta};
+use crate::views::{LaidOut, ViewOptions, ViewSource, lay_out, pixels_per_id, write_view};
+use rand::seq::SliceRandom;
+use rayon::prelude::*;
+use ringaug_decode::encode::write_atomic;
+use ringaug_geometry::{Box3, PinholeCamera};
+use ringaug_recompose::{RawScenes, RecomposeConfig, Recomposer, SampleKey, SampleObject, Stream};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// The format tag of an epochs folder.
+pub const FORMAT: &str = "ringaug-epochs-1";
+
+/// The paper's supervision stages.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Stage {
+    /// Full labels: the settings as they are.
+    Full,
+    /// Sparse pre-training: empty scenes only, `sparse_keep` objects only.
+    Pretrain,
+    /// Fine-tuning: raw scenes of the fully annotated segments, empty scenes of all, all objects.
+    Finetune,
+}
+
+impl Stage {
+    /// The recomposition settings of this stage; the sparse stages need a database built with
+    /// `--sparse`.
+    pub fn apply(self, cfg: &mut RecomposeConfig, db_sparse: bool) -> Result<(), ExportError> {
+        if self != Self::Full && !db_sparse {
+            return Err(ExportError::Invalid(format!(
+                "--stage {} needs a database built with `ringaug build --sparse` (this one keeps every label)",
+                self.as_str()
+            )));
+        }
+        match self {
+            Self::Full => {}
+            Self::Pretrain => {
+                cfg.r_empty = 1.0;
+                cfg.sparse_only = true;
+            }
+            Self::Finetune => {
+                cfg.raw_scenes = RawScenes::FullyAnnotated;
+                cfg.sparse_only = false;
+            }
+        }
+        Ok(())
+    }
+
+    /// Its name on the command line.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Full => "full",
+            Self::Pretrain => "pretrain",
+            Self::Finetune => "finetune",
+        }
+    }
+}
+
+/// Shard `index` of `count`: the samples whose position epoch · N + index ≡ `index` mod `count`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Shard {
+    /// 0-based.
+    pub index: usize,
+    /// Shards in all.
+    pub count: usize,
+}
+
+impl std::str::FromStr for Shard {
+    type Err = ExportError;
+    /// `I/N`, 0 ≤ I < N.
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let bad = || ExportError::Invalid(format!("--shard {s}: expected I/N with 0 <= I < N, e.g. 0/4"));
+        let (i, n) = s.split_once('/').ok_or_else(bad)?;
+        let (index, count): (usize, usize) = (i.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
+        if count == 0 || index >= count {
+            return Err(bad());
+        }
+        Ok(Self { index, count })
+    }
+}
+
+/// What to write.
+#[derive(Clone, Debug)]
+pub struct EpochsJob {
+    /// Output folder.
+    pub out: PathBuf,
+    /// Epochs.
+    pub epochs: u64,
+    /// Seed.
+    pub seed: u64,
+    /// This process's shard.
+    pub shard: Shard,
+    /// Worker threads (≥ 1).
+    pub jobs: usize,
+    /// Supervision stage (already applied to the recomposer's settings).
+    pub stage: Stage,
+    /// Views.
+    pub views: ViewOptions,
+}
+
+/// What makes two runs the same run: a folder holds one.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct RunIdentity {
+    /// [`FORMAT`].
+    pub format: String,
+    /// Hash of the database's indexes (db.json, scenes/*.json, objects/*.json).
+    pub database: String,
+    /// Samples per epoch (the scene database's frames).
+    pub samples_per_epoch: usize,
+    /// Seed.
+    pub seed: u64,
+    /// Epochs.
+    pub epochs: u64,
+    /// Stage.
+    pub stage: Stage,
+    /// Views.
+    pub views: ViewOptions,
+    /// The resolved `[recompose]` settings.
+    pub config: serde_json::Value,
+}
+
+/// `manifest.json` of an epochs folder.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct EpochsManifest {
+    /// The run.
+    pub identity: RunIdentity,
+    /// The database folder as given to the first run.
+    pub database_path: String,
+    /// Per shard (`I/N`): samples it owns and how many were finished when it last stopped.
+    pub shards: BTreeMap<String, ShardStatus>,
+    /// Once assembled: the info files and what they hold.
+    pub infos: Option<InfosSummary>,
+}
+
+/// One shard's progress.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct ShardStatus {
+    /// Samples it owns.
+    pub samples: usize,
+    /// Finished (part file written) when it stopped.
+    pub finished: usize,
+}
+
+/// What the assembled info files hold.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq, Eq)]
+pub struct InfosSummary {
+    /// Samples per epoch file (after dropping those without labels).
+    pub samples_per_epoch: Vec<usize>,
+    /// Samples without any label, left out of the info files (mmdet3d would replace them by
+    /// random others).
+    pub dropped_without_labels: usize,
+    /// Labels in all epochs.
+    pub instances: usize,
+}
+
+/// Progress of a run (the CLI draws a bar).
+pub trait Progress: Sync {
+    /// `total` samples to write in this shard, `done` of them already finished.
+    fn start(&self, total: usize, done: usize);
+    /// One more sample written.
+    fn advance(&self);
+}
+
+/// No progress report.
+pub struct Quiet;
+
+impl Progress for Quiet {
+    fn start(&self, _: usize, _: usize) {}
+    fn advance(&self) {}
+}
+
+/// What a run did.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct EpochsReport {
+    /// Samples this shard owns.
+    pub shard_samples: usize,
+    /// Written now.
+    pub written: usize,
+    /// Finished by an earlier run.
+    pub resumed: usize,
+    /// Whether the info files were assembled (every shard finished).
+    pub assembled: Option<InfosSummary>,
+}
+
+fn part_path(out: &Path, epoch: u64, index: u64) -> PathBuf {
+    out.join(format!("parts/epoch_{epoch:03}/{index:06}.json"))
+}
+
+fn manifest_path(out: &Path) -> PathBuf {
+    out.join("manifest.json")
+}
+
+fn shard_path(out: &Path, shard: Shard) -> PathBuf {
+    out.join(format!("shards/{}-of-{}.json", shard.index, shard.count))
+}
+
+/// The identity of the run `job` over `recomposer`'s database.
+pub fn identity(recomposer: &Recomposer, job: &EpochsJob) -> Result<RunIdentity, ExportError> {
+    let root = recomposer.database().root();
+    Ok(RunIdentity {
+        format: FORMAT.into(),
+        database: database_identity(root)?,
+        samples_per_epoch: recomposer.len(),
+        seed: job.seed,
+        epochs: job.epochs,
+        stage: job.stage,
+        views: job.views,
+        config: serde_json::to_value(recomposer.config())
+            .map_err(|e| ExportError::Invalid(format!("settings: {e}")))?,
+    })
+}
+
+/// Write every sample of `job`'s shard that is not written yet; assemble the info files when
+/// every shard is done.
+pub fn run_epochs(
+    recomposer: &Recomposer,
+    job: &EpochsJob,
+    progress: &dyn Progress,
+) -> Result<EpochsReport, ExportError> {
+    if job.epochs == 0 {
+        return Err(ExportError::Invalid("--epochs must be at least 1".into()));
+    }
+    let id = identity(recomposer, job)?;
+    let db_path = recomposer.database().root().display().to_string();
+    let manifest = open_manifest(&job.out, &id, &db_path)?;
+    remove_stale_temporaries(&job.out)?;
+    let n = recomposer.len() as u64;
+    let mine: Vec<(u64, u64)> = (0..job.epochs)
+        .flat_map(|e| (0..n).map(move |i| (e, i)))
+        .filter(|(e, i)| ((e * n + i) % job.shard.count as u64) as usize == job.shard.index)
+        .collect();
+    let todo: Vec<(u64, u64)> =
+        mine.iter().copied().filter(|(e, i)| !part_path(&job.out, *e, *i).exists()).collect();
+    progress.start(mine.len(), mine.len() - todo.len());
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(job.jobs.max(1))
+        .build()
+        .map_err(|e| ExportError::Invalid(format!("thread pool: {e}")))?;
+    let failed = AtomicBool::new(false);
+    let result = pool.install(|| {
+        todo.par_iter().with_max_len(1).try_for_each(|&(e, i)| {
+            if failed.load(Ordering::Relaxed) {
+                return Ok(());
+            }
+            let r = write_sample(recomposer, job, e, i);
+            if r.is_err() {
+                failed.store(true, Ordering::Relaxed);
+            } else {
+                progress.advance();
+            }
+            r
+        })
+    });
+    let finished = mine.iter().filter(|(e, i)| part_path(&job.out, *e, *i).exists()).count();
+    write_json(&shard_path(&job.out, job.shard), &ShardStatus { samples: mine.len(), finished })?;
+    result?;
+    let assembled = if missing(&job.out, &id).is_none() { Some(assemble(&job.out, manifest)?) } else { None };
+    Ok(EpochsReport {
+        shard_samples: mine.len(),
+        written: todo.len(),
+        resumed: mine.len() - todo.len(),
+        assembled,
+    })
+}
+
+/// `--merge`: assemble the info files of a folder whose shards are all finished.
+pub fn merge(out: &Path) -> Result<InfosSummary, ExportError> {
+    let path = manifest_path(out);
+    if !path.exists() {
+        return Err(ExportError::Invalid(format!(
+            "{}: no manifest (not a `ringaug epochs` folder)",
+            out.display()
+        )));
+    }
+    let manifest: EpochsManifest = read_json(&path)?;
+    if let Some((m, total, e, i)) = missing(out, &manifest.identity) {
+        return Err(ExportError::Incomplete { missing: m, total, first_epoch: e, first_index: i });
+    }
+    remove_stale_temporaries(out)?;
+    assemble(out, manifest)
+}
+
+/// (missing, total, first missing epoch, index), or None when every part exists.
+fn missing(out: &Path, id: &RunIdentity) -> Option<(usize, usize, u64, u64)> {
+    let n = id.samples_per_epoch as u64;
+    let absent: Vec<(u64, u64)> = (0..id.epochs)
+        .flat_map(|e| (0..n).map(move |i| (e, i)))
+        .filter(|(e, i)| !part_path(out, *e, *i).exists())
+        .collect();
+    let first = absent.first()?;
+    Some((absent.len(), (id.epochs * n) as usize, first.0, first.1))
+}
+
+/// The manifest of `out`: created for a new folder; an existing one must describe this run.
+fn open_manifest(out: &Path, id: &RunIdentity, db_path: &str) -> Result<EpochsManifest, ExportError> {
+    let path = manifest_path(out);
+    if path.exists() {
+        let m: EpochsManifest = read_json(&path)?;
+        check_identity(&path, &m.identity, id)?;
+        return Ok(m);
+    }
+    std::fs::create_dir_all(out).map_err(io(out))?;
+    let m = EpochsManifest {
+        identity: id.clone(),
+        database_path: db_path.to_string(),
+        shards: BTreeMap::new(),
+        infos: None,
+    };
+    write_json(&path, &m)?;
+    Ok(m)
+}
+
+/// The first field that differs, as an error naming it.
+fn check_identity(path: &Path, found: &RunIdentity, expected: &RunIdentity) -> Result<(), ExportError> {
+    let (f, e) = (serde_json::to_value(found), serde_json::to_value(expected));
+    let (Ok(serde_json::Value::Object(f)), Ok(serde_json::Value::Object(e))) = (f, e) else {
+        return Err(ExportError::Invalid("run identity does not serialise".into()));
+    };
+    for (k, v) in &e {
+        let w = f.get(k).cloned().unwrap_or(serde_json::Value::Null);
+        if &w != v {
+            let what =
+                if k == "database" { "the database (its indexes' hash)".to_string() } else { k.clone() };
+            return Err(ExportError::Mismatch {
+                path: path.to_path_buf(),
+                what,
+                found: short(&w),
+                expected: short(v),
+            });
+        }
+    }
+    Ok(())
+}
+
+fn short(v: &serde_json::Value) -> String {
+    let s = v.to_string();
+    if s.chars().count() > 120 { s.chars().take(117).collect::<String>() + "..." } else { s }
+}
+
+/// Recompose sample (epoch, index) of `job` and write its views, then its part (the run
+/// loop's unit of work; public for the benchmark).
+pub fn write_sample(
+    recomposer: &Recomposer,
+    job: &EpochsJob,
+    epoch: u64,
+    index: u64,
+) -> Result<(), ExportError> {
+    let sample = recomposer
+        .sample(SampleKey::new(job.seed, epoch, index))
+        .map_err(|source| ExportError::Sample { epoch, index, source })?;
+    let dir = job.out.join(format!("images/epoch_{epoch:03}"));
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let sources: Vec<ViewSource<'_>> = sample
+        .cameras
+        .iter()
+        .map(|c| ViewSource {
+            name: c.name,
+            cam: &c.cam,
+            rgb: &c.rgb,
+            depth: &c.depth,
+            observed: &c.observed,
+            ids: &c.ids,
+        })
+        .collect();
+    let labels: Vec<(ringaug_decode::ObjectClass, Box3, bool)> =
+        sample.objects.iter().map(|o: &SampleObject| (o.class, o.box3, o.inserted)).collect();
+    let stem = format!("images/epoch_{epoch:03}/{index:06}");
+    let (images, instances) = write_frame(&job.out, &stem, &sources, &labels, Keep::Shown, &job.views)?;
+    let timestamp = recomposer
+        .database()
+        .frame_record(index as usize)
+        .map(|(_, f)| f.timestamp_micros)
+        .unwrap_or_default();
+    let r = &sample.rig;
+    let info = InfoSample {
+        sample_idx: epoch * recomposer.len() as u64 + index,
+        context_name: sample.segment.clone(),
+        timestamp,
+        images,
+        instances,
+        ringaug: SampleMeta {
+            epoch: Some(epoch),
+            index,
+            frame: sample.frame,
+            empty: sample.empty,
+            rig: [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m],
+        },
+    };
+    let part = part_path(&job.out, epoch, index);
+    if let Some(d) = part.parent() {
+        std::fs::create_dir_all(d).map_err(io(d))?;
+    }
+    write_json(&part, &info)
+}
+
+/// Which labels of a frame become its instances.
+pub(crate) enum Keep<'a> {
+    /// Those that some written view shows: a pixel of theirs, or their centre inside the view.
+    Shown,
+    /// Those flagged.
+    Flagged(&'a [bool]),
+}
+
+/// Lay out and write a frame's five views; the instances are the kept labels of a class of
+/// mmdet3d's Waymo set, in the caller's order, and the ids layer is renumbered to them.
+pub(crate) fn write_frame(
+    root: &Path,
+    stem: &str,
+    sources: &[ViewSource<'_>],
+    labels: &[(ringaug_decode::ObjectClass, Box3, bool)],
+    keep: Keep<'_>,
+    opts: &ViewOptions,
+) -> Result<(Images, Vec<Instance>), ExportError> {
+    let laid: Vec<LaidOut> = sources.iter().map(|s| lay_out(s, opts.size)).collect();
+    let px = pixels_per_id(&laid, labels.len());
+    let cams: Vec<PinholeCamera> = laid.iter().map(|l| l.layout.camera).collect();
+    let mut renumber = vec![0u16; labels.len() + 1];
+    let mut instances = Vec::new();
+    for (k, (class, b, inserted)) in labels.iter().enumerate() {
+        let kept = match keep {
+            Keep::Shown => {
+                px[k + 1] > 0 || cams.iter().any(|c| c.project(b.center).is_some_and(|p| c.contains(p)))
+            }
+            Keep::Flagged(f) => f.get(k).copied().unwrap_or(false),
+        };
+        if !kept {
+            continue;
+        }
+        if let Some(inst) = Instance::new(*class, b, *inserted) {
+            instances.push(inst);
+            renumber[k + 1] = u16::try_from(instances.len()).unwrap_or(u16::MAX);
+        }
+    }
+    let views = sources
+        .iter()
+        .zip(&laid)
+        .map(|(s, l)| write_view(root, stem, s, l, &renumber, opts))
+        .collect::<Result<Vec<_>, _>>()?;
+    let images =
+        Images::from_views(views).ok_or_else(|| ExportError::Invalid(format!("{stem}: not five cameras")))?;
+    Ok((images, instances))
+}
+
+/// Read every part in each epoch's order and write `infos/epoch_EEE.json` and
+/// `infos/all_epochs.json` (epoch-major), then the manifest with the shards' status.
+fn assemble(out: &Path, mut manifest: EpochsManifest) -> Result<InfosSummary, ExportError> {
+    let id = manifest.identity.clone();
+    let meta = MetaInfo::new(serde_json::to_value(&id).map_err(|e| ExportError::Invalid(e.to_string()))?);
+    let n = id.samples_per_epoch as u64;
+    let mut all = Vec::new();
+    let mut summary = InfosSummary { samples_per_epoch: Vec::new(), dropped_without_labels: 0, instances: 0 };
+    for e in 0..id.epochs {
+        let mut order: Vec<u64> = (0..n).collect();
+        order.shuffle(&mut SampleKey::new(id.seed, e, 0).block_rng(Stream::Order, u64::MAX));
+        let mut list = Vec::with_capacity(order.len());
+        for i in order {
+            let s: InfoSample = read_json(&part_path(out, e, i))?;
+            if s.instances.is_empty() {
+                summary.dropped_without_labels += 1;
+                continue;
+            }
+            summary.instances += s.instances.len();
+            list.push(s);
+        }
+        summary.samples_per_epoch.push(list.len());
+        let file = InfoFile { metainfo: meta.clone(), data_list: list };
+        write_json(&out.join(format!("infos/epoch_{e:03}.json")), &file)?;
+        all.extend(file.data_list);
+    }
+    write_json(&out.join("infos/all_epochs.json"), &InfoFile { metainfo: meta, data_list: all })?;
+    manifest.shards = read_shards(out)?;
+    manifest.infos = Some(summary.clone());
+    write_json(&manifest_path(out), &manifest)?;
+    Ok(summary)
+}
+
+fn read_shards(out: &Path) -> Result<BTreeMap<String, ShardStatus>, ExportError> {
+    let dir = out.join("shards");
+    let mut shards = BTreeMap::new();
+    let Ok(entries) = std::fs::read_dir(&dir) else { return Ok(shards) };
+    for e in entries {
+        let e = e.map_err(io(&dir))?;
+        let name = e.file_name().to_string_lossy().into_owned();
+        if let Some(stem) = name.strip_suffix(".json").filter(|s| !s.starts_with('.')) {
+            shards.insert(stem.replace("-of-", "/"), read_json(&e.path())?);
+        }
+    }
+    Ok(shards)
+}
+
+/// Temporaries (`.NAME.tmp-PID`) left by runs of this host that were killed: their process is
+/// gone. Those of live processes (another shard writing now) stay.
+fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
+    let mut dirs = vec![out.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        for e in entries {
+            let e = e.map_err(io(&d))?;
+            let p = e.path();
+            if e.file_type().map_err(io(&p))?.is_dir() {
+                dirs.push(p);
+                continue;
+            }
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some(pid) =
+                name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp-")).map(|(_, pid)| pid.to_string())
+            else {
+                continue;
+            };
+            let alive = pid
+                .parse::<u32>()
+                .is_ok_and(|p| p == std::process::id() || Path::new(&format!("/proc/{p}")).exists());
+            if !alive {
+                std::fs::remove_file(&p).map_err(io(&p))?;
+            }
+        }
+    }
+    Ok(())
+}
+
+/// FNV-1a 64 over the database's index files (names and bytes, sorted by name).
+pub fn database_identity(root: &Path) -> Result<String, ExportError> {
+    let mut files = vec![root.join("db.json")];
+    for sub in ["scenes", "objects"] {
+        let dir = root.join(sub);
+        let Ok(entries) = std::fs::read_dir(&dir) else { continue };
+        for e in entries {
+            let p = e.map_err(io(&dir))?.path();
+            if p.extension().is_some_and(|x| x == "json") {
+                files.push(p);
+            }
+        }
+    }
+    files.sort();
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h = (h ^ u64::from(*b)).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for f in &files {
+        let rel = f.strip_prefix(root).unwrap_or(f).to_string_lossy().into_owned();
+        eat(rel.as_bytes());
+        eat(&std::fs::read(f).map_err(io(f))?);
+    }
+    Ok(format!("fnv1a64:{h:016x}"))
+}
+
+pub(crate) fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), ExportError> {
+    if let Some(d) = path.parent() {
+        std::fs::create_dir_all(d).map_err(io(d))?;
+    }
+    let bytes = serde_json::to_vec(value)
+        .map_err(|e| ExportError::Json { path: path.to_path_buf(), message: e.to_string() })?;
+    write_atomic(path, &bytes).map_err(io(path))
+}
+
+pub(crate) fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<T, ExportError> {
+    let bytes = std::fs::read(path).map_err(io(path))?;
+    serde_json::from_slice(&bytes)
+        .map_err(|e| ExportError::Json { path: path.to_path_buf(), message: e.to_string() })
+}

@@ -1,0 +1,166 @@
+//! `ringaug export`: the un-augmented frames of a database for validation: every frame's raw
+//! scene at the output size with its info file, and the NDS* ground truth and camera rig that
+//! `ringaug eval` reads (docs/formats.md, "Validation export").
+
+use crate::epochs::{Keep, write_frame, write_json};
+use crate::error::{ExportError, io};
+use crate::infos::{InfoFile, InfoSample, MetaInfo, SampleMeta};
+use crate::layout::ViewLayout;
+use crate::nuscenes::{ResultBox, results_json, rig_json, rig_visibility, token};
+use crate::views::{ViewOptions, ViewSource};
+use rayon::prelude::*;
+use ringaug_decode::ObjectClass;
+use ringaug_eval::Visibility;
+use ringaug_freespace::is_movable;
+use ringaug_geometry::{Box3, PinholeCamera};
+use ringaug_recompose::Database;
+use ringaug_recompose::store::pinhole_of;
+use serde::Serialize;
+use std::path::Path;
+
+/// What an export wrote.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize)]
+pub struct ValReport {
+    /// Frames.
+    pub frames: usize,
+    /// Labels in the info file (shown by some view).
+    pub instances: usize,
+    /// Boxes in the ground truth (every movable label; `ringaug eval` filters by range, points
+    /// and camera visibility).
+    pub gt_boxes: usize,
+}
+
+/// Export every frame of `db` as split `split` into `out`.
+pub fn export_split(
+    db: &Database,
+    out: &Path,
+    split: &str,
+    opts: &ViewOptions,
+    jobs: usize,
+) -> Result<ValReport, ExportError> {
+    if split.is_empty() || !split.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
+        return Err(ExportError::Invalid(format!("--split {split:?}: letters, digits, '_' and '-' only")));
+    }
+    let dir = out.join(format!("images/{split}"));
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(jobs.max(1))
+        .build()
+        .map_err(|e| ExportError::Invalid(format!("thread pool: {e}")))?;
+    let cams = rig_of(db, opts)?;
+    let rig = rig_json(&cams);
+    let seen = rig_visibility(&cams)?;
+    let frames: Vec<(InfoSample, Vec<ResultBox>)> = pool.install(|| {
+        (0..db.frames().len())
+            .into_par_iter()
+            .map(|i| export_frame(db, out, split, i, opts, &seen))
+            .collect::<Result<Vec<_>, _>>()
+    })?;
+    let meta = MetaInfo::new(serde_json::json!({ "format": "ringaug-val-1", "split": split, "views": opts }));
+    let report = ValReport {
+        frames: frames.len(),
+        instances: frames.iter().map(|(s, _)| s.instances.len()).sum(),
+        gt_boxes: frames.iter().map(|(_, g)| g.len()).sum(),
+    };
+    let gt: Vec<(String, Vec<ResultBox>)> =
+        frames.iter().map(|(s, g)| (token(&s.context_name, s.timestamp), g.clone())).collect();
+    write_json(&out.join("gt_nuscenes.json"), &results_json(&gt))?;
+    write_json(&out.join("rig.json"), &rig)?;
+    let data_list = frames.into_iter().map(|(s, _)| s).collect();
+    write_json(&out.join(format!("infos/{split}.json")), &InfoFile { metainfo: meta, data_list })?;
+    Ok(report)
+}
+
+fn export_frame(
+    db: &Database,
+    out: &Path,
+    split: &str,
+    index: usize,
+    opts: &ViewOptions,
+    seen: &dyn Visibility,
+) -> Result<(InfoSample, Vec<ResultBox>), ExportError> {
+    let scene = db.load_scene(index, false).map_err(|source| ExportError::Frame { index, source })?;
+    let (_, record) = db
+        .frame_record(index)
+        .ok_or_else(|| ExportError::Invalid(format!("database frame {index} has no record")))?;
+    let observed: Vec<Vec<bool>> = scene.cameras.iter().map(|c| vec![true; c.mask.len()]).collect();
+    let sources: Vec<ViewSource<'_>> = scene
+        .cameras
+        .iter()
+        .zip(&observed)
+        .map(|(c, o)| ViewSource {
+            name: c.name,
+            cam: &c.cam,
+            rgb: &c.rgb,
+            depth: &c.depth,
+            observed: o,
+            ids: &c.mask,
+        })
+        .collect();
+    // One rule for the instances and the ground truth: a movable label of a scored class with
+    // LiDAR points (or an unknown count) whose centre lies in some view's horizontal field of
+    // view, as `ringaug eval --rig rig.json` decides it. A perfect detector of the instances
+    // then scores exactly 1.
+    let points: Vec<Option<i64>> = record
+        .labels
+        .iter()
+        .filter(|l| ObjectClass::parse(&l.class).is_some_and(is_movable))
+        .map(|l| l.num_lidar_points_in_box.map(i64::from))
+        .collect();
+    let labels: Vec<(ObjectClass, Box3, bool)> =
+        scene.movable.iter().map(|(c, b, _)| (*c, *b, false)).collect();
+    let keep: Vec<bool> = labels
+        .iter()
+        .zip(points.iter().chain(std::iter::repeat(&None)))
+        .map(|((c, b, _), n)| {
+            scored_class(*c) && n.is_none_or(|n| n >= 1) && seen.sees(b.center.coords.to_array())
+        })
+        .collect();
+    let stem = format!("images/{split}/{index:06}");
+    let (images, instances) = write_frame(out, &stem, &sources, &labels, Keep::Flagged(&keep), opts)?;
+    let tok = token(&scene.segment, record.timestamp_micros);
+    let gt = labels
+        .iter()
+        .zip(&points)
+        .zip(&keep)
+        .filter(|(_, k)| **k)
+        .map(|(((c, b, _), n), _)| ResultBox::new(&tok, *c, b, -1.0, *n))
+        .collect();
+    let info = InfoSample {
+        sample_idx: index as u64,
+        context_name: scene.segment.clone(),
+        timestamp: record.timestamp_micros,
+        images,
+        instances,
+        ringaug: SampleMeta {
+            epoch: None,
+            index: index as u64,
+            frame: scene.frame,
+            empty: false,
+            rig: [0.0; 6],
+        },
+    };
+    Ok((info, gt))
+}
+
+/// The classes NDS* scores (mmdet3d's Waymo set).
+fn scored_class(class: ObjectClass) -> bool {
+    matches!(class, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
+}
+
+/// The cameras of the first frame's written views (Waymo's calibrations differ by millimetres
+/// between vehicles; the azimuth rule is insensitive to them).
+fn rig_of<'a>(db: &'a Database, opts: &ViewOptions) -> Result<Vec<(&'a str, PinholeCamera)>, ExportError> {
+    let (_, record) =
+        db.frame_record(0).ok_or_else(|| ExportError::Invalid("the database has no frame".into()))?;
+    let cams = record
+        .cameras
+        .iter()
+        .map(|c| {
+            let cam =
+                pinhole_of(c).map_err(|e| ExportError::Invalid(format!("frame 0 camera {}: {e}", c.name)))?;
+            Ok((c.name.as_str(), ViewLayout::new(&cam, opts.size).camera))
+        })
+        .collect::<Result<Vec<(&str, PinholeCamera)>, ExportError>>()?;
+    Ok(cams)
+}

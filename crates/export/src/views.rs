@@ -1,0 +1,120 @@
+//! Writing one frame's five views at the output size: JPEG, and on request depth, observed
+//! mask and object ids, each file atomically (temporary sibling, then rename).
+
+use crate::error::{ExportError, io};
+use crate::infos::InfoCamera;
+use crate::layout::{Size, ViewLayout};
+use ringaug_decode::CameraName;
+use ringaug_decode::encode::{PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16, write_atomic};
+use ringaug_geometry::PinholeCamera;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// Optional layers written beside the JPEGs.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Extras {
+    /// Depth, 16-bit PNG, m × 256.
+    pub depth: bool,
+    /// Observed mask, 8-bit PNG.
+    pub observed: bool,
+    /// Object ids, 16-bit PNG (1 + index into the sample's `instances`).
+    pub ids: bool,
+}
+
+/// How views are written.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ViewOptions {
+    /// Output size of every view.
+    pub size: Size,
+    /// JPEG quality (1–100).
+    pub jpeg_quality: u8,
+    /// Optional layers.
+    pub extras: Extras,
+}
+
+/// One camera's layers at the working resolution.
+pub struct ViewSource<'a> {
+    /// Which camera.
+    pub name: CameraName,
+    /// Its working pinhole.
+    pub cam: &'a PinholeCamera,
+    /// sRGB8.
+    pub rgb: &'a [u8],
+    /// Depth (m), 0 = unknown.
+    pub depth: &'a [f32],
+    /// Observed mask.
+    pub observed: &'a [bool],
+    /// Object ids: 1 + the index of the object in the caller's list, 0 = none.
+    pub ids: &'a [u16],
+}
+
+/// The view of `src` laid out at the output size; `ids` already renumbered.
+pub struct LaidOut {
+    /// Layout (the output camera).
+    pub layout: ViewLayout,
+    /// Object ids at the output size.
+    pub ids: Vec<u16>,
+}
+
+/// Lay out a view (the ids are needed before writing, to choose the instances).
+pub fn lay_out(src: &ViewSource<'_>, size: Size) -> LaidOut {
+    let layout = ViewLayout::new(src.cam, size);
+    LaidOut { ids: layout.nearest(src.ids, 0), layout }
+}
+
+/// Write one view's files under `root`, named `{stem}_{CAMERA}.jpg` etc. (`stem` relative to
+/// `root`, e.g. `images/epoch_000/000012`); `renumber` maps an id of `src.ids` to the id
+/// written (0 = not an instance). Returns its info entry.
+pub fn write_view(
+    root: &Path,
+    stem: &str,
+    src: &ViewSource<'_>,
+    laid: &LaidOut,
+    renumber: &[u16],
+    opts: &ViewOptions,
+) -> Result<InfoCamera, ExportError> {
+    let l = &laid.layout;
+    let (w, h) = (l.camera.width_px, l.camera.height_px);
+    let name = src.name.as_str();
+    let rel = |suffix: &str| format!("{stem}_{name}{suffix}");
+    let put = |rel: &str, encoded: Result<Vec<u8>, ringaug_decode::encode::EncodeError>| {
+        let path = root.join(rel);
+        let bytes = encoded.map_err(|source| ExportError::Encode { path: path.clone(), source })?;
+        write_atomic(&path, &bytes).map_err(io(&path))
+    };
+    let mut info = InfoCamera::new(&l.camera, rel(".jpg"));
+    put(&info.img_path, jpeg_rgb(w, h, &l.rgb(src.rgb), opts.jpeg_quality))?;
+    if opts.extras.depth {
+        let p = rel("_depth.png");
+        put(&p, depth_png(w, h, &l.nearest(src.depth, 0.0), PngLevel::Fast))?;
+        info.depth_path = Some(p);
+    }
+    if opts.extras.observed {
+        let p = rel("_observed.png");
+        let m: Vec<u8> =
+            l.nearest(src.observed, false).into_iter().map(|o| if o { 255 } else { 0 }).collect();
+        put(&p, png_gray8(w, h, &m, PngLevel::Fast))?;
+        info.observed_path = Some(p);
+    }
+    if opts.extras.ids {
+        let p = rel("_ids.png");
+        let ids: Vec<u16> =
+            laid.ids.iter().map(|&k| renumber.get(usize::from(k)).copied().unwrap_or(0)).collect();
+        put(&p, png_gray16(w, h, &ids, PngLevel::Fast))?;
+        info.ids_path = Some(p);
+    }
+    Ok(info)
+}
+
+/// Pixels per object id over laid-out views (index = id).
+pub fn pixels_per_id(views: &[LaidOut], n_objects: usize) -> Vec<usize> {
+    let mut px = vec![0usize; n_objects + 1];
+    for v in views {
+        for &k in &v.ids {
+            if let Some(p) = px.get_mut(usize::from(k)) {
+                *p += 1;
+            }
+        }
+    }
+    px
+}

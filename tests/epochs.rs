@@ -1,0 +1,323 @@
+//! `ringaug epochs`, `export`, `export-preds` end to end on a small synthetic database:
+//! byte-identical trees for any `--jobs`, resume after SIGKILL, bad input, and the round trip
+//! export → perfect predictions → `export-preds` → `ringaug eval` = 1.
+#![allow(clippy::unwrap_used, missing_docs)]
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::time::Instant;
+
+fn ringaug(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_ringaug")).args(args).output().unwrap()
+}
+
+fn ok(out: &Output) {
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// A database of one 3-frame synthetic segment rectified to 320 px (small and quick), and the
+/// settings file that builds it.
+fn small_db(dir: &Path) -> (PathBuf, PathBuf) {
+    let config = dir.join("small.toml");
+    std::fs::write(&config, "[build]\nworking_width_px = 320\n").unwrap();
+    let seg = dir.join("seg");
+    ok(&ringaug(&["synth", "--out", s(&seg), "--frames", "3", "--scale", "0.3", "--no-truth"]));
+    let db = dir.join("db");
+    ok(&ringaug(&["--config", s(&config), "build", "--input", s(&seg), "--out", s(&db)]));
+    (db, config)
+}
+
+/// Every file under `root` (relative path → bytes).
+fn tree(root: &Path) -> BTreeMap<String, Vec<u8>> {
+    let mut out = BTreeMap::new();
+    let mut dirs = vec![root.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else {
+                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+fn same_tree(a: &BTreeMap<String, Vec<u8>>, b: &BTreeMap<String, Vec<u8>>, what: &str) {
+    let (ka, kb): (Vec<_>, Vec<_>) = (a.keys().collect(), b.keys().collect());
+    assert_eq!(ka, kb, "{what}: different files");
+    for (k, v) in a {
+        assert!(b[k] == *v, "{what}: {k} differs");
+    }
+}
+
+const EPOCHS: &str = "4";
+const SIZE: &str = "160x320";
+
+fn epochs_cmd(config: &Path, db: &Path, out: &Path, jobs: &str) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_ringaug"));
+    c.args(["--config", s(config), "epochs", "--db", s(db), "--out", s(out), "--epochs", EPOCHS]).args([
+        "--seed",
+        "5",
+        "--size",
+        SIZE,
+        "--jobs",
+        jobs,
+        "--ids",
+        "--observed",
+    ]);
+    c
+}
+
+#[test]
+fn epochs_are_the_same_bytes_for_any_jobs_and_after_sigkill() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let one = dir.path().join("one");
+    ok(&epochs_cmd(&config, &db, &one, "1").output().unwrap());
+    let two = dir.path().join("two");
+    let t0 = Instant::now();
+    ok(&epochs_cmd(&config, &db, &two, "2").output().unwrap());
+    let full = t0.elapsed();
+    let reference = tree(&one);
+    same_tree(&reference, &tree(&two), "--jobs 1 vs --jobs 2");
+    // What the tree holds: 4 epochs × 3 samples × 5 views × (JPEG, ids, observed) + parts.
+    assert_eq!(reference.keys().filter(|k| k.ends_with(".jpg")).count(), 4 * 3 * 5);
+    for k in ["manifest.json", "infos/all_epochs.json", "infos/epoch_000.json", "infos/epoch_003.json"] {
+        assert!(reference.contains_key(k), "{k} missing");
+    }
+    // The same run again writes nothing and changes nothing.
+    let again = epochs_cmd(&config, &db, &one, "2").output().unwrap();
+    ok(&again);
+    assert!(
+        String::from_utf8_lossy(&again.stderr).contains("0 written now"),
+        "{}",
+        String::from_utf8_lossy(&again.stderr)
+    );
+    same_tree(&reference, &tree(&one), "a finished run run again");
+
+    // Killed at pseudo-random moments over the run's duration, then restarted.
+    let mut state = 0x9E37_79B9_7F4A_7C15u64;
+    let mut interrupted = 0;
+    let trials = 20;
+    for trial in 0..trials {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        let frac = (state >> 11) as f64 / (1u64 << 53) as f64;
+        let out = dir.path().join(format!("kill{trial}"));
+        let mut child =
+            epochs_cmd(&config, &db, &out, "2").stderr(std::process::Stdio::null()).spawn().unwrap();
+        std::thread::sleep(full.mul_f64(frac * 0.9));
+        let finished_before_kill = child.try_wait().unwrap().is_some();
+        child.kill().ok();
+        child.wait().unwrap();
+        if !finished_before_kill && !out.join("infos/all_epochs.json").exists() {
+            interrupted += 1;
+        }
+        ok(&epochs_cmd(&config, &db, &out, "2").output().unwrap());
+        same_tree(
+            &reference,
+            &tree(&out),
+            &format!("trial {trial} (killed at {:.0}% of a run)", frac * 90.0),
+        );
+    }
+    eprintln!("{interrupted} of {trials} runs were killed before they finished");
+    assert!(interrupted >= trials / 2, "only {interrupted} of {trials} kills interrupted a run");
+}
+
+#[test]
+fn epochs_refuse_bad_requests_and_other_runs_folders() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let out = dir.path().join("ep");
+    let run = |extra: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_ringaug"))
+            .args(["--config", s(&config), "epochs", "--db", s(&db), "--out", s(&out), "--epochs", "1"])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let err = |o: &Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    let o = run(&["--size", "150x320"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("150x320") && err(&o).contains("multiples of 32"), "{}", err(&o));
+    assert!(!out.exists(), "a refused run wrote {}", out.display());
+    for (bad, says) in [
+        (&["--shard", "2/2"][..], "--shard 2/2"),
+        (&["--jobs", "0"][..], "--jobs"),
+        (&["--epochs", "0"][..], "epochs"),
+    ] {
+        let o = run(bad);
+        assert_eq!(o.status.code(), Some(2), "{bad:?}");
+        assert!(err(&o).contains(says), "{bad:?}: {}", err(&o));
+    }
+    let o = run(&["--stage", "pretrain", "--size", SIZE]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("--sparse"), "{}", err(&o));
+    // A finished folder, then runs that differ from it: refused, nothing changed.
+    ok(&run(&["--size", SIZE, "--seed", "1"]));
+    let before = tree(&out);
+    let o = run(&["--size", SIZE, "--seed", "2"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("seed") && err(&o).contains("manifest.json"), "{}", err(&o));
+    let o = run(&["--size", "192x320", "--seed", "1"]);
+    assert!(err(&o).contains("views"), "{}", err(&o));
+    // The same database rebuilt with other settings.
+    std::fs::write(&config, "[build]\nworking_width_px = 288\n").unwrap();
+    let db2 = dir.path().join("db2");
+    ok(&ringaug(&["--config", s(&config), "build", "--input", s(&dir.path().join("seg")), "--out", s(&db2)]));
+    let o = Command::new(env!("CARGO_BIN_EXE_ringaug"))
+        .args(["epochs", "--db", s(&db2), "--out", s(&out), "--epochs", "1", "--size", SIZE, "--seed", "1"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("database"), "{}", err(&o));
+    same_tree(&before, &tree(&out), "after refused runs");
+    // --merge of a folder that is not one.
+    let o = ringaug(&["epochs", "--merge", "--out", s(&db)]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("manifest"), "{}", err(&o));
+}
+
+#[test]
+fn shards_join_into_the_single_run_tree() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let single = dir.path().join("single");
+    ok(&Command::new(env!("CARGO_BIN_EXE_ringaug"))
+        .args([
+            "--config",
+            s(&config),
+            "epochs",
+            "--db",
+            s(&db),
+            "--out",
+            s(&single),
+            "--epochs",
+            "2",
+            "--size",
+            SIZE,
+        ])
+        .output()
+        .unwrap());
+    let sharded = dir.path().join("sharded");
+    for shard in ["0/2", "1/2"] {
+        let o = Command::new(env!("CARGO_BIN_EXE_ringaug"))
+            .args(["--config", s(&config), "epochs", "--db", s(&db), "--out", s(&sharded), "--epochs", "2"])
+            .args(["--size", SIZE, "--shard", shard])
+            .output()
+            .unwrap();
+        ok(&o);
+        if shard == "0/2" {
+            assert!(String::from_utf8_lossy(&o.stderr).contains("--merge"));
+            assert!(!sharded.join("infos").exists(), "infos written before every shard finished");
+            let m = ringaug(&["epochs", "--merge", "--out", s(&sharded)]);
+            assert_eq!(m.status.code(), Some(2));
+            assert!(String::from_utf8_lossy(&m.stderr).contains("not written yet"));
+        }
+    }
+    ok(&ringaug(&["epochs", "--merge", "--out", s(&sharded)]));
+    let (a, b) = (tree(&single), tree(&sharded));
+    // The same samples and info files; only the shard bookkeeping differs.
+    let content = |t: &BTreeMap<String, Vec<u8>>| -> BTreeMap<String, Vec<u8>> {
+        t.iter()
+            .filter(|(k, _)| !k.starts_with("shards/") && *k != "manifest.json")
+            .map(|(k, v)| (k.clone(), v.clone()))
+            .collect()
+    };
+    same_tree(&content(&a), &content(&b), "sharded vs single");
+    let m: serde_json::Value = serde_json::from_slice(&b["manifest.json"]).unwrap();
+    assert_eq!(m["shards"]["0/2"]["finished"], m["shards"]["0/2"]["samples"]);
+    assert_eq!(m["shards"]["1/2"]["finished"], 3);
+}
+
+#[test]
+fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let val = dir.path().join("val");
+    ok(&ringaug(&["--config", s(&config), "export", "--db", s(&db), "--out", s(&val), "--size", SIZE]));
+    let infos: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(val.join("infos/val.json")).unwrap()).unwrap();
+    let list = infos["data_list"].as_array().unwrap();
+    assert_eq!(list.len(), 3);
+    // A perfect detector, as an mmdet3d dump in JSON form (by sample_idx = the position).
+    let dump: Vec<serde_json::Value> = list
+        .iter()
+        .enumerate()
+        .map(|(i, s)| {
+            let inst = s["instances"].as_array().unwrap();
+            serde_json::json!({
+                "sample_idx": i,
+                "pred_instances_3d": {
+                    "bboxes_3d": inst.iter().map(|x| x["bbox_3d"].clone()).collect::<Vec<_>>(),
+                    "scores_3d": vec![0.9; inst.len()],
+                    "labels_3d": inst.iter().map(|x| x["bbox_label_3d"].clone()).collect::<Vec<_>>(),
+                }
+            })
+        })
+        .collect();
+    let n: usize = list.iter().map(|s| s["instances"].as_array().unwrap().len()).sum();
+    assert!(n > 20, "{n} instances");
+    let dump_path = dir.path().join("perfect.json");
+    std::fs::write(&dump_path, serde_json::to_vec(&dump).unwrap()).unwrap();
+    let pred = dir.path().join("pred.json");
+    ok(&ringaug(&[
+        "export-preds",
+        "--infos",
+        s(&val.join("infos/val.json")),
+        "--pred",
+        s(&dump_path),
+        "--out",
+        s(&pred),
+    ]));
+    let gt = val.join("gt_nuscenes.json");
+    for rig in [None, Some(val.join("rig.json"))] {
+        let mut args = vec!["eval", "--gt", s(&gt), "--pred", s(&pred), "--json"];
+        if let Some(r) = &rig {
+            args.extend(["--rig", s(r)]);
+        }
+        let o = ringaug(&args);
+        ok(&o);
+        let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        for (k, want) in [("map", 1.0), ("mate", 0.0), ("mase", 0.0), ("maoe", 0.0), ("nds_star", 1.0)] {
+            let v = r[k].as_f64().unwrap_or_else(|| panic!("no {k} in {r}"));
+            assert!((v - want).abs() < 1e-9, "{k} = {v} (rig {rig:?})");
+        }
+    }
+    // An unknown class index, a frame the infos lack, a box of 6 numbers: named errors.
+    for (bad, says) in [
+        (
+            serde_json::json!([{"sample_idx": 0, "pred_instances_3d": {"bboxes_3d": [[1,2,0,4,2,1.5,0]], "scores_3d": [0.5], "labels_3d": [3]}}]),
+            "label 3",
+        ),
+        (
+            serde_json::json!([{"context_name": "nope", "timestamp": 1, "pred_instances_3d": {"bboxes_3d": [], "scores_3d": [], "labels_3d": []}}]),
+            "nope",
+        ),
+        (
+            serde_json::json!([{"sample_idx": 1, "pred_instances_3d": {"bboxes_3d": [[1,2,0,4,2,1.5]], "scores_3d": [0.5], "labels_3d": [0]}}]),
+            "6 numbers",
+        ),
+    ] {
+        std::fs::write(&dump_path, serde_json::to_vec(&bad).unwrap()).unwrap();
+        let o = ringaug(&[
+            "export-preds",
+            "--infos",
+            s(&val.join("infos/val.json")),
+            "--pred",
+            s(&dump_path),
+            "--out",
+            s(&pred),
+        ]);
+        assert_eq!(o.status.code(), Some(2));
+        let e = String::from_utf8_lossy(&o.stderr);
+        assert!(e.contains(says) && e.contains("perfect.json"), "{e}");
+    }
+}
