@@ -108,6 +108,10 @@ def rel_diff(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(a - b))) / scale
 
 
+def fmt(v, spec: str = ".4f") -> str:
+    return "null" if v is None else format(v, spec)
+
+
 def wrap_angle(a):
     return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
@@ -119,11 +123,14 @@ def quiet_mmengine() -> None:
     MMLogger.get_instance("mmdet3d_check", log_level="WARNING")
 
 
-def load_config():
+def load_config(options: dict | None = None):
     from mmengine import Config
 
     # projects/PETR is not part of the mmdet3d package: don't import custom_imports.
-    return Config.fromfile(str(CONFIG), import_custom_modules=False)
+    cfg = Config.fromfile(str(CONFIG), import_custom_modules=False)
+    if options:
+        cfg.merge_from_dict(options)  # what tools/train.py --cfg-options does
+    return cfg
 
 
 def build_dataset(cfg, loader_key: str, root: Path, ann_file: str):
@@ -156,7 +163,8 @@ def check_views(chk: Check, where: str, root: Path, s: dict, out: dict, pre, cfg
 
     if list(s["images"].keys()) != CAMS:
         chk.fail(f"{where}: images keys {list(s['images'].keys())}, expected {CAMS} in this order")
-        return None
+        if set(s["images"]) != set(CAMS):
+            return None
     img = out["inputs"].get("img")
     if not isinstance(img, torch.Tensor) or img.dim() != 4 or tuple(img.shape[:2]) != (5, 3):
         chk.fail(f"{where}: inputs['img'] is {type(img).__name__} {getattr(img, 'shape', None)}, expected (5, 3, H, W)")
@@ -415,6 +423,7 @@ def check_b(epochs: Path, max_samples: int | None) -> Check:
     n_pairs = n_clipped = n_empty_hull = n_objects_seen = 0
     max_out_dist = 0.0
     views_with_ids = 0
+    by_kind: dict = {}  # "inserted" / "original" (the instances' `inserted` flag) -> [px, inside]
     for i in range(n):
         s = raw[i]
         inst = s["instances"]
@@ -467,6 +476,10 @@ def check_b(epochs: Path, max_samples: int | None) -> Check:
                     seen.add(j)
                 share = n_in / npx
                 label = inst[j]["bbox_label_3d"] if j < len(inst) else None
+                if j < len(inst) and "inserted" in inst[j]:
+                    acc = by_kind.setdefault("inserted" if inst[j]["inserted"] else "original", [0, 0])
+                    acc[0] += npx
+                    acc[1] += n_in
                 cand = (share, npx, f"sample {i} {cam} object {j} (label {label}, {npx} px)")
                 if s_worst is None or cand[:2] < s_worst[:2]:
                     s_worst = cand
@@ -487,6 +500,9 @@ def check_b(epochs: Path, max_samples: int | None) -> Check:
     print(f"  overall: {total_px} px checked, {overall:.5f} inside; {wtxt}; farthest outside pixel "
           f"{max_out_dist:.2f} px from its hull; {n_clipped} of {n_pairs} object-camera pairs clipped at "
           f"z = {NEAR} m ({n_empty_hull} with nothing in front)")
+    if by_kind:
+        print("  by kind: " + ", ".join(f"{k} objects {v[0]} px, {v[1] / v[0]:.5f} inside"
+                                        for k, v in sorted(by_kind.items()) if v[0]))
     if not (total_px and overall >= MIN_SHARE):
         chk.fail(f"overall share inside {overall:.5f} < {MIN_SHARE}")
     chk.summary = (f"{n} samples, {views_with_ids} ids views, {total_px} px, {overall:.5f} inside "
@@ -503,7 +519,10 @@ def run_bin(cmd: list[str], env_python: bool = False) -> subprocess.CompletedPro
     env = dict(os.environ)
     if env_python:
         env["RINGAUG_PYTHON"] = sys.executable
-    res = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    try:
+        res = subprocess.run(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+    except OSError as e:
+        raise RuntimeError(f"cannot run {cmd[0]}: {e}") from e
     if res.returncode != 0:
         raise RuntimeError(f"{' '.join(cmd)} exited {res.returncode}: {res.stderr.strip()[-2000:]}")
     return res
@@ -660,8 +679,9 @@ def check_perfect(chk: Check, ours: dict, tol: float, what: str) -> str:
     else:
         chk.notes.append(f"{what}: classes without GT in val: {sorted(set(OUR_CLASSES) - set(with_gt))} "
                          "(AP 0, TP errors 1 by the devkit's rules); overall terms checked against the devkit only")
-    return (f"mAP {ours['map']:.12g}, mATE {ours['mate']:.3g}, mASE {ours['mase']:.3g}, mAOE {ours['maoe']:.3g}, "
-            f"NDS* {ours['nds_star']:.12g} ({ours['num_gt_boxes']} GT, {ours['num_pred_boxes']} predictions)")
+    return (f"mAP {fmt(ours['map'], '.12g')}, mATE {fmt(ours['mate'], '.3g')}, mASE {fmt(ours['mase'], '.3g')}, "
+            f"mAOE {fmt(ours['maoe'], '.3g')}, NDS* {fmt(ours['nds_star'], '.12g')} "
+            f"({ours.get('num_gt_boxes')} GT, {ours.get('num_pred_boxes')} predictions)")
 
 
 def check_c(cfg, val: Path, bin_path: str | None, work: Path, max_samples: int | None):
@@ -689,7 +709,7 @@ def check_c(cfg, val: Path, bin_path: str | None, work: Path, max_samples: int |
         chk.fail(f"val samples have different sizes {sorted(sizes)}")
     summary = [f"{n} of {len(raw)} val samples, images {sorted(sizes)}"]
     if bin_path is None:
-        chk.notes.append("no --bin: the export-preds / eval part of (c) was not run")
+        summary.append("export-preds / eval part NOT run (no --bin)")
         chk.summary = "; ".join(summary)
         return chk, ds, raw
     for dtype, tol in (("float64", EVAL_TOL), ("float32", F32_TOL)):
@@ -759,9 +779,9 @@ def check_d(cfg, val: Path, bin_path: str, work: Path, ds, raw, seed: int) -> Ch
         return chk
     agree = compare_with_devkit(chk, "jitter", ours, val / "gt_nuscenes.json", out_json, val / "rig.json")
     n_pred = sum(len(d["pred_instances_3d"]["labels_3d"]) for d in dump)
-    chk.summary = (f"{n_pred} predictions over {len(dump)} samples (seed {seed}): mAP {ours['map']:.4f}, "
-                   f"mATE {ours['mate']:.4f}, mASE {ours['mase']:.4f}, mAOE {ours['maoe']:.4f}, "
-                   f"NDS* {ours['nds_star']:.4f}; {agree}")
+    chk.summary = (f"{n_pred} predictions over {len(dump)} samples (seed {seed}): mAP {fmt(ours['map'])}, "
+                   f"mATE {fmt(ours['mate'])}, mASE {fmt(ours['mase'])}, mAOE {fmt(ours['maoe'])}, "
+                   f"NDS* {fmt(ours['nds_star'])}; {agree}")
     return chk
 
 
@@ -917,6 +937,8 @@ def main() -> int:
     ap.add_argument("--work", type=Path, help="folder for the prediction files (default: a temporary one)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the jitter (d)")
     ap.add_argument("--verbose", action="store_true", help="a line per sample in a")
+    ap.add_argument("--cfg-options", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override config keys as tools/train.py does (e.g. img_h=480 img_w=960)")
     ap.add_argument("--make-fixture", type=Path, metavar="DIR",
                     help="write a hand-made DIR/epochs and DIR/val in ringaug's formats and exit")
     args = ap.parse_args()
@@ -937,7 +959,14 @@ def main() -> int:
 
     t0 = time.time()
     quiet_mmengine()
-    cfg = load_config()
+    from mmengine.config import DictAction
+
+    options: dict = {}
+    if args.cfg_options:
+        ns = argparse.Namespace()
+        DictAction(option_strings=["--cfg-options"], dest="o")(None, ns, args.cfg_options)
+        options = ns.o
+    cfg = load_config(options)
     import mmdet3d
     import mmengine
     import torch

@@ -13,19 +13,24 @@
 #                                      final size; img_path in the infos is relative to data_root
 #   <val_root>/infos/val.json          the val set, same layout, not augmented
 #
-# Run from an mmdetection3d v1.4.0 checkout (projects/PETR must be importable, see custom_imports):
-#   python tools/train.py /path/to/ringaug/configs/mmdet3d/petr_waymo_ringaug.py \
-#       --cfg-options data_root=/data/ringaug/epochs/ val_root=/data/ringaug/val/
+# Run from an mmdetection3d v1.4.0 checkout (projects/PETR must be importable, see custom_imports),
+# after editing the variables below (or overriding the keys derived from them, see the next
+# paragraph):
+#   python tools/train.py /path/to/ringaug/configs/mmdet3d/petr_waymo_ringaug.py
 #   python tools/test.py  /path/to/ringaug/configs/mmdet3d/petr_waymo_ringaug.py CKPT
-#   ringaug export-preds --infos <val_root>/infos/val.json --pred <pred_file> --out pred.json
+#   RINGAUG_PYTHON=$(which python) ringaug export-preds --infos <val_root>/infos/val.json \
+#       --pred <pred_file> --out pred.json
 #   ringaug eval --gt <val_root>/gt_nuscenes.json --pred pred.json --rig <val_root>/rig.json
 #
 # --cfg-options replaces a key after this file has been evaluated: the values derived below from
-# the variables at the top are NOT recomputed. Override the derived keys with them, e.g. for other
-# paths `train_dataloader.dataset.data_root=... val_dataloader.dataset.data_root=...
+# the variables at the top are NOT recomputed (img_h / img_w are the only variables nothing else
+# is computed from). Override the derived keys together, e.g. for other paths
+# `train_dataloader.dataset.data_root=... val_dataloader.dataset.data_root=...
 # test_dataloader.dataset.data_root=...`, and for another length `train_cfg.max_iters=N
-# train_cfg.val_interval=N param_scheduler.1.T_max=N-500 param_scheduler.1.end=N` (or edit the
-# variables here). tools/mmdet3d_check.py sets the dataset roots itself.
+# train_cfg.val_interval=N param_scheduler.1.T_max=N-500 param_scheduler.1.end=N
+# default_hooks.checkpoint.interval=...`. tools/mmdet3d_check.py sets the dataset roots itself.
+#
+# On a CPU-only machine set model.use_grid_mask=False: PETR's GridMask calls .cuda().
 
 # ---- Variables ----
 data_root = 'out/epochs/'  # `ringaug epochs --out` (train)
