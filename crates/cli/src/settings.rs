@@ -64,17 +64,6 @@ pub struct Settings {
     pub export: ExportSettings,
 }
 
-fn merge(base: &mut toml::Table, over: toml::Table) {
-    for (k, v) in over {
-        match (base.get_mut(&k), v) {
-            (Some(toml::Value::Table(b)), toml::Value::Table(o)) => merge(b, o),
-            (_, v) => {
-                base.insert(k, v);
-            }
-        }
-    }
-}
-
 impl Settings {
     /// The defaults, overridden by `path` if given.
     pub fn resolve(path: Option<&Path>) -> anyhow::Result<Self> {
@@ -84,7 +73,7 @@ impl Settings {
                 .with_context(|| format!("reading config {}", path.display()))?;
             let over: toml::Table =
                 text.parse().with_context(|| format!("parsing config {}", path.display()))?;
-            merge(&mut table, over);
+            ringaug_export::settings::merge(&mut table, over);
         }
         let settings: Settings = table.try_into().with_context(|| {
             format!("config {}", path.map_or("(defaults)".into(), |p| p.display().to_string()))

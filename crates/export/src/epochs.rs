@@ -14,12 +14,13 @@
 
 use crate::error::{ExportError, io};
 use crate::infos::{Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta};
-use crate::views::{LaidOut, ViewOptions, ViewSource, lay_out, pixels_per_id, write_view};
+use crate::layout::{Size, ViewLayout};
+use crate::views::{LaidView, ViewOptions, ViewSource, lay_out_view, write_view};
 use rand::seq::SliceRandom;
 use rayon::prelude::*;
 use ringaug_decode::encode::write_atomic;
-use ringaug_geometry::{Box3, PinholeCamera};
-use ringaug_recompose::{RawScenes, RecomposeConfig, Recomposer, SampleKey, SampleObject, Stream};
+use ringaug_geometry::Box3;
+use ringaug_recompose::{RawScenes, RecomposeConfig, Recomposer, Sample, SampleKey, SampleObject, Stream};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -368,22 +369,9 @@ pub fn write_sample(
         .map_err(|source| ExportError::Sample { epoch, index, source })?;
     let dir = job.out.join(format!("images/epoch_{epoch:03}"));
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
-    let sources: Vec<ViewSource<'_>> = sample
-        .cameras
-        .iter()
-        .map(|c| ViewSource {
-            name: c.name,
-            cam: &c.cam,
-            rgb: &c.rgb,
-            depth: &c.depth,
-            observed: &c.observed,
-            ids: &c.ids,
-        })
-        .collect();
-    let labels: Vec<(ringaug_decode::ObjectClass, Box3, bool)> =
-        sample.objects.iter().map(|o: &SampleObject| (o.class, o.box3, o.inserted)).collect();
-    let stem = format!("images/epoch_{epoch:03}/{index:06}");
-    let (images, instances) = write_frame(&job.out, &stem, &sources, &labels, Keep::Shown, &job.views)?;
+    let laid = lay_out_sample(&sample, job.views.size);
+    let images = write_frame(&job.out, &format!("images/epoch_{epoch:03}/{index:06}"), &laid, &job.views)?;
+    let instances = laid.instances;
     let timestamp = recomposer
         .database()
         .frame_record(index as usize)
@@ -419,25 +407,44 @@ pub(crate) enum Keep<'a> {
     Flagged(&'a [bool]),
 }
 
-/// Lay out and write a frame's five views; the instances are the kept labels of a class of
-/// mmdet3d's Waymo set, in the caller's order, and the ids layer is renumbered to them.
-pub(crate) fn write_frame(
-    root: &Path,
-    stem: &str,
+/// A frame at the output size: its five views and its instances.
+#[derive(Clone, Debug)]
+pub struct LaidFrame {
+    /// The views, in Waymo's (= mmdet3d's) camera order.
+    pub views: Vec<LaidView>,
+    /// The kept labels of a class of mmdet3d's Waymo set, in the caller's order.
+    pub instances: Vec<Instance>,
+    /// For each instance, the index of its label in the caller's list.
+    pub label_of_instance: Vec<usize>,
+}
+
+/// Lay out a frame's five views at `size` and choose its instances by `keep`; the ids layers
+/// are renumbered to the instances.
+pub(crate) fn lay_out_frame(
     sources: &[ViewSource<'_>],
     labels: &[(ringaug_decode::ObjectClass, Box3, bool)],
     keep: Keep<'_>,
-    opts: &ViewOptions,
-) -> Result<(Images, Vec<Instance>), ExportError> {
-    let laid: Vec<LaidOut> = sources.iter().map(|s| lay_out(s, opts.size)).collect();
-    let px = pixels_per_id(&laid, labels.len());
-    let cams: Vec<PinholeCamera> = laid.iter().map(|l| l.layout.camera).collect();
+    size: Size,
+) -> LaidFrame {
+    let layouts: Vec<ViewLayout> = sources.iter().map(|s| ViewLayout::new(s.cam, size)).collect();
+    // Pixels per label in the written views.
+    let mut px = vec![0usize; labels.len() + 1];
+    for (s, l) in sources.iter().zip(&layouts) {
+        for k in l.nearest(s.ids, 0) {
+            if let Some(p) = px.get_mut(usize::from(k)) {
+                *p += 1;
+            }
+        }
+    }
     let mut renumber = vec![0u16; labels.len() + 1];
-    let mut instances = Vec::new();
+    let (mut instances, mut label_of_instance) = (Vec::new(), Vec::new());
     for (k, (class, b, inserted)) in labels.iter().enumerate() {
         let kept = match keep {
             Keep::Shown => {
-                px[k + 1] > 0 || cams.iter().any(|c| c.project(b.center).is_some_and(|p| c.contains(p)))
+                px[k + 1] > 0
+                    || layouts
+                        .iter()
+                        .any(|l| l.camera.project(b.center).is_some_and(|p| l.camera.contains(p)))
             }
             Keep::Flagged(f) => f.get(k).copied().unwrap_or(false),
         };
@@ -446,17 +453,43 @@ pub(crate) fn write_frame(
         }
         if let Some(inst) = Instance::new(*class, b, *inserted) {
             instances.push(inst);
+            label_of_instance.push(k);
             renumber[k + 1] = u16::try_from(instances.len()).unwrap_or(u16::MAX);
         }
     }
-    let views = sources
+    let views = sources.iter().zip(&layouts).map(|(s, l)| lay_out_view(s, l, &renumber)).collect();
+    LaidFrame { views, instances, label_of_instance }
+}
+
+/// Lay out a recomposed sample as `ringaug epochs` writes it (the instances: the labels some
+/// written view shows).
+pub fn lay_out_sample(sample: &Sample, size: Size) -> LaidFrame {
+    let sources: Vec<ViewSource<'_>> = sample
+        .cameras
         .iter()
-        .zip(&laid)
-        .map(|(s, l)| write_view(root, stem, s, l, &renumber, opts))
-        .collect::<Result<Vec<_>, _>>()?;
-    let images =
-        Images::from_views(views).ok_or_else(|| ExportError::Invalid(format!("{stem}: not five cameras")))?;
-    Ok((images, instances))
+        .map(|c| ViewSource {
+            name: c.name,
+            cam: &c.cam,
+            rgb: &c.rgb,
+            depth: &c.depth,
+            observed: &c.observed,
+            ids: &c.ids,
+        })
+        .collect();
+    let labels: Vec<(ringaug_decode::ObjectClass, Box3, bool)> =
+        sample.objects.iter().map(|o: &SampleObject| (o.class, o.box3, o.inserted)).collect();
+    lay_out_frame(&sources, &labels, Keep::Shown, size)
+}
+
+/// Write a laid-out frame's views; their info entries.
+pub(crate) fn write_frame(
+    root: &Path,
+    stem: &str,
+    frame: &LaidFrame,
+    opts: &ViewOptions,
+) -> Result<Images, ExportError> {
+    let views = frame.views.iter().map(|v| write_view(root, stem, v, opts)).collect::<Result<Vec<_>, _>>()?;
+    Images::from_views(views).ok_or_else(|| ExportError::Invalid(format!("{stem}: not five cameras")))
 }
 
 /// Read every part in each epoch's order and write `infos/epoch_EEE.json` and

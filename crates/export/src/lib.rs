@@ -17,6 +17,7 @@ mod error;
 pub mod infos;
 pub mod layout;
 pub mod nuscenes;
+pub mod settings;
 pub mod val;
 pub mod views;
 

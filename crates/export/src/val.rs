@@ -2,7 +2,7 @@
 //! scene at the output size with its info file, and the NDS* ground truth and camera rig that
 //! `ringaug eval` reads (docs/formats.md, "Validation export").
 
-use crate::epochs::{Keep, write_frame, write_json};
+use crate::epochs::{Keep, lay_out_frame, write_frame, write_json};
 use crate::error::{ExportError, io};
 use crate::infos::{InfoFile, InfoSample, MetaInfo, SampleMeta};
 use crate::layout::ViewLayout;
@@ -117,7 +117,9 @@ fn export_frame(
         })
         .collect();
     let stem = format!("images/{split}/{index:06}");
-    let (images, instances) = write_frame(out, &stem, &sources, &labels, Keep::Flagged(&keep), opts)?;
+    let laid = lay_out_frame(&sources, &labels, Keep::Flagged(&keep), opts.size);
+    let images = write_frame(out, &stem, &laid, opts)?;
+    let instances = laid.instances;
     let tok = token(&scene.segment, record.timestamp_micros);
     let gt = labels
         .iter()

@@ -48,73 +48,74 @@ pub struct ViewSource<'a> {
     pub ids: &'a [u16],
 }
 
-/// The view of `src` laid out at the output size; `ids` already renumbered.
-pub struct LaidOut {
-    /// Layout (the output camera).
-    pub layout: ViewLayout,
-    /// Object ids at the output size.
+/// One view at the output size, every layer resampled; `ids` renumbered to the frame's
+/// instances (1 + the index into them, 0 = none).
+#[derive(Clone, Debug)]
+pub struct LaidView {
+    /// Which camera.
+    pub name: CameraName,
+    /// The output camera (intrinsics of the written view, the nominal pose).
+    pub camera: PinholeCamera,
+    /// sRGB8.
+    pub rgb: Vec<u8>,
+    /// Depth (m), 0 = unknown.
+    pub depth: Vec<f32>,
+    /// Observed mask.
+    pub observed: Vec<bool>,
+    /// Instance ids.
     pub ids: Vec<u16>,
 }
 
-/// Lay out a view (the ids are needed before writing, to choose the instances).
-pub fn lay_out(src: &ViewSource<'_>, size: Size) -> LaidOut {
-    let layout = ViewLayout::new(src.cam, size);
-    LaidOut { ids: layout.nearest(src.ids, 0), layout }
+/// Lay out one view; `renumber` maps an id of `src.ids` to the id of the output (0 = none).
+pub fn lay_out_view(src: &ViewSource<'_>, layout: &ViewLayout, renumber: &[u16]) -> LaidView {
+    let ids = layout
+        .nearest(src.ids, 0)
+        .into_iter()
+        .map(|k| renumber.get(usize::from(k)).copied().unwrap_or(0))
+        .collect();
+    LaidView {
+        name: src.name,
+        camera: layout.camera,
+        rgb: layout.rgb(src.rgb),
+        depth: layout.nearest(src.depth, 0.0),
+        observed: layout.nearest(src.observed, false),
+        ids,
+    }
 }
 
-/// Write one view's files under `root`, named `{stem}_{CAMERA}.jpg` etc. (`stem` relative to
-/// `root`, e.g. `images/epoch_000/000012`); `renumber` maps an id of `src.ids` to the id
-/// written (0 = not an instance). Returns its info entry.
+/// Write one laid-out view's files under `root`, named `{stem}_{CAMERA}.jpg` etc. (`stem`
+/// relative to `root`, e.g. `images/epoch_000/000012`). Returns its info entry.
 pub fn write_view(
     root: &Path,
     stem: &str,
-    src: &ViewSource<'_>,
-    laid: &LaidOut,
-    renumber: &[u16],
+    v: &LaidView,
     opts: &ViewOptions,
 ) -> Result<InfoCamera, ExportError> {
-    let l = &laid.layout;
-    let (w, h) = (l.camera.width_px, l.camera.height_px);
-    let name = src.name.as_str();
+    let (w, h) = (v.camera.width_px, v.camera.height_px);
+    let name = v.name.as_str();
     let rel = |suffix: &str| format!("{stem}_{name}{suffix}");
     let put = |rel: &str, encoded: Result<Vec<u8>, ringaug_decode::encode::EncodeError>| {
         let path = root.join(rel);
         let bytes = encoded.map_err(|source| ExportError::Encode { path: path.clone(), source })?;
         write_atomic(&path, &bytes).map_err(io(&path))
     };
-    let mut info = InfoCamera::new(&l.camera, rel(".jpg"));
-    put(&info.img_path, jpeg_rgb(w, h, &l.rgb(src.rgb), opts.jpeg_quality))?;
+    let mut info = InfoCamera::new(&v.camera, rel(".jpg"));
+    put(&info.img_path, jpeg_rgb(w, h, &v.rgb, opts.jpeg_quality))?;
     if opts.extras.depth {
         let p = rel("_depth.png");
-        put(&p, depth_png(w, h, &l.nearest(src.depth, 0.0), PngLevel::Fast))?;
+        put(&p, depth_png(w, h, &v.depth, PngLevel::Fast))?;
         info.depth_path = Some(p);
     }
     if opts.extras.observed {
         let p = rel("_observed.png");
-        let m: Vec<u8> =
-            l.nearest(src.observed, false).into_iter().map(|o| if o { 255 } else { 0 }).collect();
+        let m: Vec<u8> = v.observed.iter().map(|o| if *o { 255 } else { 0 }).collect();
         put(&p, png_gray8(w, h, &m, PngLevel::Fast))?;
         info.observed_path = Some(p);
     }
     if opts.extras.ids {
         let p = rel("_ids.png");
-        let ids: Vec<u16> =
-            laid.ids.iter().map(|&k| renumber.get(usize::from(k)).copied().unwrap_or(0)).collect();
-        put(&p, png_gray16(w, h, &ids, PngLevel::Fast))?;
+        put(&p, png_gray16(w, h, &v.ids, PngLevel::Fast))?;
         info.ids_path = Some(p);
     }
     Ok(info)
-}
-
-/// Pixels per object id over laid-out views (index = id).
-pub fn pixels_per_id(views: &[LaidOut], n_objects: usize) -> Vec<usize> {
-    let mut px = vec![0usize; n_objects + 1];
-    for v in views {
-        for &k in &v.ids {
-            if let Some(p) = px.get_mut(usize::from(k)) {
-                *p += 1;
-            }
-        }
-    }
-    px
 }

@@ -1,0 +1,323 @@
+//! `ringaug._native`: the recomposed ring samples of `ringaug-recompose`, laid out as
+//! `ringaug epochs` writes them, returned as numpy arrays (python-dataloader.md's design).
+//!
+//! * Every heavy call releases the GIL and runs inside one process-local rayon pool
+//!   ([`pool::with_pool`]), rebuilt after a fork (the pid changed) and dropped before one
+//!   (`_quiesce`, registered with `os.register_at_fork` by the Python package); nothing uses
+//!   rayon's global pool, which hangs in a forked child.
+//! * A sample is a function of (database, settings, seed, epoch, index) only: no output depends
+//!   on the thread count, the worker or the process.
+//! * Errors are Python exceptions with the Rust message (`ValueError` for bad arguments and
+//!   settings, `IndexError` for an index out of range, `OSError` for a missing database).
+
+mod pool;
+mod settings;
+
+use numpy::ndarray::{Array1, Array2, Array3, Array4};
+use numpy::{IntoPyArray, PyReadwriteArray4, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyIndexError, PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+use ringaug_export::Size;
+use ringaug_export::epochs::{LaidFrame, lay_out_sample};
+use ringaug_export::infos::InfoCamera;
+use ringaug_recompose::{Database, RecomposeError, Recomposer, Sample, SampleKey};
+use std::path::PathBuf;
+
+/// One recomposed sample, laid out, ready to become arrays.
+struct Laid {
+    sample: Sample,
+    frame: LaidFrame,
+    timestamp: i64,
+}
+
+/// The constructor's arguments (db, config, num_threads, size), for pickling.
+type NewArgs = (PathBuf, Option<PathBuf>, Option<usize>, String);
+
+/// Recomposed ring samples of a database.
+#[pyclass(module = "ringaug._native", frozen)]
+struct Augmenter {
+    db: PathBuf,
+    config: Option<PathBuf>,
+    num_threads: Option<usize>,
+    size: Size,
+    recomposer: Recomposer,
+}
+
+fn value_error(e: impl std::fmt::Display) -> PyErr {
+    PyValueError::new_err(e.to_string())
+}
+
+fn recompose_error(e: RecomposeError) -> PyErr {
+    match e {
+        RecomposeError::IndexOutOfRange { .. } => PyIndexError::new_err(e.to_string()),
+        RecomposeError::NotADatabase { .. } => PyOSError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+impl Augmenter {
+    fn laid(
+        &self,
+        index: u64,
+        epoch: u64,
+        seed: u64,
+        num_threads: Option<usize>,
+    ) -> Result<Laid, RecomposeError> {
+        let threads = pool::resolve_threads(num_threads.or(self.num_threads));
+        pool::with_pool(threads, || {
+            let sample = self.recomposer.sample(SampleKey::new(seed, epoch, index))?;
+            let frame = lay_out_sample(&sample, self.size);
+            let timestamp = self
+                .recomposer
+                .database()
+                .frame_record(index as usize)
+                .map(|(_, f)| f.timestamp_micros)
+                .unwrap_or_default();
+            Ok(Laid { sample, frame, timestamp })
+        })
+    }
+}
+
+#[pymethods]
+impl Augmenter {
+    /// Open database `db` with settings `config` (a TOML file overriding the defaults, as
+    /// `ringaug --config`); `num_threads` (default: see `set_num_threads`); `size` "HxW" of
+    /// every view (default: `[export] size`).
+    #[new]
+    #[pyo3(signature = (db, config=None, num_threads=None, size=None))]
+    fn new(
+        db: PathBuf,
+        config: Option<PathBuf>,
+        num_threads: Option<usize>,
+        size: Option<String>,
+    ) -> PyResult<Self> {
+        if num_threads == Some(0) {
+            return Err(value_error("num_threads must be at least 1"));
+        }
+        let resolved = settings::resolve(config.as_deref()).map_err(value_error)?;
+        let size: Size = size.as_deref().unwrap_or(&resolved.size).parse().map_err(value_error)?;
+        let database = Database::open(&db).map_err(recompose_error)?;
+        let recomposer = Recomposer::new(database, resolved.recompose).map_err(recompose_error)?;
+        Ok(Self { db, config, num_threads, size, recomposer })
+    }
+
+    /// Samples per epoch (the scene database's frames).
+    fn __len__(&self) -> usize {
+        self.recomposer.len()
+    }
+
+    /// (height, width) of every view.
+    #[getter]
+    fn size(&self) -> (u32, u32) {
+        (self.size.height_px, self.size.width_px)
+    }
+
+    /// The database folder.
+    #[getter]
+    fn db(&self) -> PathBuf {
+        self.db.clone()
+    }
+
+    /// Pickles by path: the database is opened again where it is unpickled.
+    fn __reduce__<'py>(slf: &Bound<'py, Self>) -> PyResult<(Bound<'py, PyAny>, NewArgs)> {
+        let me = slf.get();
+        Ok((
+            slf.get_type().into_any(),
+            (me.db.clone(), me.config.clone(), me.num_threads, me.size.to_string()),
+        ))
+    }
+
+    /// The sample of (seed, epoch, index) as `ringaug epochs` lays it out (before JPEG
+    /// encoding): a dict of numpy arrays and the per-object provenance.
+    #[pyo3(signature = (index, epoch=0, seed=0, *, bgr=false, depth=false, observed=false, num_threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn sample<'py>(
+        &self,
+        py: Python<'py>,
+        index: u64,
+        epoch: u64,
+        seed: u64,
+        bgr: bool,
+        depth: bool,
+        observed: bool,
+        num_threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (laid, img) = py
+            .detach(|| {
+                let laid = self.laid(index, epoch, seed, num_threads)?;
+                let img = stack_rgb(&laid.frame, bgr);
+                Ok::<_, RecomposeError>((laid, img))
+            })
+            .map_err(recompose_error)?;
+        let d = to_dict(py, &laid, depth, observed)?;
+        let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
+        let img = Array4::from_shape_vec((5, h, w, 3), img).map_err(value_error)?;
+        d.set_item("img", img.into_pyarray(py))?;
+        Ok(d)
+    }
+
+    /// As `sample`, with the images written into `out`, a writable C-contiguous (5, H, W, 3)
+    /// uint8 array (e.g. a slot of a preallocated batch); the dict holds everything else.
+    #[pyo3(signature = (out, index, epoch=0, seed=0, *, bgr=false, depth=false, observed=false, num_threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn sample_into<'py>(
+        &self,
+        py: Python<'py>,
+        mut out: PyReadwriteArray4<'py, u8>,
+        index: u64,
+        epoch: u64,
+        seed: u64,
+        bgr: bool,
+        depth: bool,
+        observed: bool,
+        num_threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
+        if out.shape() != [5, h, w, 3] {
+            return Err(value_error(format!("out has shape {:?}, expected (5, {h}, {w}, 3)", out.shape())));
+        }
+        let slice = out.as_slice_mut().map_err(|_| value_error("out must be C-contiguous and writable"))?;
+        let laid = py
+            .detach(|| {
+                let laid = self.laid(index, epoch, seed, num_threads)?;
+                fill_rgb(&laid.frame, bgr, slice);
+                Ok::<_, RecomposeError>(laid)
+            })
+            .map_err(recompose_error)?;
+        to_dict(py, &laid, depth, observed)
+    }
+}
+
+/// The five views' RGB as one (5, H, W, 3) buffer.
+fn stack_rgb(frame: &LaidFrame, bgr: bool) -> Vec<u8> {
+    let n: usize = frame.views.iter().map(|v| v.rgb.len()).sum();
+    let mut out = vec![0u8; n];
+    fill_rgb(frame, bgr, &mut out);
+    out
+}
+
+fn fill_rgb(frame: &LaidFrame, bgr: bool, out: &mut [u8]) {
+    let mut at = 0;
+    for v in &frame.views {
+        let dst = &mut out[at..at + v.rgb.len()];
+        if bgr {
+            for (d, s) in dst.chunks_exact_mut(3).zip(v.rgb.chunks_exact(3)) {
+                d.copy_from_slice(&[s[2], s[1], s[0]]);
+            }
+        } else {
+            dst.copy_from_slice(&v.rgb);
+        }
+        at += v.rgb.len();
+    }
+}
+
+fn matrices(frame: &LaidFrame) -> [Array3<f64>; 3] {
+    let infos: Vec<InfoCamera> =
+        frame.views.iter().map(|v| InfoCamera::new(&v.camera, String::new())).collect();
+    let stack = |pick: fn(&InfoCamera) -> &[[f64; 4]; 4]| {
+        let flat: Vec<f64> = infos.iter().flat_map(|i| pick(i).iter().flatten().copied()).collect();
+        Array3::from_shape_vec((infos.len(), 4, 4), flat).unwrap_or_else(|_| Array3::zeros((0, 4, 4)))
+    };
+    [stack(|i| &i.cam2img), stack(|i| &i.lidar2cam), stack(|i| &i.lidar2img)]
+}
+
+fn to_dict<'py>(py: Python<'py>, laid: &Laid, depth: bool, observed: bool) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let f = &laid.frame;
+    let [cam2img, lidar2cam, lidar2img] = matrices(f);
+    d.set_item("cam2img", cam2img.into_pyarray(py))?;
+    d.set_item("lidar2cam", lidar2cam.into_pyarray(py))?;
+    d.set_item("lidar2img", lidar2img.into_pyarray(py))?;
+    let n = f.instances.len();
+    let boxes: Vec<f64> = f.instances.iter().flat_map(|i| i.bbox_3d).collect();
+    d.set_item("gt_bboxes_3d", Array2::from_shape_vec((n, 7), boxes).map_err(value_error)?.into_pyarray(py))?;
+    let labels: Vec<i64> = f.instances.iter().map(|i| i.bbox_label_3d).collect();
+    d.set_item("gt_labels_3d", Array1::from_vec(labels).into_pyarray(py))?;
+    let (h, w) =
+        f.views.first().map_or((0, 0), |v| (v.camera.height_px as usize, v.camera.width_px as usize));
+    if depth {
+        let z: Vec<f32> = f.views.iter().flat_map(|v| v.depth.iter().copied()).collect();
+        d.set_item(
+            "depth",
+            Array3::from_shape_vec((f.views.len(), h, w), z).map_err(value_error)?.into_pyarray(py),
+        )?;
+    }
+    if observed {
+        let o: Vec<bool> = f.views.iter().flat_map(|v| v.observed.iter().copied()).collect();
+        d.set_item(
+            "observed",
+            Array3::from_shape_vec((f.views.len(), h, w), o).map_err(value_error)?.into_pyarray(py),
+        )?;
+    }
+    let s = &laid.sample;
+    d.set_item("context_name", &s.segment)?;
+    d.set_item("timestamp", laid.timestamp)?;
+    d.set_item("frame", s.frame)?;
+    d.set_item("empty", s.empty)?;
+    let r = &s.rig;
+    d.set_item("rig", [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m])?;
+    let objects = PyList::empty(py);
+    for &k in &f.label_of_instance {
+        let o = &s.objects[k];
+        let od = PyDict::new(py);
+        od.set_item("class", o.class.as_str())?;
+        od.set_item("inserted", o.inserted)?;
+        od.set_item("visible", o.visible)?;
+        match &o.source {
+            Some(src) => {
+                let sd = PyDict::new(py);
+                sd.set_item("segment", &src.segment)?;
+                sd.set_item("frame", src.frame)?;
+                sd.set_item("track_id", &src.track_id)?;
+                od.set_item("source", sd)?;
+            }
+            None => od.set_item("source", py.None())?,
+        }
+        objects.append(od)?;
+    }
+    d.set_item("objects", objects)?;
+    Ok(d)
+}
+
+/// Threads of every later call without an explicit `num_threads` (None: back to the default:
+/// `RINGAUG_NUM_THREADS`, else 1 in a forked child, else all cores).
+#[pyfunction]
+#[pyo3(signature = (n=None))]
+fn set_num_threads(n: Option<usize>) -> PyResult<()> {
+    if n == Some(0) {
+        return Err(value_error("set_num_threads: n must be at least 1"));
+    }
+    pool::set_default_threads(n);
+    Ok(())
+}
+
+/// The thread count a call without `num_threads` would use now.
+#[pyfunction]
+fn get_num_threads() -> usize {
+    pool::resolve_threads(None)
+}
+
+/// Drop the process-local pool and join its threads (before a fork; rebuilt on next use).
+#[pyfunction]
+fn _quiesce(py: Python<'_>) {
+    py.detach(pool::quiesce);
+}
+
+/// Test hook: start rayon's global pool (which a forked child must never use).
+#[pyfunction]
+fn _touch_global_pool(py: Python<'_>) -> usize {
+    py.detach(pool::touch_global_pool)
+}
+
+/// The module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    pool::note_module_pid();
+    m.add_class::<Augmenter>()?;
+    m.add_function(wrap_pyfunction!(set_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(get_num_threads, m)?)?;
+    m.add_function(wrap_pyfunction!(_quiesce, m)?)?;
+    m.add_function(wrap_pyfunction!(_touch_global_pool, m)?)?;
+    Ok(())
+}
