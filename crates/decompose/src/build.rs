@@ -856,9 +856,10 @@ pub fn build_segment(
         bytes,
         fully_annotated: !sparse || full,
     };
-    let mut manifest = Manifest::load(db)?;
-    manifest.sparse = sparse;
-    manifest.record(db, entry.clone())?;
+    Manifest::update(db, |m| {
+        m.sparse = sparse;
+        m.insert(entry.clone());
+    })?;
     Ok(entry)
 }
 

@@ -309,12 +309,32 @@ impl Manifest {
         read_json(&p)
     }
 
-    /// Add or replace a segment, keep the list sorted, write atomically.
-    pub fn record(&mut self, db: &Path, entry: SegmentEntry) -> Result<(), DbError> {
+    /// Under the database's lock (`db.lock`, an advisory file lock, so builds of several
+    /// shards into one database, processes or machines on a shared file system, never lose each
+    /// other's segments): load the manifest, apply `f`, write it atomically.
+    pub fn update(db: &Path, f: impl FnOnce(&mut Self)) -> Result<Self, DbError> {
+        std::fs::create_dir_all(db).map_err(io(db))?;
+        let lock_path = db.join("db.lock");
+        let lock = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(io(&lock_path))?;
+        lock.lock().map_err(io(&lock_path))?;
+        let mut m = Self::load(db)?;
+        f(&mut m);
+        let written = write_json(&Self::path(db), &m).map(|_| m);
+        // Closing the file releases the lock.
+        drop(lock);
+        written
+    }
+
+    /// Add or replace a segment, keeping the list sorted by name.
+    pub fn insert(&mut self, entry: SegmentEntry) {
         self.segments.retain(|s| s.segment != entry.segment);
         self.segments.push(entry);
         self.segments.sort_by(|a, b| a.segment.cmp(&b.segment));
-        write_json(&Self::path(db), self).map(|_| ())
     }
 }
 

@@ -113,6 +113,14 @@ impl Augmenter {
         (self.size.height_px, self.size.width_px)
     }
 
+    /// (context_name, timestamp) of every index: the frame key of mmdet3d's infos.
+    fn keys(&self) -> Vec<(String, i64)> {
+        let db = self.recomposer.database();
+        (0..db.frames().len())
+            .filter_map(|i| db.frame_record(i).map(|(seg, f)| (seg.name.clone(), f.timestamp_micros)))
+            .collect()
+    }
+
     /// The database folder.
     #[getter]
     fn db(&self) -> PathBuf {

@@ -68,6 +68,7 @@ def test_sample_is_the_cli_sample_laid_out_and_the_epochs_info(db: Path, tmp_pat
         assert np.array_equal(s["gt_bboxes_3d"], np.array([x["bbox_3d"] for x in info["instances"]]).reshape(-1, 7))
         assert s["gt_labels_3d"].tolist() == [x["bbox_label_3d"] for x in info["instances"]]
         assert (s["context_name"], s["timestamp"]) == (info["context_name"], info["timestamp"])
+        assert aug.keys()[i] == (info["context_name"], info["timestamp"])
         assert len(s["objects"]) == len(info["instances"])
         assert all((o["source"] is not None) == o["inserted"] for o in s["objects"])
         # The written JPEGs are these images, encoded.
