@@ -285,3 +285,46 @@ fn sample_is_the_same_bytes_in_two_processes_and_reports_bad_input() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("no db.json"));
 }
+
+#[test]
+fn concurrent_build_shards_into_one_database_keep_every_segment() {
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join("seg");
+    for seed in ["1", "2"] {
+        let out = ringaug(&[
+            "synth",
+            "--out",
+            seg.to_str().unwrap(),
+            "--frames",
+            "1",
+            "--seed",
+            seed,
+            "--scale",
+            "0.2",
+            "--no-truth",
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let db = dir.path().join("db");
+    for _ in 0..3 {
+        let _ = std::fs::remove_dir_all(&db);
+        let children: Vec<_> = ["0/2", "1/2"]
+            .iter()
+            .map(|shard| {
+                Command::new(env!("CARGO_BIN_EXE_ringaug"))
+                    .args(["build", "--input", seg.to_str().unwrap(), "--out", db.to_str().unwrap()])
+                    .args(["--shard", shard, "--jobs", "1"])
+                    .stderr(std::process::Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for c in children {
+            let out = c.wait_with_output().unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        }
+        let out = ringaug(&["db", "info", db.to_str().unwrap(), "--json"]);
+        let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(v["segments"].as_u64(), Some(2), "a shard's segment was lost: {v}");
+    }
+}
