@@ -328,3 +328,55 @@ fn concurrent_build_shards_into_one_database_keep_every_segment() {
         assert_eq!(v["segments"].as_u64(), Some(2), "a shard's segment was lost: {v}");
     }
 }
+
+#[test]
+fn malformed_inputs_give_one_named_error_never_silent_success() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    std::fs::write(p("empty.tfrecord"), b"").unwrap();
+    std::fs::write(p("short.tfrecord"), b"hello\n").unwrap();
+    std::fs::write(p("text.tfrecord"), "not a record at all\n".repeat(50)).unwrap();
+    std::fs::create_dir_all(p("no_segments")).unwrap();
+    let s = |n: &str| p(n).to_str().unwrap().to_string();
+    let cases: Vec<(Vec<String>, i32, &str)> = vec![
+        (vec!["inspect".into(), s("empty.tfrecord")], 1, "no frames"),
+        (vec!["freespace".into(), s("empty.tfrecord"), "--png".into(), s("fs")], 1, "no frames"),
+        (vec!["inspect".into(), s("short.tfrecord")], 1, "not a TFRecord file"),
+        (vec!["inspect".into(), s("text.tfrecord")], 1, "not a TFRecord file"),
+        (vec!["inspect".into(), s("missing.tfrecord")], 1, "cannot read it"),
+        (
+            vec!["build".into(), "--input".into(), s("no_segments"), "--out".into(), s("db")],
+            2,
+            "no .tfrecord file",
+        ),
+        (
+            vec![
+                "build".into(),
+                "--input".into(),
+                s("text.tfrecord"),
+                "--out".into(),
+                s("db2"),
+                "--jobs".into(),
+                "0".into(),
+            ],
+            2,
+            "--jobs must be at least 1",
+        ),
+        (vec!["db".into(), "info".into(), s("no_segments")], 2, "not a ringaug database"),
+        (vec!["synth".into(), "--out".into(), s("syn"), "--scale".into(), "-1".into()], 2, "--scale -1"),
+    ];
+    for (args, code, says) in cases {
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        let out = ringaug(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(code), "{args:?}: {err}");
+        assert!(err.contains(says), "{args:?}: {err}");
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        // Each cause once (typed errors that print their source are not repeated).
+        let first = err.lines().next().unwrap_or_default();
+        for part in first.split(": ").filter(|x| x.len() > 12) {
+            assert_eq!(first.matches(part).count(), 1, "{args:?}: repeated {part:?} in {first}");
+        }
+    }
+    assert!(!p("db").exists(), "a build of nothing left a database folder");
+}

@@ -41,6 +41,7 @@ from __future__ import annotations
 
 import argparse
 import copy
+import hashlib
 import importlib.util
 import json
 import math
@@ -58,6 +59,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 CONFIG = REPO / "configs" / "mmdet3d" / "petr_waymo_ringaug.py"
+ONLINE_CONFIG = REPO / "configs" / "mmdet3d" / "petr_waymo_ringaug_online.py"
+PY_SRC = REPO / "crates" / "python" / "python" / "ringaug"  # the package's Python files
 CAMS = ["CAM_FRONT", "CAM_FRONT_LEFT", "CAM_FRONT_RIGHT", "CAM_SIDE_LEFT", "CAM_SIDE_RIGHT"]
 NEAR = 0.1  # m: boxes are clipped at this depth before projection
 MIN_SHARE = 0.99  # of all id pixels inside their box's projection
@@ -123,11 +126,11 @@ def quiet_mmengine() -> None:
     MMLogger.get_instance("mmdet3d_check", log_level="WARNING")
 
 
-def load_config(options: dict | None = None):
+def load_config(options: dict | None = None, path: Path = CONFIG):
     from mmengine import Config
 
     # projects/PETR is not part of the mmdet3d package: don't import custom_imports.
-    cfg = Config.fromfile(str(CONFIG), import_custom_modules=False)
+    cfg = Config.fromfile(str(path), import_custom_modules=False)
     if options:
         cfg.merge_from_dict(options)  # what tools/train.py --cfg-options does
     return cfg
@@ -786,6 +789,252 @@ def check_d(cfg, val: Path, bin_path: str, work: Path, ds, raw, seed: int) -> Ch
 
 
 # ---------------------------------------------------------------------------------------------
+# (e) the on-line transform (ringaug.mmdet3d) through configs/mmdet3d/petr_waymo_ringaug_online.py
+# ---------------------------------------------------------------------------------------------
+
+
+def import_ringaug_mmdet3d():
+    """`ringaug` with this tree's Python files (ringaug/mmdet3d.py ...) over the installed native
+    module, so the check tests the working tree even where the installed package is older."""
+    import ringaug
+
+    src = str(PY_SRC)
+    if PY_SRC.is_dir() and src not in list(ringaug.__path__):
+        ringaug.__path__.insert(0, src)
+    import ringaug.mmdet3d as rm
+
+    return ringaug, rm
+
+
+def online_expected(s: dict, label_map: np.ndarray, pc_range) -> tuple[np.ndarray, np.ndarray]:
+    """Augmenter boxes and labels after the class mapping, ObjectRangeFilter and ObjectNameFilter."""
+    lab = label_map[np.asarray(s["gt_labels_3d"], dtype=np.int64)]
+    b = np.asarray(s["gt_bboxes_3d"], dtype=np.float64).reshape(-1, 7)
+    keep = lab >= 0
+    b, lab = b[keep].astype(np.float32), lab[keep]
+    r = np.asarray(pc_range, dtype=np.float32)
+    keep = (b[:, 0] > r[0]) & (b[:, 1] > r[1]) & (b[:, 0] < r[3]) & (b[:, 1] < r[4])
+    return b[keep], lab[keep]
+
+
+def compare_online(chk: Check, where: str, out: dict, s: dict, label_map, pc_range, key) -> bool:
+    """One packed sample against Augmenter.sample of its key; True when the images are equal."""
+    import torch
+    from mmdet3d.structures import LiDARInstance3DBoxes
+
+    img = out["inputs"].get("img")
+    want = s["img"]  # (5, H, W, 3) uint8, BGR
+    n, h, w = want.shape[:3]
+    if not isinstance(img, torch.Tensor) or tuple(img.shape) != (n, 3, h, w) or img.dtype != torch.uint8:
+        chk.fail(f"{where}: inputs['img'] is {type(img).__name__} {getattr(img, 'shape', None)} "
+                 f"{getattr(img, 'dtype', None)}, expected uint8 ({n}, 3, {h}, {w})")
+        return False
+    same_img = bool(np.array_equal(img.permute(0, 2, 3, 1).numpy(), want))
+    meta = out["data_samples"].metainfo
+    for k in ("img_shape", "ori_shape", "pad_shape"):
+        if tuple(meta.get(k, ())) != (h, w):
+            chk.fail(f"{where}: metainfo {k} {meta.get(k)} != ({h}, {w})")
+    if meta.get("num_views") != 5 or meta.get("scale_factor") != 1.0:
+        chk.fail(f"{where}: metainfo num_views {meta.get('num_views')}, scale_factor {meta.get('scale_factor')}")
+    if (meta.get("context_name"), meta.get("timestamp")) != key:
+        chk.fail(f"{where}: metainfo context_name/timestamp {meta.get('context_name')}, {meta.get('timestamp')}")
+    mats = {}
+    for k in ("cam2img", "lidar2cam", "lidar2img", "ori_cam2img"):
+        m = meta.get(k)
+        if not isinstance(m, list) or len(m) != 5:
+            chk.fail(f"{where}: metainfo {k} is not a list of 5 ({type(m).__name__})")
+            continue
+        mats[k] = np.asarray(m, dtype=np.float64)
+        ref = s["cam2img" if k == "ori_cam2img" else k]
+        if mats[k].shape != (5, 4, 4) or not np.array_equal(mats[k], ref):
+            chk.fail(f"{where}: metainfo {k} differs from Augmenter.sample's")
+    if {"cam2img", "lidar2cam", "lidar2img"} <= set(mats):
+        for v in range(5):
+            d = rel_diff(mats["lidar2img"][v], mats["cam2img"][v] @ mats["lidar2cam"][v])
+            if not d <= REL_TOL:
+                chk.fail(f"{where}: view {v}: lidar2img != cam2img @ lidar2cam (rel. {d:.3g})")
+    gt = out["data_samples"].gt_instances_3d
+    boxes, labels = gt.get("bboxes_3d"), gt.get("labels_3d")
+    want_b, want_l = online_expected(s, label_map, pc_range)
+    if not isinstance(boxes, LiDARInstance3DBoxes) or tuple(boxes.tensor.shape) != (len(want_b), 7):
+        chk.fail(f"{where}: gt_bboxes_3d {type(boxes).__name__} {tuple(getattr(getattr(boxes, 'tensor', None), 'shape', ()))}, "
+                 f"expected LiDARInstance3DBoxes ({len(want_b)}, 7)")
+    else:
+        t = boxes.tensor.numpy()
+        scale = np.maximum(1.0, np.abs(want_b[:, :6]))
+        d_xyz = np.max(np.abs(t[:, :6] - want_b[:, :6]) / scale, initial=0.0)
+        d_yaw = np.max(np.abs(wrap_angle(t[:, 6].astype(np.float64) - want_b[:, 6])), initial=0.0)
+        if d_xyz > 1e-6 or d_yaw > 1e-5:
+            chk.fail(f"{where}: gt_bboxes_3d differ from Augmenter.sample's (rel. {d_xyz:.3g}, yaw {d_yaw:.3g} rad)")
+    if labels is None or not np.array_equal(labels.numpy(), want_l):
+        chk.fail(f"{where}: gt_labels_3d {None if labels is None else labels.tolist()} != {want_l.tolist()}")
+    return same_img
+
+
+def check_e(cfg, train_db: Path, train_info: Path, max_samples: int | None, verbose: bool) -> Check:
+    """The on-line config's train set, two epochs, workers 0 and 2 (persistent)."""
+    from types import SimpleNamespace
+
+    from mmdet3d.registry import DATASETS, HOOKS
+    from mmdet3d.structures import LiDARInstance3DBoxes
+    from mmdet3d.utils import register_all_modules
+    from mmengine.runner import Runner
+
+    chk = Check("e (on-line RingAugTransform through the on-line config)")
+    register_all_modules()
+    ringaug, rm = import_ringaug_mmdet3d()
+
+    # The config: the transform in place of the loaders, the hook, the import, an epoch loop.
+    ds_cfg = copy.deepcopy(cfg.train_dataloader.dataset)
+    types = [t["type"] for t in ds_cfg.pipeline]
+    if types[:1] != ["RingAugTransform"]:
+        chk.fail(f"train pipeline starts with {types[:1]}, expected RingAugTransform")
+    for bad in ("LoadMultiViewImageFromFiles", "LoadAnnotations3D", "ResizeCropFlipImage", "GlobalRotScaleTransImage"):
+        if bad in types:
+            chk.fail(f"train pipeline still has {bad}")
+    if "ringaug.mmdet3d" not in cfg.get("custom_imports", {}).get("imports", []):
+        chk.fail("custom_imports does not import ringaug.mmdet3d")
+    hook_cfgs = [h for h in cfg.get("custom_hooks", []) if h.get("type") == "RingAugEpochHook"]
+    if len(hook_cfgs) != 1:
+        chk.fail(f"custom_hooks has {len(hook_cfgs)} RingAugEpochHook")
+    if cfg.train_cfg.get("type") != "EpochBasedTrainLoop":
+        chk.fail(f"train_cfg type {cfg.train_cfg.get('type')}, expected EpochBasedTrainLoop")
+    if cfg.env_cfg.mp_cfg.mp_start_method != "fork":
+        chk.fail(f"mp_start_method {cfg.env_cfg.mp_cfg.mp_start_method}, expected fork")
+    if ds_cfg.get("filter_empty_gt", True):
+        chk.fail("train dataset filter_empty_gt is not False")
+    if not cfg.train_dataloader.get("persistent_workers"):
+        chk.notes.append("the on-line config's train_dataloader is not persistent_workers=True")
+    if chk.errors:
+        chk.summary = "the on-line config is not as expected"
+        return chk
+
+    t_cfg = ds_cfg.pipeline[0]
+    t_cfg.db = str(train_db)
+    ds_cfg.data_root = str(train_info).rstrip("/") + "/"
+    ann_file = ds_cfg.ann_file  # infos/train.json
+    info = load_json(train_info / ann_file)
+    raw = info["data_list"]
+    if info["metainfo"].get("ringaug", {}).get("split") != "train":
+        chk.notes.append(f"{ann_file}: metainfo ringaug.split is {info['metainfo'].get('ringaug', {}).get('split')!r}")
+    n = min(len(raw), max_samples or len(raw))
+    if n < len(raw):
+        ds_cfg.indices = n
+    ds = DATASETS.build(ds_cfg)
+    if len(ds) != n:
+        chk.fail(f"dataset has {len(ds)} samples, expected {n}")
+
+    # The reference: Augmenter.sample of the same key, settings and epoch, in this process.
+    transform = ds.pipeline.transforms[0]
+    if not isinstance(transform, rm.RingAugTransform):
+        chk.fail(f"the dataset's first transform is a {type(transform).__name__}")
+        return chk
+    aug = ringaug.Augmenter(str(train_db), config=transform.config, size=transform.size)
+    index = {(c, int(ts)): i for i, (c, ts) in enumerate(aug.keys())}
+    for s in raw[:n]:
+        if (s["context_name"], s["timestamp"]) not in index:
+            chk.fail(f"frame {s['context_name']} {s['timestamp']} of {ann_file} is not in {train_db}")
+    if chk.errors:
+        return chk
+    classes = list(cfg.class_names)
+    label_map = np.array([classes.index(c) if c in classes else -1 for c in rm.WAYMO_CLASSES], dtype=np.int64)
+    seed = transform.seed
+    refs: dict = {}
+
+    def ref(epoch: int, i: int) -> dict:
+        if (epoch, i) not in refs:
+            refs[(epoch, i)] = aug.sample(i, epoch, seed, bgr=True)
+        return refs[(epoch, i)]
+
+    # A frame the database lacks: a KeyError naming it.
+    try:
+        transform(dict(context_name="segment-not-in-db", timestamp=123, box_type_3d=LiDARInstance3DBoxes))
+        chk.fail("a frame missing from the database did not raise")
+    except KeyError as e:
+        if "segment-not-in-db" not in str(e) or "123" not in str(e):
+            chk.fail(f"the KeyError for a missing frame does not name it: {e}")
+    # The class mapping into another order (Cyclist not listed: dropped).
+    other = rm.RingAugTransform(db=str(train_db), seed=seed, size=transform.size, config=transform.config,
+                                classes=["Pedestrian", "Car"])
+    r = other(copy.deepcopy(ds.get_data_info(0)))
+    s0 = ref(rm.get_epoch(), index[(r["context_name"], r["timestamp"])])
+    lab0 = np.asarray(s0["gt_labels_3d"])
+    want_l = np.array([{0: 1, 1: 0}[x] for x in lab0 if x != 2], dtype=np.int64)
+    if not np.array_equal(r["gt_labels_3d"], want_l) or len(r["gt_bboxes_3d"]) != len(want_l):
+        chk.fail(f"classes=['Pedestrian', 'Car']: labels {r['gt_labels_3d'].tolist()} != {want_l.tolist()}")
+    if not np.array_equal(r["ann_info"]["gt_labels_3d"], want_l) or len(r["instances"]) != len(lab0):
+        chk.fail("ann_info / instances are not the sample's")
+
+    hook = HOOKS.build(copy.deepcopy(hook_cfgs[0]))
+    epochs = (0, 1)
+    n_checked = n_boxes = 0
+    seen_imgs: dict = {}  # (workers, epoch, index) -> image digest
+    worker_pids: dict = {}
+    t_loop = {}
+    for workers in (0, 2):
+        t0 = time.time()
+        loader = Runner.build_dataloader(dict(
+            dataset=ds, sampler=dict(type="DefaultSampler", shuffle=True), batch_size=1,
+            num_workers=workers, persistent_workers=workers > 0), seed=1)
+        try:
+            for epoch in epochs:
+                # What the runner does before each epoch: the hooks' before_train_epoch (ours and
+                # DistSamplerSeedHook's sampler.set_epoch), then a new iterator over the loader.
+                hook.before_train_epoch(SimpleNamespace(epoch=epoch))
+                loader.sampler.set_epoch(epoch)
+                got = set()
+                for batch in loader:
+                    for b in range(len(batch["data_samples"])):
+                        out = {"inputs": {k: v[b] for k, v in batch["inputs"].items()},
+                               "data_samples": batch["data_samples"][b]}
+                        meta = out["data_samples"].metainfo
+                        key = (meta.get("context_name"), meta.get("timestamp"))
+                        where = f"workers {workers} epoch {epoch} {key[0]} {key[1]}"
+                        if key not in index:
+                            chk.fail(f"{where}: not a frame of the database")
+                            continue
+                        i = index[key]
+                        got.add(i)
+                        s = ref(epoch, i)
+                        errors_before = len(chk.errors)
+                        if not compare_online(chk, where, out, s, label_map, cfg.point_cloud_range, key):
+                            stale = [e for e in range(max(epochs) + 1)
+                                     if e != epoch and np.array_equal(out["inputs"]["img"].permute(0, 2, 3, 1).numpy(), ref(e, i)["img"])]
+                            chk.fail(f"{where}: images differ from Augmenter.sample's"
+                                     + (f"; they are epoch {stale[0]}'s: the epoch did not reach this process" if stale else ""))
+                        seen_imgs[(workers, epoch, i)] = hashlib.sha256(out["inputs"]["img"].numpy().tobytes()).hexdigest()
+                        n_checked += 1
+                        n_boxes += len(out["data_samples"].gt_instances_3d.labels_3d)
+                        if verbose:
+                            print(f"  {where}: {'ok' if len(chk.errors) == errors_before else 'FAILED'}, "
+                                  f"{len(out['data_samples'].gt_instances_3d.labels_3d)} boxes")
+                if got != {index[(s['context_name'], s['timestamp'])] for s in raw[:n]}:
+                    chk.fail(f"workers {workers} epoch {epoch}: saw database indices {sorted(got)}")
+                it = getattr(loader, "_iterator", None)
+                if workers:
+                    worker_pids[(workers, epoch)] = [w.pid for w in getattr(it, "_workers", [])]
+        finally:
+            it = getattr(loader, "_iterator", None)
+            if it is not None and hasattr(it, "_shutdown_workers"):
+                it._shutdown_workers()
+            del loader
+        t_loop[workers] = time.time() - t0
+    # Persistent: the same worker processes served both epochs, and the epoch changed what they made.
+    pids = [worker_pids.get((2, e)) for e in epochs]
+    if not pids[0] or pids[0] != pids[1] or len(pids[0]) != 2:
+        chk.fail(f"workers 2: worker pids per epoch {pids}, expected the same two processes in both epochs")
+    idx = sorted({i for (_, _, i) in seen_imgs})
+    differ = sum(seen_imgs.get((0, 0, i)) != seen_imgs.get((0, 1, i)) for i in idx)
+    if not differ:
+        chk.fail("epoch 0 and epoch 1 gave the same images for every frame: the check cannot show the epoch arriving")
+    chk.summary = (f"{n} frames x epochs {list(epochs)} x workers 0 and 2 (persistent, pids {pids[0]} in both "
+                   f"epochs) = {n_checked} samples equal to Augmenter.sample (images BGR, matrices, {n_boxes} boxes); "
+                   f"{differ} of {len(idx)} frames differ between the epochs; "
+                   f"{t_loop.get(0, 0):.1f} s with 0 workers, {t_loop.get(2, 0):.1f} s with 2")
+    return chk
+
+
+# ---------------------------------------------------------------------------------------------
 # A hand-made export (--make-fixture), independent of ringaug and of mmdet3d's box code
 # ---------------------------------------------------------------------------------------------
 
@@ -932,7 +1181,9 @@ def main() -> int:
     ap.add_argument("--epochs", type=Path, help="ringaug epochs output (infos/all_epochs.json, images, ids)")
     ap.add_argument("--val", type=Path, help="ringaug export --split val output")
     ap.add_argument("--bin", help="the ringaug binary (export-preds, eval)")
-    ap.add_argument("--checks", default="a,b,c,d", help="which checks to run (default: a,b,c,d)")
+    ap.add_argument("--train-db", type=Path, help="the database the train export was made from (e)")
+    ap.add_argument("--train-info", type=Path, help="ringaug export --split train --db TRAIN_DB output (e)")
+    ap.add_argument("--checks", default="a,b,c,d", help="which checks to run (default: a,b,c,d; e on request)")
     ap.add_argument("--max-samples", type=int, help="at most this many samples per set in a, b, c")
     ap.add_argument("--work", type=Path, help="folder for the prediction files (default: a temporary one)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the jitter (d)")
@@ -947,8 +1198,10 @@ def main() -> int:
         make_fixture(args.make_fixture)
         return 0
     checks = set(args.checks.replace(" ", "").split(","))
-    if not checks <= set("abcd"):
-        ap.error(f"--checks: unknown {sorted(checks - set('abcd'))}")
+    if not checks <= set("abcde"):
+        ap.error(f"--checks: unknown {sorted(checks - set('abcde'))}")
+    if "e" in checks and not (args.train_db and args.train_info):
+        ap.error("check e needs --train-db and --train-info")
     if checks & {"a", "b"} and not args.epochs:
         ap.error("checks a and b need --epochs")
     if checks & {"c", "d"} and not args.val:
@@ -1002,6 +1255,11 @@ def main() -> int:
         finally:
             if tmp:
                 shutil.rmtree(tmp, ignore_errors=True)
+    if "e" in checks:
+        cfg_online = load_config(options, ONLINE_CONFIG)
+        print(f"[e] on-line transform: {ONLINE_CONFIG.relative_to(REPO)}, database {args.train_db}, "
+              f"train export {args.train_info}")
+        done.append(check_e(cfg_online, args.train_db, args.train_info, args.max_samples, args.verbose))
     print()
     for chk in done:
         for note in chk.notes:

@@ -88,9 +88,15 @@ impl Progress for Bar {
 /// Run `ringaug build`; returns the number of segments that failed.
 pub fn run(args: &BuildArgs, settings: &Settings) -> anyhow::Result<usize> {
     if let Some(n) = args.jobs {
-        rayon::ThreadPoolBuilder::new().num_threads(n.max(1)).build_global().context("--jobs")?;
+        anyhow::ensure!(n >= 1, "--jobs must be at least 1");
+        rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--jobs")?;
     }
     let mut all = segments(&args.inputs)?;
+    anyhow::ensure!(
+        !all.is_empty(),
+        "no segment to build: {} holds no .tfrecord file",
+        args.inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
+    );
     if let Some(s) = &args.shard {
         let (i, n) = parse_shard(s)?;
         all = all.into_iter().enumerate().filter(|(k, _)| k % n == i).map(|(_, p)| p).collect();

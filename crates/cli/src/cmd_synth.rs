@@ -17,7 +17,7 @@ pub struct SynthArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Image scale relative to the real cameras (1.0 = 1920 px wide).
-    #[arg(long, default_value_t = 0.5)]
+    #[arg(long, default_value_t = 0.5, allow_negative_numbers = true)]
     pub scale: f64,
     /// Skip the truth folder.
     #[arg(long)]
@@ -26,6 +26,12 @@ pub struct SynthArgs {
 
 /// Run `ringaug synth`.
 pub fn run(args: &SynthArgs) -> anyhow::Result<PathBuf> {
+    anyhow::ensure!(
+        args.scale > 0.0 && args.scale <= 2.0,
+        "--scale {}: must be in (0, 2] (1.0 = the real cameras' 1920 px width)",
+        args.scale
+    );
+    anyhow::ensure!(args.frames >= 1, "--frames must be at least 1");
     let cfg = SynthConfig {
         frames: args.frames,
         seed: args.seed,

@@ -13,6 +13,11 @@ pub fn each_frame(
 ) -> anyhow::Result<usize> {
     let mut errors = 0usize;
     for file in files {
+        if let Err(e) = std::fs::metadata(file) {
+            eprintln!("error: {}: cannot read it: {e}", file.display());
+            errors += 1;
+            continue;
+        }
         let reader = match FrameReader::open(file, options) {
             Ok(r) => r,
             Err(e) => {
@@ -21,14 +26,22 @@ pub fn each_frame(
                 continue;
             }
         };
+        let mut frames = 0usize;
         for frame in reader {
             match frame {
-                Ok(frame) => f(file, frame)?,
+                Ok(frame) => {
+                    frames += 1;
+                    f(file, frame)?;
+                }
                 Err(e) => {
                     eprintln!("error: {e}");
                     errors += 1;
                 }
             }
+        }
+        if frames == 0 && errors == 0 {
+            eprintln!("error: {}: no frames (an empty file)", file.display());
+            errors += 1;
         }
     }
     Ok(errors)

@@ -69,6 +69,12 @@ pub enum RecordErrorKind {
         /// Configured cap.
         max: u64,
     },
+    /// The file does not start with a TFRecord header: not a TFRecord file at all.
+    #[error("not a TFRecord file ({why})")]
+    NotTfrecord {
+        /// What its first bytes are.
+        why: String,
+    },
     /// The file ends inside a record.
     #[error("truncated record: needed {needed} more bytes, file has {available}")]
     Truncated {
@@ -229,6 +235,11 @@ impl<R: Read> RecordReader<R> {
         let got = self.fill(&mut header)?;
         match got {
             0 => Ok(None),
+            n if n < HEADER_BYTES && self.offset == 0 => {
+                self.done = true;
+                let why = format!("{n} bytes, shorter than one record header");
+                Err(self.error(0, RecordErrorKind::NotTfrecord { why }))
+            }
             n if n < HEADER_BYTES => {
                 self.done = true;
                 Err(self.error(
@@ -257,6 +268,13 @@ impl<R: Read> RecordReader<R> {
         let length = u64::from_le_bytes(header[0..8].try_into().unwrap_or_default());
         let stored = u32::from_le_bytes(header[8..12].try_into().unwrap_or_default());
         let computed = masked_crc32c(&header[0..8]);
+        if stored != computed && start == 0 && self.index == 0 && !self.options.skip_corrupt {
+            // Not one valid record yet: most likely a file of another kind (with skip_corrupt,
+            // a damaged first header is skipped like any other).
+            self.done = true;
+            let why = "its first 12 bytes are not a record header: the length CRC does not match".to_string();
+            return Err(self.error(start, RecordErrorKind::NotTfrecord { why }));
+        }
         if stored != computed {
             self.push_back_after_bad_header(&header);
             return Err(self.error(start, RecordErrorKind::LengthCrc { stored, computed }));

@@ -79,7 +79,8 @@ fn flipped_bytes_are_located() {
         assert!(msg.contains("flipped.tfrecord") && msg.contains("byte offset 0"), "flip at {pos}: {msg}");
         match err {
             DecodeError::Record(e) => match (&e.kind, pos) {
-                (RecordErrorKind::LengthCrc { .. }, 0..=11) | (RecordErrorKind::TooLong { .. }, 0..=7) => {}
+                // The first header of the file: indistinguishable from a file of another kind.
+                (RecordErrorKind::NotTfrecord { .. }, 0..=11) | (RecordErrorKind::TooLong { .. }, 0..=7) => {}
                 (RecordErrorKind::DataCrc { .. }, 12..) => {}
                 (kind, _) => panic!("flip at {pos}: unexpected {kind:?}"),
             },
@@ -98,8 +99,13 @@ fn truncations_are_located() {
         let results = frames(&path, true);
         assert_eq!(results.len(), 1, "cut at {cut}");
         let err = results[0].as_ref().err().unwrap();
+        // Shorter than one header: not a TFRecord file; longer: a record cut short.
         assert!(
-            matches!(err, DecodeError::Record(e) if matches!(e.kind, RecordErrorKind::Truncated { .. })),
+            matches!(err, DecodeError::Record(e) if match e.kind {
+                RecordErrorKind::NotTfrecord { .. } => cut < 12,
+                RecordErrorKind::Truncated { .. } => cut >= 12,
+                _ => false,
+            }),
             "cut at {cut}: {err}"
         );
         assert_eq!(err.offset(), 0);

@@ -138,12 +138,21 @@ impl PackWriter {
 /// Read a blob from a pack, checking its CRC.
 pub fn read_blob(pack: &Path, blob: &Blob) -> Result<Vec<u8>, DbError> {
     let mut f = std::fs::File::open(pack).map_err(io(pack))?;
-    f.seek(SeekFrom::Start(blob.offset)).map_err(io(pack))?;
-    let len = usize::try_from(blob.length).map_err(|_| DbError::Checksum {
+    // The index's claim is checked against the pack before anything is allocated.
+    let size = f.metadata().map_err(io(pack))?.len();
+    let fits = blob.offset.checked_add(blob.length).is_some_and(|end| end <= size);
+    let len = usize::try_from(blob.length).ok().filter(|_| fits).ok_or_else(|| DbError::Io {
         path: pack.into(),
-        offset: blob.offset,
-        length: blob.length,
+        source: std::io::Error::new(
+            std::io::ErrorKind::UnexpectedEof,
+            format!(
+                "the index names bytes {}..{} but the pack holds {size} (cut short or not this index's pack)",
+                blob.offset,
+                blob.offset.saturating_add(blob.length)
+            ),
+        ),
     })?;
+    f.seek(SeekFrom::Start(blob.offset)).map_err(io(pack))?;
     let mut buf = vec![0u8; len];
     f.read_exact(&mut buf).map_err(io(pack))?;
     if crc32c::crc32c(&buf) != blob.crc32c {
