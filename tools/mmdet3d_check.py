@@ -5,6 +5,7 @@ Run with the Python of the mmdet3d venv (`tools/setup-mmdet3d-venv` prints its p
 
     VENV=$(tools/setup-mmdet3d-venv)
     $VENV/bin/python tools/mmdet3d_check.py --epochs DIR_EPOCHS --val DIR_VAL --bin target/release/ringaug
+    $VENV/bin/python tools/mmdet3d_check.py --checks e --train-db DB --train-info DIR_TRAIN
 
 DIR_EPOCHS is what `ringaug epochs --epochs 2 --ids ...` wrote, DIR_VAL what `ringaug export --split
 val ...` wrote (docs/formats.md). The checks, each runnable alone with `--checks`:
@@ -29,6 +30,22 @@ val ...` wrote (docs/formats.md). The checks, each runnable alone with `--checks
      ±0.2 rad, random scores, 10% dropped, a few false positives) as a JSON dump ->
      `ringaug export-preds` -> `ringaug eval`, every term (overall and per distance band)
      against the nuScenes devkit on the same two files (tools/nds_check.py), within 1e-9.
+
+  e  on-line augmentation (run only when asked: `--checks a,b,c,d,e`; about 15 s on 2 cores), given
+     `--train-db DB --train-info DIR_TRAIN` (what `ringaug export --split train --db DB --out
+     DIR_TRAIN` wrote): the train set of configs/mmdet3d/petr_waymo_ringaug_online.py (its
+     RingAugTransform in place of the loaders, RingAugEpochHook, ringaug.mmdet3d imported, an
+     epoch-based loop, fork) built by mmdet3d, every frame through its pipeline to Pack3DDetInputs
+     for epochs 0 and 1 (the hook's before_train_epoch and the sampler's set_epoch called as the
+     runner calls them), in mmengine's DataLoader with 0 workers and with 2 persistent workers
+     (the same two processes in both epochs), each packed sample against `Augmenter.sample` of its
+     (context_name, timestamp) key and that epoch: images equal (BGR, uint8), cam2img / lidar2cam /
+     lidar2img / ori_cam2img lists of five equal and lidar2img = cam2img · lidar2cam, img_shape =
+     ori_shape = pad_shape, boxes (float32) and labels equal after the class mapping and the
+     range/class filters; the epochs must give different samples (else nothing is shown); a frame
+     missing from the database raises a KeyError naming it; classes=['Pedestrian', 'Car'] maps
+     and drops. ringaug's Python files are taken from this tree (crates/python/python) over the
+     installed native module.
 
 Exit status 0 only when every check run passes; the last lines are one summary line per check.
 
@@ -1028,7 +1045,7 @@ def check_e(cfg, train_db: Path, train_info: Path, max_samples: int | None, verb
     if not differ:
         chk.fail("epoch 0 and epoch 1 gave the same images for every frame: the check cannot show the epoch arriving")
     chk.summary = (f"{n} frames x epochs {list(epochs)} x workers 0 and 2 (persistent, pids {pids[0]} in both "
-                   f"epochs) = {n_checked} samples equal to Augmenter.sample (images BGR, matrices, {n_boxes} boxes); "
+                   f"epochs) = {n_checked} samples against Augmenter.sample (images BGR, matrices, {n_boxes} boxes); "
                    f"{differ} of {len(idx)} frames differ between the epochs; "
                    f"{t_loop.get(0, 0):.1f} s with 0 workers, {t_loop.get(2, 0):.1f} s with 2")
     return chk

@@ -380,6 +380,16 @@ impl<W: Write> RecordWriter<W> {
     }
 }
 
+/// This machine's name (Linux: the kernel's hostname; "host" elsewhere), in temporary names so
+/// that writers on several machines sharing a file system tell their temporaries apart.
+pub fn host_name() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .map(|h| h.trim().chars().filter(|c| c.is_ascii_alphanumeric() || *c == '.' || *c == '_').collect())
+        .ok()
+        .filter(|h: &String| !h.is_empty())
+        .unwrap_or_else(|| "host".to_string())
+}
+
 /// A file that appears at its final path only when complete: written to a temporary sibling,
 /// fsynced, then renamed over the target. Dropping it without [`AtomicFile::commit`] removes the
 /// temporary, so a crash never leaves a half-written file under the final name.
@@ -393,7 +403,7 @@ impl AtomicFile {
     /// Start writing `target`.
     pub fn create(target: &Path) -> std::io::Result<Self> {
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        let temp = target.with_file_name(format!(".{name}.tmp-{}", std::process::id()));
+        let temp = target.with_file_name(format!(".{name}.tmp-{}-{}", host_name(), std::process::id()));
         let file = File::create(&temp)?;
         Ok(Self { target: target.to_path_buf(), temp, writer: Some(BufWriter::with_capacity(1 << 20, file)) })
     }

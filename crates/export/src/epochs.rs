@@ -271,9 +271,11 @@ pub fn run_epochs(
         })
     });
     let finished = mine.iter().filter(|(e, i)| part_path(&job.out, *e, *i).exists()).count();
-    write_json(&shard_path(&job.out, job.shard), &ShardStatus { samples: mine.len(), finished })?;
-    result?;
-    let assembled = if missing(&job.out, &id).is_none() { Some(assemble(&job.out, manifest)?) } else { None };
+    let assembled = locked(&job.out, || {
+        write_json(&shard_path(&job.out, job.shard), &ShardStatus { samples: mine.len(), finished })?;
+        result?;
+        if missing(&job.out, &id).is_none() { assemble(&job.out, manifest).map(Some) } else { Ok(None) }
+    })?;
     Ok(EpochsReport {
         shard_samples: mine.len(),
         written: todo.len(),
@@ -296,7 +298,7 @@ pub fn merge(out: &Path) -> Result<InfosSummary, ExportError> {
         return Err(ExportError::Incomplete { missing: m, total, first_epoch: e, first_index: i });
     }
     remove_stale_temporaries(out)?;
-    assemble(out, manifest)
+    locked(out, || assemble(out, manifest))
 }
 
 /// (missing, total, first missing epoch, index), or None when every part exists.
@@ -539,9 +541,11 @@ fn read_shards(out: &Path) -> Result<BTreeMap<String, ShardStatus>, ExportError>
     Ok(shards)
 }
 
-/// Temporaries (`.NAME.tmp-PID`) left by runs of this host that were killed: their process is
-/// gone. Those of live processes (another shard writing now) stay.
+/// Temporaries (`.NAME.tmp-HOST-PID`) left by runs of this host that were killed: their
+/// process is gone. Those of live processes (another shard writing now) and of other hosts
+/// (shards on other machines sharing the folder) stay.
 fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
+    let host = ringaug_decode::host_name();
     let mut dirs = vec![out.to_path_buf()];
     while let Some(d) = dirs.pop() {
         let Ok(entries) = std::fs::read_dir(&d) else { continue };
@@ -553,11 +557,14 @@ fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
                 continue;
             }
             let name = e.file_name().to_string_lossy().into_owned();
-            let Some(pid) =
-                name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp-")).map(|(_, pid)| pid.to_string())
+            let Some(tag) = name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp-")).map(|(_, t)| t.to_string())
             else {
                 continue;
             };
+            let Some((h, pid)) = tag.rsplit_once('-') else { continue };
+            if h != host {
+                continue;
+            }
             let alive = pid
                 .parse::<u32>()
                 .is_ok_and(|p| p == std::process::id() || Path::new(&format!("/proc/{p}")).exists());
@@ -567,6 +574,17 @@ fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
         }
     }
     Ok(())
+}
+
+/// Run `f` holding the folder's lock (`epochs.lock`, advisory): shards that finish at once
+/// assemble one after the other.
+fn locked<T>(out: &Path, f: impl FnOnce() -> Result<T, ExportError>) -> Result<T, ExportError> {
+    let path = out.join("epochs.lock");
+    let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(io(&path))?;
+    lock.lock().map_err(io(&path))?;
+    let r = f();
+    drop(lock);
+    r
 }
 
 /// FNV-1a 64 over the database's index files (names and bytes, sorted by name).

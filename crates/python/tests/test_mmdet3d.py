@@ -104,12 +104,12 @@ def test_transform_results_errors_and_class_mapping(data: tuple[Path, Path]) -> 
     assert r["ringaug"]["epoch"] == 2 and r["ringaug"]["index"] == i
     assert (r["context_name"], r["timestamp"]) == (info["context_name"], info["timestamp"])
     assert np.array_equal(np.array(r["images"]["CAM_SIDE_LEFT"]["cam2img"]), s["cam2img"][3])
-    # RGB on request.
+    # Epoch 0 again (set_epoch(0) above), RGB on request.
+    s0 = aug.sample(i, 0, SEED)
     r_rgb = rm.RingAugTransform(db=str(db), seed=SEED, size=SIZE, bgr=False)(copy.deepcopy(info))
-    assert np.array_equal(np.stack(r_rgb["img"]), s["img"][..., ::-1])
+    assert np.array_equal(np.stack(r_rgb["img"]), s0["img"]) and not np.array_equal(s0["img"], s["img"][..., ::-1])
     # Another class order; Cyclist not listed: dropped.
     r2 = rm.RingAugTransform(db=str(db), seed=SEED, size=SIZE, classes=["Pedestrian", "Car"])(copy.deepcopy(info))
-    s0 = aug.sample(i, 0, SEED)
     want = np.array([{0: 1, 1: 0}[x] for x in s0["gt_labels_3d"] if x != 2], dtype=np.int64)
     assert np.array_equal(r2["gt_labels_3d"], want) and len(r2["gt_bboxes_3d"]) == len(want)
     # Errors name what is wrong.

@@ -39,7 +39,11 @@ import ringaug.ray as rr  # noqa: E402
 BIN = os.environ.get("RINGAUG_BIN", str(Path(__file__).resolve().parents[3] / "target/release/ringaug"))
 SIZE = "160x320"
 CMD_TIMEOUT = 180  # seconds, each CLI command
-pytestmark = pytest.mark.timeout(420, method="thread")
+pytestmark = [
+    pytest.mark.timeout(420, method="thread"),
+    # Ray Data's own settings warn about themselves on first use.
+    pytest.mark.filterwarnings("ignore::DeprecationWarning:ray.data.context"),
+]
 
 
 def run(*args: str) -> subprocess.CompletedProcess:
@@ -176,7 +180,7 @@ def digest(s: dict) -> str:
 
 def test_samples_dataset_is_augmenter_sample(dbs) -> None:
     _, viaray_db, _ = dbs
-    keys = [0, (1, 2), (0, 3), (2, 1), (1, 0)]
+    keys: list = [0, (1, 2), (0, 3), (2, 1), (1, 0)]
     rows = rr.samples(viaray_db, keys, seed=4, size=SIZE, num_actors=2, batch_size=2).take_all()
     aug = ringaug.Augmenter(viaray_db, size=SIZE, num_threads=1)
     got = sorted((int(r["epoch"]), int(r["index"])) for r in rows)

@@ -4,7 +4,8 @@
 seed)` returns the sample `ringaug epochs` would write for that key, as numpy arrays (images
 before JPEG encoding). Parallelism: inside DataLoader workers ringaug runs one thread (the
 workers are the parallelism); `num_threads=` or `set_num_threads()` choose otherwise. Importing
-ringaug does not import torch: `ringaug.torch` holds the torch dataset.
+ringaug does not import torch: `ringaug.torch` holds the torch dataset, `ringaug.mmdet3d` the
+mmdetection3d transform and epoch hook (on-line recomposition in PETR's train pipeline).
 """
 
 from __future__ import annotations

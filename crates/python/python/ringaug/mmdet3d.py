@@ -41,8 +41,8 @@ read, before the runner builds the DataLoader, so every worker forked later maps
 the epoch's iterator is created, so before any index of the epoch is sent to a worker), and the
 transform reads it for every sample. Without the hook (a dataset used outside a Runner) the epoch
 is 0, or what `set_epoch` last wrote. This needs the `fork` start method (mmdet3d's default,
-`env_cfg.mp_cfg.mp_start_method='fork'`): a spawned worker imports this module afresh and gets
-memory of its own, which nobody writes; the transform then raises instead of silently training
+`env_cfg.mp_cfg.mp_start_method='fork'`): a spawned (or forkserver) worker imports this module
+afresh and gets memory of its own, which nobody writes; the transform then raises instead of silently training
 epoch 0 forever, and the hook refuses a non-fork start method before training starts.
 
 **Results** (spec §6.2): `img` a list of five H×W×3 uint8 views (BGR by default, mmcv's order,
@@ -117,7 +117,7 @@ def _current_epoch() -> int:
     if _IMPORTED_BY == os.getpid() and _in_worker():
         raise RuntimeError(
             "ringaug.mmdet3d was imported inside this DataLoader worker, so the worker was not forked "
-            "from the process that imported it (start method spawn?) and cannot see the epoch "
+            "from the process that imported it (start method spawn or forkserver) and cannot see the epoch "
             "RingAugEpochHook sets: use the fork start method (env_cfg.mp_cfg.mp_start_method='fork', "
             "mmdet3d's default)")
     return int(_EPOCH.value)
@@ -222,25 +222,27 @@ class RingAugTransform(BaseTransform):
         results["lidar2img"] = lidar2img
         images = results.get("images")
         if isinstance(images, dict):
-            for k, cam in enumerate(CAMS[:n]):
+            for v, cam in enumerate(CAMS[:n]):
                 if isinstance(images.get(cam), dict):
-                    images[cam].update(height=h, width=w, cam2img=cam2img[k].tolist(),
-                                       lidar2cam=lidar2cam[k].tolist(), lidar2img=lidar2img[k].tolist())
+                    images[cam].update(height=h, width=w, cam2img=cam2img[v].tolist(),
+                                       lidar2cam=lidar2cam[v].tolist(), lidar2img=lidar2img[v].tolist())
 
         results["gt_bboxes_3d"] = gt_boxes
         results["gt_labels_3d"] = gt_labels
-        empty = dict(gt_bboxes=np.zeros((0, 4), dtype=np.float32), gt_bboxes_labels=np.zeros(0, dtype=np.int64),
-                     centers_2d=np.zeros((0, 2), dtype=np.float32), depths=np.zeros(0, dtype=np.float32))
-        def ann_info() -> dict:
+        empty: Dict[str, np.ndarray] = dict(
+            gt_bboxes=np.zeros((0, 4), dtype=np.float32), gt_bboxes_labels=np.zeros(0, dtype=np.int64),
+            centers_2d=np.zeros((0, 2), dtype=np.float32), depths=np.zeros(0, dtype=np.float32))
+
+        def ann_info() -> Dict[str, Any]:
             return dict(gt_bboxes_3d=gt_boxes.clone(), gt_labels_3d=gt_labels.copy(),
-                        **{k: v.copy() for k, v in empty.items()})
+                        **{name: a.copy() for name, a in empty.items()})
 
         results["ann_info"] = ann_info()
         if "eval_ann_info" in results:
             results["eval_ann_info"] = ann_info()
-        for k, v in empty.items():
-            if k in results:
-                results[k] = v
+        for name, a in empty.items():
+            if name in results:
+                results[name] = a
         results.pop("attr_labels", None)
         objects = s.get("objects") or [{}] * len(ours)
         results["instances"] = [

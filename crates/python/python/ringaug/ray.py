@@ -27,7 +27,13 @@ exit code and stderr.
 
 Ray: `ray.init(address=address, **init_kwargs)` is called only if Ray is not initialised yet;
 `address=None` starts a local Ray on this machine, `address="auto"` or `"ray://head:10001"` joins
-a cluster.
+a cluster. The final steps (`ringaug db info`, `ringaug epochs --merge`) run as Ray tasks too, so
+the driver itself needs neither the binary nor the shared folders.
+
+Caveat for several machines on one epochs folder: a starting shard deletes the temporaries
+(`.NAME.tmp-PID`) whose PID is not alive *on its own host*, which can include another host's
+in-flight files; that shard then fails (nothing is corrupted: no partial file is ever renamed
+into place) and a rerun resumes it.
 """
 
 from __future__ import annotations
@@ -53,7 +59,7 @@ STDERR_TAIL = 4000
 
 class CLIError(RuntimeError):
     """One or more `ringaug` commands failed. `failures`: one dict per failed command with
-    `item` (the segment or shard), `cmd` (argv), `returncode` (None: it could not start or timed
+    `item` (the segment or shard), `cmd` (argv), `returncode` (-1: it could not start or timed
     out) and `stderr`; the message quotes each stderr's tail."""
 
     def __init__(self, what: str, failures: List[Dict[str, Any]]) -> None:
@@ -138,8 +144,8 @@ class _CliWorker:
 
 
 def _map_cli(items: Sequence[str], worker_args: Tuple[Any, ...], num_actors: int, num_cpus: float) -> List[Dict[str, Any]]:
-    ds = ray.data.from_items([{"item": i} for i in items], override_num_blocks=len(items))
-    ds = ds.map_batches(
+    # One block per item, so that the pool's actors share them out.
+    ds = ray.data.from_items([{"item": i} for i in items], override_num_blocks=len(items)).map_batches(
         _CliWorker,
         fn_constructor_args=worker_args,
         batch_size=1,
@@ -179,7 +185,9 @@ def _one(item: str, args: List[str], binary: Optional[str], num_cpus: float, tim
 
 
 def _segments(inputs: Iterable[PathLike]) -> List[str]:
-    """Files as given, folders as their `*.tfrecord` files (as `ringaug build --input` does)."""
+    """Files as given, folders as their `*.tfrecord` files (as `ringaug build --input` does).
+    Expanded on the driver: a folder it cannot see (a Ray Client driver off the shared file
+    system) stays one item, which one actor then builds segment after segment."""
     out = []
     for p in map(_abs, inputs):
         if os.path.isdir(p):
