@@ -33,4 +33,6 @@ pub use lidar::{
 pub use names::{CameraName, LaserName, ObjectClass};
 pub use reader::{DecodeError, FrameReader};
 pub use summary::{CameraSummary, FrameSummary};
-pub use tfrecord::{AtomicFile, ReaderOptions, RecordError, RecordReader, RecordWriter, host_name};
+pub use tfrecord::{
+    AtomicFile, ReaderOptions, RecordError, RecordReader, RecordWriter, host_name, lock_file,
+};

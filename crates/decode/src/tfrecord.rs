@@ -390,6 +390,15 @@ pub fn host_name() -> String {
         .unwrap_or_else(|| "host".to_string())
 }
 
+/// An exclusive advisory lock on `path` (created empty if absent), held until the returned file
+/// is dropped: writers of a shared folder (processes, or machines on a shared file system) take
+/// turns with it.
+pub fn lock_file(path: &Path) -> std::io::Result<File> {
+    let f = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(path)?;
+    f.lock()?;
+    Ok(f)
+}
+
 /// A file that appears at its final path only when complete: written to a temporary sibling,
 /// fsynced, then renamed over the target. Dropping it without [`AtomicFile::commit`] removes the
 /// temporary, so a crash never leaves a half-written file under the final name.

@@ -557,7 +557,8 @@ fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
                 continue;
             }
             let name = e.file_name().to_string_lossy().into_owned();
-            let Some(tag) = name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp-")).map(|(_, t)| t.to_string())
+            let Some(tag) =
+                name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp-")).map(|(_, t)| t.to_string())
             else {
                 continue;
             };
@@ -580,8 +581,7 @@ fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
 /// assemble one after the other.
 fn locked<T>(out: &Path, f: impl FnOnce() -> Result<T, ExportError>) -> Result<T, ExportError> {
     let path = out.join("epochs.lock");
-    let lock = std::fs::OpenOptions::new().create(true).truncate(false).write(true).open(&path).map_err(io(&path))?;
-    lock.lock().map_err(io(&path))?;
+    let lock = ringaug_decode::lock_file(&path).map_err(io(&path))?;
     let r = f();
     drop(lock);
     r
