@@ -380,3 +380,102 @@ fn malformed_inputs_give_one_named_error_never_silent_success() {
     }
     assert!(!p("db").exists(), "a build of nothing left a database folder");
 }
+
+/// Every file under `root` (relative path → bytes).
+fn tree_of(root: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut dirs = vec![root.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                dirs.push(p);
+            } else {
+                out.insert(
+                    p.strip_prefix(root).unwrap().to_string_lossy().into_owned(),
+                    std::fs::read(&p).unwrap(),
+                );
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn build_is_the_same_bytes_for_any_jobs_and_after_sigkill() {
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join("seg");
+    for seed in ["1", "2"] {
+        let out = ringaug(&[
+            "synth",
+            "--out",
+            seg.to_str().unwrap(),
+            "--frames",
+            "2",
+            "--seed",
+            seed,
+            "--scale",
+            "0.2",
+            "--no-truth",
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let build = |db: &std::path::Path, jobs: &str| {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_ringaug"));
+        c.args(["build", "--input", seg.to_str().unwrap(), "--out", db.to_str().unwrap(), "--jobs", jobs])
+            .stderr(std::process::Stdio::null());
+        c
+    };
+    let one = dir.path().join("one");
+    assert!(build(&one, "1").status().unwrap().success());
+    let two = dir.path().join("two");
+    let t0 = std::time::Instant::now();
+    assert!(build(&two, "2").status().unwrap().success());
+    let full = t0.elapsed();
+    let reference = tree_of(&one);
+    assert_eq!(reference.keys().collect::<Vec<_>>(), tree_of(&two).keys().collect::<Vec<_>>());
+    for (k, v) in &tree_of(&two) {
+        assert!(reference[k] == *v, "--jobs 1 vs 2: {k} differs");
+    }
+    let mut state = 0x2545_F491_4F6C_DD1Du64;
+    let mut interrupted = 0;
+    let trials = 30;
+    for trial in 0..trials {
+        state = state.wrapping_mul(6_364_136_223_846_793_005).wrapping_add(1_442_695_040_888_963_407);
+        let frac = (state >> 11) as f64 / (1u64 << 53) as f64;
+        let db = dir.path().join(format!("kill{trial}"));
+        let mut child = build(&db, "2").spawn().unwrap();
+        std::thread::sleep(full.mul_f64(frac * 0.95));
+        if child.try_wait().unwrap().is_none() {
+            interrupted += 1;
+        }
+        child.kill().ok();
+        child.wait().unwrap();
+        // What a killed build left: `db info` never reports a segment that is not complete.
+        if db.join("db.json").exists() {
+            let out = ringaug(&["db", "info", db.to_str().unwrap(), "--json"]);
+            assert!(out.status.success(), "trial {trial}: {}", String::from_utf8_lossy(&out.stderr));
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+            let listed = v["segments"].as_u64().unwrap();
+            let out = ringaug(&["sample", "--db", db.to_str().unwrap(), "--index", "0", "--no-rig"]);
+            assert!(
+                listed == 0 || out.status.success(),
+                "trial {trial}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+        assert!(build(&db, "2").status().unwrap().success(), "trial {trial}: the restarted build failed");
+        let t = tree_of(&db);
+        assert_eq!(
+            reference.keys().collect::<Vec<_>>(),
+            t.keys().collect::<Vec<_>>(),
+            "trial {trial} (killed at {:.0}%): other files",
+            frac * 95.0
+        );
+        for (k, v) in &t {
+            assert!(reference[k] == *v, "trial {trial} (killed at {:.0}%): {k} differs", frac * 95.0);
+        }
+    }
+    eprintln!("{interrupted} of {trials} builds were killed before they finished");
+    assert!(interrupted >= trials / 2, "only {interrupted} of {trials} kills interrupted a build");
+}

@@ -107,6 +107,15 @@ pub fn run(args: &BuildArgs, settings: &Settings) -> anyhow::Result<usize> {
         freespace: settings.freespace.clone(),
     };
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
+    // What builds of this host that were killed left half-written.
+    let removed = ringaug_decode::remove_stale_temporaries(&args.out)
+        .with_context(|| format!("removing stale temporaries under {}", args.out.display()))?;
+    if removed > 0 {
+        eprintln!(
+            "removed {removed} half-written file(s) of an interrupted build under {}",
+            args.out.display()
+        );
+    }
     let bar = Bar { start: Instant::now(), total_segments: all.len(), done_segments: 0.into() };
     let mut failed = 0;
     for input in &all {

@@ -35,4 +35,5 @@ pub use reader::{DecodeError, FrameReader};
 pub use summary::{CameraSummary, FrameSummary};
 pub use tfrecord::{
     AtomicFile, ReaderOptions, RecordError, RecordReader, RecordWriter, host_name, lock_file,
+    remove_stale_temporaries,
 };

@@ -390,6 +390,42 @@ pub fn host_name() -> String {
         .unwrap_or_else(|| "host".to_string())
 }
 
+/// Remove, under `root` (recursively), the temporaries [`AtomicFile`] left behind by processes
+/// of this host that were killed (`.NAME.tmp-HOST-PID` whose process is gone); those of live
+/// processes and of other hosts stay. Returns how many were removed.
+pub fn remove_stale_temporaries(root: &Path) -> std::io::Result<usize> {
+    let host = host_name();
+    let mut removed = 0;
+    let mut dirs = vec![root.to_path_buf()];
+    while let Some(d) = dirs.pop() {
+        let Ok(entries) = std::fs::read_dir(&d) else { continue };
+        for e in entries {
+            let e = e?;
+            let p = e.path();
+            if e.file_type()?.is_dir() {
+                dirs.push(p);
+                continue;
+            }
+            let name = e.file_name().to_string_lossy().into_owned();
+            let Some((h, pid)) = name
+                .strip_prefix('.')
+                .and_then(|n| n.rsplit_once(".tmp-"))
+                .and_then(|(_, tag)| tag.rsplit_once('-'))
+            else {
+                continue;
+            };
+            let alive = pid
+                .parse::<u32>()
+                .is_ok_and(|p| p == std::process::id() || Path::new(&format!("/proc/{p}")).exists());
+            if h == host && !alive {
+                std::fs::remove_file(&p)?;
+                removed += 1;
+            }
+        }
+    }
+    Ok(removed)
+}
+
 /// An exclusive advisory lock on `path` (created empty if absent), held until the returned file
 /// is dropped: writers of a shared folder (processes, or machines on a shared file system) take
 /// turns with it.

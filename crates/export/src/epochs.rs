@@ -541,40 +541,9 @@ fn read_shards(out: &Path) -> Result<BTreeMap<String, ShardStatus>, ExportError>
     Ok(shards)
 }
 
-/// Temporaries (`.NAME.tmp-HOST-PID`) left by runs of this host that were killed: their
-/// process is gone. Those of live processes (another shard writing now) and of other hosts
-/// (shards on other machines sharing the folder) stay.
+/// Temporaries of this host's killed runs under `out` ([`ringaug_decode::remove_stale_temporaries`]).
 fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
-    let host = ringaug_decode::host_name();
-    let mut dirs = vec![out.to_path_buf()];
-    while let Some(d) = dirs.pop() {
-        let Ok(entries) = std::fs::read_dir(&d) else { continue };
-        for e in entries {
-            let e = e.map_err(io(&d))?;
-            let p = e.path();
-            if e.file_type().map_err(io(&p))?.is_dir() {
-                dirs.push(p);
-                continue;
-            }
-            let name = e.file_name().to_string_lossy().into_owned();
-            let Some(tag) =
-                name.strip_prefix('.').and_then(|n| n.rsplit_once(".tmp-")).map(|(_, t)| t.to_string())
-            else {
-                continue;
-            };
-            let Some((h, pid)) = tag.rsplit_once('-') else { continue };
-            if h != host {
-                continue;
-            }
-            let alive = pid
-                .parse::<u32>()
-                .is_ok_and(|p| p == std::process::id() || Path::new(&format!("/proc/{p}")).exists());
-            if !alive {
-                std::fs::remove_file(&p).map_err(io(&p))?;
-            }
-        }
-    }
-    Ok(())
+    ringaug_decode::remove_stale_temporaries(out).map(|_| ()).map_err(io(out))
 }
 
 /// Run `f` holding the folder's lock (`epochs.lock`, advisory): shards that finish at once
