@@ -364,6 +364,40 @@ fn malformed_inputs_give_one_named_error_never_silent_success() {
         ),
         (vec!["db".into(), "info".into(), s("no_segments")], 2, "not a ringaug database"),
         (vec!["synth".into(), "--out".into(), s("syn"), "--scale".into(), "-1".into()], 2, "--scale -1"),
+        (
+            vec!["epochs".into(), "--db".into(), s("no_segments"), "--out".into(), s("ep")],
+            2,
+            "not a ringaug database",
+        ),
+        (vec!["epochs".into(), "--merge".into(), "--out".into(), s("no_segments")], 2, "no manifest"),
+        (
+            vec!["sample".into(), "--db".into(), s("no_segments"), "--index".into(), "0".into()],
+            2,
+            "not a ringaug database",
+        ),
+        (
+            vec!["export".into(), "--db".into(), s("no_segments"), "--out".into(), s("val")],
+            2,
+            "not a ringaug database",
+        ),
+        (
+            vec![
+                "export-preds".into(),
+                "--infos".into(),
+                s("missing.json"),
+                "--pred".into(),
+                s("p.json"),
+                "--out".into(),
+                s("o.json"),
+            ],
+            2,
+            "missing.json",
+        ),
+        (
+            vec!["eval".into(), "--gt".into(), s("missing.json"), "--pred".into(), s("p.json")],
+            2,
+            "missing.json",
+        ),
     ];
     for (args, code, says) in cases {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
