@@ -513,3 +513,40 @@ fn build_is_the_same_bytes_for_any_jobs_and_after_sigkill() {
     eprintln!("{interrupted} of {trials} builds were killed before they finished");
     assert!(interrupted >= trials / 2, "only {interrupted} of {trials} kills interrupted a build");
 }
+
+#[test]
+fn inspect_png_of_a_frame_without_camera_images_draws_its_bev() {
+    use prost::Message as _;
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join("seg");
+    let out =
+        ringaug(&["synth", "--out", seg.to_str().unwrap(), "--frames", "1", "--scale", "0.2", "--no-truth"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let src = std::fs::read_dir(&seg)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|x| x == "tfrecord"))
+        .unwrap();
+    // The same frame with its camera images removed (as in LiDAR-only test files).
+    let reader = ringaug_decode::tfrecord::open(&src, ringaug_decode::ReaderOptions::default()).unwrap();
+    let lidar_only = dir.path().join("lidar_only.tfrecord");
+    let mut w = ringaug_decode::RecordWriter::new(std::fs::File::create(&lidar_only).unwrap());
+    for r in reader {
+        let mut frame = ringaug_decode::proto::Frame::decode(r.unwrap().data.as_slice()).unwrap();
+        frame.images.clear();
+        w.write(&frame.encode_to_vec()).unwrap();
+    }
+    w.into_inner().unwrap();
+    let png = dir.path().join("png");
+    let out = ringaug(&["inspect", lidar_only.to_str().unwrap(), "--png", png.to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no camera images"));
+    let names: Vec<String> = std::fs::read_dir(&png)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    assert!(
+        names.iter().any(|n| n.ends_with("_bev.png")) && !names.iter().any(|n| n.ends_with("_cameras.png")),
+        "{names:?}"
+    );
+}

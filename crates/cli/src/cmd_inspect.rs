@@ -28,9 +28,17 @@ fn write_pngs(dir: &Path, frame: &ringaug_decode::RingFrame, s: &Settings) -> an
     let stem = format!("{}_{}", frame.segment, frame.timestamp_micros);
     let opts =
         MontageOptions { scale: i.montage_scale, line_width: i.line_width_px, edge_samples: i.edge_samples };
-    let montage = camera_montage(frame, &opts).with_context(|| format!("montage of {stem}"))?;
-    let path = dir.join(format!("{stem}_cameras.png"));
-    write_png(&path, &montage).with_context(|| format!("writing {}", path.display()))?;
+    match camera_montage(frame, &opts) {
+        Ok(montage) => {
+            let path = dir.join(format!("{stem}_cameras.png"));
+            write_png(&path, &montage).with_context(|| format!("writing {}", path.display()))?;
+        }
+        // A frame without camera images (LiDAR-only test files) still gets its bird's-eye view.
+        Err(ringaug_viz::montage::VizError::NoCameras) => {
+            eprintln!("note: {stem}: no camera images; only the bird's-eye view is drawn");
+        }
+        Err(e) => return Err(anyhow::Error::new(e).context(format!("montage of {stem}"))),
+    }
     let points = point_cloud(frame).with_context(|| format!("LiDAR of {stem}"))?;
     let view = BevView { half_extent_m: i.bev_half_extent_m, px_per_m: i.bev_px_per_m };
     let path = dir.join(format!("{stem}_bev.png"));
