@@ -550,3 +550,66 @@ fn inspect_png_of_a_frame_without_camera_images_draws_its_bev() {
         "{names:?}"
     );
 }
+
+/// A fresh clone holds every tool the README names, and every `ringaug` subcommand in its shell
+/// blocks answers `--help`.
+#[test]
+fn readme_commands_exist_in_a_fresh_clone() {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let dir = tempfile::tempdir().unwrap();
+    let clone = dir.path().join("clone");
+    let git = Command::new("git").args(["clone", "-q"]).arg(&repo).arg(&clone).output();
+    let Ok(out) = git else {
+        eprintln!("skipped: git is not installed");
+        return;
+    };
+    if !out.status.success() {
+        eprintln!("skipped: {} is not a git checkout ({})", repo.display(), String::from_utf8_lossy(&out.stderr));
+        return;
+    }
+    let readme = std::fs::read_to_string(clone.join("README.md")).unwrap();
+    let mut in_shell = false;
+    let mut subcommands = std::collections::BTreeSet::new();
+    let mut tools = std::collections::BTreeSet::new();
+    for line in readme.lines() {
+        if line.starts_with("```") {
+            in_shell = line.trim_start_matches('`').starts_with("sh");
+            continue;
+        }
+        for (k, _) in line.match_indices("tools/") {
+            let name: String =
+                line[k..].chars().take_while(|c| c.is_ascii_alphanumeric() || "/_-.".contains(*c)).collect();
+            let name = name.trim_end_matches('.').to_string();
+            if name.len() > "tools/".len() {
+                tools.insert(name);
+            }
+        }
+        if in_shell {
+            let words: Vec<&str> = line.split_whitespace().collect();
+            for w in words.windows(2) {
+                if w[0].ends_with("ringaug") && !w[1].starts_with('-') && w[1].chars().all(|c| c.is_ascii_lowercase() || c == '-') {
+                    subcommands.insert(w[1].to_string());
+                }
+            }
+        }
+    }
+    assert!(subcommands.len() >= 5, "{subcommands:?}");
+    for sub in &subcommands {
+        let mut args: Vec<&str> = vec![sub.as_str()];
+        if sub == "db" {
+            args.push("info");
+        }
+        args.push("--help");
+        let out = ringaug(&args);
+        assert!(out.status.success(), "README's `ringaug {sub}`: {}", String::from_utf8_lossy(&out.stderr));
+    }
+    for t in &tools {
+        let p = clone.join(t);
+        assert!(p.exists(), "README names {t}, which a fresh clone lacks");
+        if p.extension().is_none() {
+            use std::os::unix::fs::PermissionsExt as _;
+            assert!(p.metadata().unwrap().permissions().mode() & 0o111 != 0, "{t} is not executable");
+        }
+    }
+    eprintln!("README: {} subcommands, {} tools: {subcommands:?} {tools:?}", subcommands.len(), tools.len());
+}
