@@ -564,7 +564,11 @@ fn readme_commands_exist_in_a_fresh_clone() {
         return;
     };
     if !out.status.success() {
-        eprintln!("skipped: {} is not a git checkout ({})", repo.display(), String::from_utf8_lossy(&out.stderr));
+        eprintln!(
+            "skipped: {} is not a git checkout ({})",
+            repo.display(),
+            String::from_utf8_lossy(&out.stderr)
+        );
         return;
     }
     let readme = std::fs::read_to_string(clone.join("README.md")).unwrap();
@@ -580,14 +584,26 @@ fn readme_commands_exist_in_a_fresh_clone() {
             let name: String =
                 line[k..].chars().take_while(|c| c.is_ascii_alphanumeric() || "/_-.".contains(*c)).collect();
             let name = name.trim_end_matches('.').to_string();
-            if name.len() > "tools/".len() {
+            // mmdetection3d's own train/test scripts, run from its checkout in the PETR loop.
+            let theirs = ["tools/train.py", "tools/test.py"].contains(&name.as_str());
+            if name.len() > "tools/".len() && !theirs {
                 tools.insert(name);
             }
         }
         if in_shell {
-            let words: Vec<&str> = line.split_whitespace().collect();
+            let code = line.split('#').next().unwrap_or_default();
+            let words: Vec<&str> = code.split_whitespace().collect();
+            // `cargo run --release -p ringaug -- demo` names the subcommand after `--`.
+            for w in words.windows(3) {
+                if w[0] == "ringaug" && w[1] == "--" {
+                    subcommands.insert(w[2].to_string());
+                }
+            }
             for w in words.windows(2) {
-                if w[0].ends_with("ringaug") && !w[1].starts_with('-') && w[1].chars().all(|c| c.is_ascii_lowercase() || c == '-') {
+                if (w[0] == "ringaug" || w[0].ends_with("/ringaug"))
+                    && !w[1].starts_with('-')
+                    && w[1].chars().all(|c| c.is_ascii_lowercase() || c == '-')
+                {
                     subcommands.insert(w[1].to_string());
                 }
             }
@@ -612,4 +628,17 @@ fn readme_commands_exist_in_a_fresh_clone() {
         }
     }
     eprintln!("README: {} subcommands, {} tools: {subcommands:?} {tools:?}", subcommands.len(), tools.len());
+}
+
+#[test]
+fn test_all_without_the_sample_frame_stops_at_once_with_the_command_to_run() {
+    let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let out = Command::new("bash")
+        .arg(repo.join("tools/test-all"))
+        .env("RINGAUG_SAMPLE", "/nonexistent/pvps_data_one_frame.tfrecord")
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("tools/fetch-sample") && err.lines().count() == 1, "{err}");
 }
