@@ -4,6 +4,8 @@
 use std::path::PathBuf;
 use std::process::{Command, Output};
 
+mod common;
+
 fn sample() -> PathBuf {
     std::env::var("RINGAUG_SAMPLE").map(PathBuf::from).unwrap_or_else(|_| {
         PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../../shared/data/pvps_data_one_frame.tfrecord")
@@ -415,26 +417,6 @@ fn malformed_inputs_give_one_named_error_never_silent_success() {
     assert!(!p("db").exists(), "a build of nothing left a database folder");
 }
 
-/// Every file under `root` (relative path → bytes).
-fn tree_of(root: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
-    let mut out = std::collections::BTreeMap::new();
-    let mut dirs = vec![root.to_path_buf()];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                dirs.push(p);
-            } else {
-                out.insert(
-                    p.strip_prefix(root).unwrap().to_string_lossy().into_owned(),
-                    std::fs::read(&p).unwrap(),
-                );
-            }
-        }
-    }
-    out
-}
-
 #[test]
 fn build_is_the_same_bytes_for_any_jobs_and_after_sigkill() {
     let dir = tempfile::tempdir().unwrap();
@@ -466,9 +448,9 @@ fn build_is_the_same_bytes_for_any_jobs_and_after_sigkill() {
     let t0 = std::time::Instant::now();
     assert!(build(&two, "2").status().unwrap().success());
     let full = t0.elapsed();
-    let reference = tree_of(&one);
-    assert_eq!(reference.keys().collect::<Vec<_>>(), tree_of(&two).keys().collect::<Vec<_>>());
-    for (k, v) in &tree_of(&two) {
+    let reference = common::tree(&one);
+    assert_eq!(reference.keys().collect::<Vec<_>>(), common::tree(&two).keys().collect::<Vec<_>>());
+    for (k, v) in &common::tree(&two) {
         assert!(reference[k] == *v, "--jobs 1 vs 2: {k} differs");
     }
     let mut state = 0x2545_F491_4F6C_DD1Du64;
@@ -499,7 +481,7 @@ fn build_is_the_same_bytes_for_any_jobs_and_after_sigkill() {
             );
         }
         assert!(build(&db, "2").status().unwrap().success(), "trial {trial}: the restarted build failed");
-        let t = tree_of(&db);
+        let t = common::tree(&db);
         assert_eq!(
             reference.keys().collect::<Vec<_>>(),
             t.keys().collect::<Vec<_>>(),
@@ -641,4 +623,78 @@ fn test_all_without_the_sample_frame_stops_at_once_with_the_command_to_run() {
     assert_eq!(out.status.code(), Some(1));
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("tools/fetch-sample") && err.lines().count() == 1, "{err}");
+}
+
+#[test]
+fn a_full_disk_is_a_clear_error_and_leaves_the_previous_database_intact() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |s: &str| dir.path().join(s);
+    for (seed, seg) in [("1", "seg_a"), ("2", "seg_b")] {
+        let s = p(seg);
+        let out = ringaug(&[
+            "synth",
+            "--out",
+            s.to_str().unwrap(),
+            "--frames",
+            "2",
+            "--seed",
+            seed,
+            "--scale",
+            "0.2",
+            "--no-truth",
+        ]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    for (seg, db) in [("seg_a", "ref_a"), ("seg_b", "ref_b")] {
+        let out = ringaug(&["build", "--input", p(seg).to_str().unwrap(), "--out", p(db).to_str().unwrap()]);
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    }
+    let reference = common::tree(&p("ref_a"));
+    let bytes = |t: &std::collections::BTreeMap<String, Vec<u8>>| t.values().map(Vec::len).sum::<usize>();
+    // Room for the first database and half of the second (tmpfs counts whole 4 KiB pages).
+    let pages = |n: usize| n.div_ceil(4096) * 4096;
+    let room: usize =
+        reference.values().map(|v| pages(v.len())).sum::<usize>() + bytes(&common::tree(&p("ref_b"))) / 2;
+    let script = format!(
+        "mount -t tmpfs -o size={room} tmpfs \"$MNT\"
+         cp -r \"$REF_A\" \"$MNT/db\"
+         set +e
+         \"$BIN\" build --input \"$SEG_B\" --out \"$MNT/db\" 2> \"$OUT/build.stderr\"
+         echo $? > \"$OUT/build.rc\"
+         \"$BIN\" db info \"$MNT/db\" --json > \"$OUT/info.json\" 2> \"$OUT/info.stderr\"
+         echo $? > \"$OUT/info.rc\"
+         set -e
+         cp -r \"$MNT/db\" \"$OUT/after\""
+    );
+    std::fs::create_dir_all(p("mnt")).unwrap();
+    std::fs::create_dir_all(p("out")).unwrap();
+    let bin = std::path::PathBuf::from(env!("CARGO_BIN_EXE_ringaug"));
+    let env =
+        [("MNT", p("mnt")), ("REF_A", p("ref_a")), ("SEG_B", p("seg_b")), ("OUT", p("out")), ("BIN", bin)];
+    let env: Vec<(&str, &std::path::Path)> = env.iter().map(|(k, v)| (*k, v.as_path())).collect();
+    let Some(out) = common::in_private_mount_namespace(&script, &env) else {
+        eprintln!("skipped: this machine allows no private mount namespace (unshare -rm), so no small disk");
+        return;
+    };
+    assert!(out.status.success(), "namespace script: {}", String::from_utf8_lossy(&out.stderr));
+    let read = |f: &str| std::fs::read_to_string(p("out").join(f)).unwrap();
+    let stderr = read("build.stderr");
+    assert_ne!(read("build.rc").trim(), "0", "a build onto a full disk exited 0: {stderr}");
+    assert!(stderr.contains("No space left on device"), "no words for a full disk: {stderr}");
+    assert!(stderr.contains(p("mnt").join("db").to_str().unwrap()), "the error names no file: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    eprintln!(
+        "full disk (exit {}): {}",
+        read("build.rc").trim(),
+        stderr.lines().filter(|l| l.contains("error")).collect::<Vec<_>>().join(" | ")
+    );
+    assert_eq!(read("info.rc").trim(), "0", "db info after the failed build: {}", read("info.stderr"));
+    let info: serde_json::Value = serde_json::from_str(&read("info.json")).unwrap();
+    assert_eq!(info["segments"].as_u64(), Some(1), "db info: {info}");
+    // The previous database, byte for byte, and nothing half-written beside it.
+    let after = common::tree(&p("out").join("after"));
+    assert_eq!(reference.keys().collect::<Vec<_>>(), after.keys().collect::<Vec<_>>(), "{stderr}");
+    for (k, v) in &after {
+        assert!(reference[k] == *v, "{k} changed after the failed build");
+    }
 }

@@ -8,6 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::Instant;
 
+mod common;
+use common::tree;
+
 fn ringaug(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_ringaug")).args(args).output().unwrap()
 }
@@ -30,24 +33,6 @@ fn small_db(dir: &Path) -> (PathBuf, PathBuf) {
     let db = dir.join("db");
     ok(&ringaug(&["--config", s(&config), "build", "--input", s(&seg), "--out", s(&db)]));
     (db, config)
-}
-
-/// Every file under `root` (relative path → bytes).
-fn tree(root: &Path) -> BTreeMap<String, Vec<u8>> {
-    let mut out = BTreeMap::new();
-    let mut dirs = vec![root.to_path_buf()];
-    while let Some(d) = dirs.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.is_dir() {
-                dirs.push(p);
-            } else {
-                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-                out.insert(rel, std::fs::read(&p).unwrap());
-            }
-        }
-    }
-    out
 }
 
 fn same_tree(a: &BTreeMap<String, Vec<u8>>, b: &BTreeMap<String, Vec<u8>>, what: &str) {
@@ -320,4 +305,75 @@ fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(says) && e.contains("perfect.json"), "{e}");
     }
+}
+
+#[test]
+fn a_full_disk_is_a_clear_error_keeps_what_was_written_and_the_run_resumes() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let reference = dir.path().join("reference");
+    ok(&epochs_cmd(&config, &db, &reference, "2").output().unwrap());
+    let want = tree(&reference);
+    // Room for about half of the epochs (tmpfs counts whole 4 KiB pages).
+    let room = want.values().map(|v| v.len().div_ceil(4096) * 4096).sum::<usize>() / 2;
+    let mnt = dir.path().join("mnt");
+    let out = dir.path().join("out");
+    std::fs::create_dir_all(&mnt).unwrap();
+    std::fs::create_dir_all(&out).unwrap();
+    let cmd = format!(
+        "\"$BIN\" --config \"$CONFIG\" epochs --db \"$DB\" --out \"$MNT/ep\" --epochs {EPOCHS} --seed 5 --size {SIZE} --jobs 2 --ids --observed"
+    );
+    let script = format!(
+        "mount -t tmpfs -o size={room} tmpfs \"$MNT\"
+         set +e
+         {cmd} 2> \"$OUT/full.stderr\"; echo $? > \"$OUT/full.rc\"
+         set -e
+         cp -r \"$MNT/ep\" \"$OUT/after_full\"
+         mount -o remount,size={} \"$MNT\"
+         {cmd} 2> \"$OUT/resumed.stderr\"
+         cp -r \"$MNT/ep\" \"$OUT/resumed\"",
+        room * 4
+    );
+    let bin = PathBuf::from(env!("CARGO_BIN_EXE_ringaug"));
+    let env =
+        [("BIN", bin), ("CONFIG", config.clone()), ("DB", db.clone()), ("MNT", mnt), ("OUT", out.clone())];
+    let env: Vec<(&str, &Path)> = env.iter().map(|(k, v)| (*k, v.as_path())).collect();
+    let Some(run) = common::in_private_mount_namespace(&script, &env) else {
+        eprintln!("skipped: this machine allows no private mount namespace (unshare -rm), so no small disk");
+        return;
+    };
+    let read = |f: &str| std::fs::read_to_string(out.join(f)).unwrap_or_default();
+    assert!(
+        run.status.success(),
+        "namespace script: {} {}",
+        String::from_utf8_lossy(&run.stderr),
+        read("resumed.stderr")
+    );
+    let stderr = read("full.stderr");
+    assert_ne!(read("full.rc").trim(), "0", "epochs onto a full disk exited 0: {stderr}");
+    assert!(stderr.contains("No space left on device"), "no words for a full disk: {stderr}");
+    assert!(stderr.contains("/ep/"), "the error names no file: {stderr}");
+    assert!(!stderr.contains("panicked"), "{stderr}");
+    eprintln!(
+        "full disk (exit {}): {}",
+        read("full.rc").trim(),
+        stderr.lines().filter(|l| l.contains("error")).collect::<Vec<_>>().join(" | ")
+    );
+    // What was written before the disk filled is whole and final; nothing half-written is left.
+    let after = tree(&out.join("after_full"));
+    assert!(after.len() < want.len(), "the small disk held everything ({} files)", after.len());
+    // The manifest and the shard's progress record are rewritten (atomically) as the run goes:
+    // whole JSON, perhaps an earlier state.
+    for (k, v) in &after {
+        let final_bytes = want.get(k).is_some_and(|w| w == v);
+        let progress = (k == "manifest.json" || k.starts_with("shards/"))
+            && serde_json::from_slice::<serde_json::Value>(v).is_ok();
+        assert!(final_bytes || progress || k == "epochs.lock", "{k}: not a finished file of the run");
+    }
+    // On a disk with room, the same command finishes the run: the uninterrupted tree.
+    let mut resumed = tree(&out.join("resumed"));
+    let mut want = want;
+    resumed.remove("epochs.lock");
+    want.remove("epochs.lock");
+    same_tree(&want, &resumed, "resumed after a full disk");
 }

@@ -442,6 +442,8 @@ pub struct AtomicFile {
     target: PathBuf,
     temp: PathBuf,
     writer: Option<BufWriter<File>>,
+    /// Renamed into place: the temporary no longer exists.
+    renamed: bool,
 }
 
 impl AtomicFile {
@@ -450,16 +452,24 @@ impl AtomicFile {
         let name = target.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
         let temp = target.with_file_name(format!(".{name}.tmp-{}-{}", host_name(), std::process::id()));
         let file = File::create(&temp)?;
-        Ok(Self { target: target.to_path_buf(), temp, writer: Some(BufWriter::with_capacity(1 << 20, file)) })
+        Ok(Self {
+            target: target.to_path_buf(),
+            temp,
+            writer: Some(BufWriter::with_capacity(1 << 20, file)),
+            renamed: false,
+        })
     }
 
-    /// Finish: flush, sync and rename into place.
+    /// Finish: flush, sync and rename into place. On any error (a full disk shows up here, when
+    /// the buffer is flushed) the temporary is removed and the target is left as it was.
     pub fn commit(mut self) -> std::io::Result<()> {
         if let Some(w) = self.writer.take() {
             let file = w.into_inner().map_err(|e| e.into_error())?;
             file.sync_all()?;
         }
-        std::fs::rename(&self.temp, &self.target)
+        std::fs::rename(&self.temp, &self.target)?;
+        self.renamed = true;
+        Ok(())
     }
 }
 
@@ -480,7 +490,9 @@ impl Write for AtomicFile {
 
 impl Drop for AtomicFile {
     fn drop(&mut self) {
-        if self.writer.take().is_some() {
+        // Close before unlinking; a commit that failed half-way lands here too.
+        drop(self.writer.take());
+        if !self.renamed {
             let _ = std::fs::remove_file(&self.temp);
         }
     }

@@ -321,7 +321,9 @@ fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> 
     Ok(Grid { width: w, height: h, data: img.pixels().map(|p| f32::from(p[0]) / 256.0).collect() })
 }
 
-fn decode_panoptic(png: &[u8]) -> Result<(Vec<u16>, usize, usize), String> {
+/// A camera's panoptic label PNG (Waymo's `semantic × divisor + instance`, 16-bit grey) as
+/// row-major values with its width and height.
+pub fn decode_panoptic(png: &[u8]) -> Result<(Vec<u16>, usize, usize), String> {
     let img = image::load_from_memory(png).map_err(|e| e.to_string())?.into_luma16();
     let (w, h) = (img.width() as usize, img.height() as usize);
     Ok((img.into_raw(), w, h))

@@ -1,4 +1,5 @@
-//! Throughput of the evaluator on a synthetic 2000-frame set (~50k GT, ~60k predictions).
+//! Throughput of the evaluator on a synthetic 2000-frame set (~50k GT, ~60k predictions), and on
+//! ten times that (the time should grow tenfold, not more: `evaluate` at 2000 vs 20000 frames).
 
 use ringaug_eval::{BoxKind, BoxSet, DetBox, DetectionClass, EvalConfig, Sample, evaluate};
 
@@ -63,9 +64,9 @@ fn data(frames: usize) -> (BoxSet, BoxSet) {
     (set(BoxKind::GroundTruth, gs), set(BoxKind::Prediction, ps))
 }
 
-#[divan::bench(sample_count = 10)]
-fn evaluate_2000_frames(bencher: divan::Bencher) {
-    let (gt, pred) = data(2000);
+#[divan::bench(args = [2000, 20000], sample_count = 5)]
+fn evaluate_frames(bencher: divan::Bencher, frames: usize) {
+    let (gt, pred) = data(frames);
     let cfg = EvalConfig { keep_curves: false, ..EvalConfig::default() };
     bencher.bench(|| evaluate(&gt, &pred, &cfg).map(|r| r.overall.nds_star));
 }

@@ -385,6 +385,26 @@ impl Database {
         if let Some(bad) = pixels.iter().find(|p| p[0] >= 5) {
             return Err(corrupt("pixels", format!("camera index {} (0..5)", bad[0])));
         }
+        // Each source pixel lies in its camera's working image (the mesh is built on that grid).
+        let frame = self.segments[o.segment].scenes.frames.iter().find(|f| f.index == o.record.frame);
+        let Some(frame) = frame else {
+            return Err(corrupt("model", "its frame is not in the scene index".into()));
+        };
+        let size = |k: u16| frame.cameras.get(usize::from(k)).map(|c| (c.width, c.height));
+        let outside =
+            |p: &&[u16; 3]| size(p[0]).is_none_or(|(w, h)| u32::from(p[1]) >= w || u32::from(p[2]) >= h);
+        if let Some(bad) = pixels.iter().find(outside) {
+            return Err(corrupt(
+                "pixels",
+                format!(
+                    "pixel (column {}, row {}) outside camera {}'s image {:?}",
+                    bad[1],
+                    bad[2],
+                    bad[0],
+                    size(bad[0])
+                ),
+            ));
+        }
         let triangles = mesh_from_pixels(&pixels, &footprints_m, &self.segments[o.segment].mesh);
         Ok(ObjectModel {
             points,
