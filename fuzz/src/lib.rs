@@ -223,25 +223,36 @@ fn default_stages() -> ringaug_decompose::Stages {
     }
 }
 
-/// Every blob the two indexes name, in index order (scenes first).
-pub fn db_blobs(
-    scenes: &ringaug_decompose::build::SceneIndex,
-    objects: &ringaug_decompose::build::ObjectIndex,
-) -> Vec<(bool, ringaug_decompose::db::Blob)> {
-    let mut out = Vec::new();
-    for f in &scenes.frames {
-        out.extend(f.freespace.iter().cloned().map(|b| (true, b)));
-        for c in &f.cameras {
-            out.extend([&c.rgb, &c.depth, &c.mask].into_iter().cloned().map(|b| (true, b)));
-            if let Some(p) = &c.empty {
-                out.extend([&p.rgb, &p.depth].into_iter().cloned().map(|b| (true, b)));
+/// Calls `f` on every blob the two indexes name, in index order (scenes first), with the object
+/// it belongs to (`None`: a scene's).
+fn for_each_blob(
+    scenes: &mut ringaug_decompose::build::SceneIndex,
+    objects: &mut ringaug_decompose::build::ObjectIndex,
+    mut f: impl FnMut(Option<usize>, &mut ringaug_decompose::db::Blob),
+) {
+    for frame in &mut scenes.frames {
+        frame.freespace.iter_mut().for_each(|b| f(None, b));
+        for c in &mut frame.cameras {
+            [&mut c.rgb, &mut c.depth, &mut c.mask].into_iter().for_each(|b| f(None, b));
+            if let Some(p) = &mut c.empty {
+                [&mut p.rgb, &mut p.depth].into_iter().for_each(|b| f(None, b));
             }
         }
     }
-    for o in &objects.objects {
-        let blobs = [&o.points, &o.colours, &o.footprints, &o.pixels];
-        out.extend(blobs.into_iter().cloned().map(|b| (false, b)));
+    for (i, o) in objects.objects.iter_mut().enumerate() {
+        [&mut o.points, &mut o.colours, &mut o.footprints, &mut o.pixels]
+            .into_iter()
+            .for_each(|b| f(Some(i), b));
     }
+}
+
+/// Every blob of the two indexes with its owner, in [`for_each_blob`]'s order.
+pub fn db_blobs(
+    scenes: &ringaug_decompose::build::SceneIndex,
+    objects: &ringaug_decompose::build::ObjectIndex,
+) -> Vec<(Option<usize>, ringaug_decompose::db::Blob)> {
+    let mut out = Vec::new();
+    for_each_blob(&mut scenes.clone(), &mut objects.clone(), |owner, b| out.push((owner, b.clone())));
     out
 }
 
@@ -273,42 +284,25 @@ fn replace_blob(t: &TemplateDb, rest: &[u8]) -> Option<Option<usize>> {
     let (&which, content) = rest.split_first()?;
     let mut scenes: SceneIndex = serde_json::from_slice(&t.files[1].1).ok()?;
     let mut objects: ObjectIndex = serde_json::from_slice(&t.files[2].1).ok()?;
-    let n = db_blobs(&scenes, &objects).len();
-    let k = usize::from(which) % n.max(1);
-    let (in_scenes, _) = db_blobs(&scenes, &objects).into_iter().nth(k)?;
-    let pack = &t.files[if in_scenes { 3 } else { 4 }];
-    let new = ringaug_decompose::db::Blob {
-        offset: pack.1.len() as u64,
-        length: content.len() as u64,
-        crc32c: crc32c(content),
-        media: String::new(),
-    };
+    let blobs = db_blobs(&scenes, &objects);
+    let k = usize::from(which) % blobs.len().max(1);
+    let owner = blobs.get(k)?.0;
+    let pack = &t.files[if owner.is_none() { 3 } else { 4 }];
     let mut bytes = pack.1.clone();
     bytes.extend_from_slice(content);
     std::fs::write(&pack.0, bytes).ok()?;
     let mut seen = 0;
-    let mut visit = |b: &mut ringaug_decompose::db::Blob| {
+    for_each_blob(&mut scenes, &mut objects, |_, b| {
         if seen == k {
-            *b = ringaug_decompose::db::Blob { media: b.media.clone(), ..new.clone() };
+            b.offset = pack.1.len() as u64;
+            b.length = content.len() as u64;
+            b.crc32c = crc32c(content);
         }
         seen += 1;
-    };
-    for f in &mut scenes.frames {
-        f.freespace.iter_mut().for_each(&mut visit);
-        for c in &mut f.cameras {
-            [&mut c.rgb, &mut c.depth, &mut c.mask].into_iter().for_each(&mut visit);
-            if let Some(p) = &mut c.empty {
-                [&mut p.rgb, &mut p.depth].into_iter().for_each(&mut visit);
-            }
-        }
-    }
-    for o in &mut objects.objects {
-        [&mut o.points, &mut o.colours, &mut o.footprints, &mut o.pixels].into_iter().for_each(&mut visit);
-    }
+    });
     std::fs::write(&t.files[1].0, serde_json::to_vec(&scenes).ok()?).ok()?;
     std::fs::write(&t.files[2].0, serde_json::to_vec(&objects).ok()?).ok()?;
-    let scene_blobs = n - 4 * objects.objects.len();
-    Some(k.checked_sub(scene_blobs).map(|j| j / 4))
+    Some(owner)
 }
 
 fn crc32c(bytes: &[u8]) -> u32 {
@@ -509,12 +503,12 @@ pub mod seeds {
         };
         let blobs = db_blobs(&scenes, &objects);
         let mut media_seen = std::collections::BTreeSet::new();
-        for (k, (in_scenes, b)) in blobs.iter().enumerate().take(256) {
+        for (k, (owner, b)) in blobs.iter().enumerate().take(256) {
             // The first blob of each (pack, media, position in its record) kind.
-            if !media_seen.insert((*in_scenes, b.media.clone(), k % 4)) {
+            if !media_seen.insert((owner.is_none(), b.media.clone(), k % 4)) {
                 continue;
             }
-            let pack = &t.files[if *in_scenes { 3 } else { 4 }].1;
+            let pack = &t.files[if owner.is_none() { 3 } else { 4 }].1;
             let bytes = &pack[b.offset as usize..(b.offset + b.length) as usize];
             out.push([vec![3, k as u8], bytes.to_vec()].concat());
         }
