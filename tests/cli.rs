@@ -16,6 +16,14 @@ fn ringaug(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_ringaug")).args(args).output().unwrap()
 }
 
+/// `ringaug synth --out OUT --frames N --seed S --scale F --no-truth`, which must succeed.
+fn synth_segment(out: &std::path::Path, frames: &str, seed: &str, scale: &str) {
+    let o = out.to_str().unwrap();
+    let out =
+        ringaug(&["synth", "--out", o, "--frames", frames, "--seed", seed, "--scale", scale, "--no-truth"]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+}
+
 #[test]
 fn inspect_json_reports_the_sample() {
     let s = sample();
@@ -293,19 +301,7 @@ fn concurrent_build_shards_into_one_database_keep_every_segment() {
     let dir = tempfile::tempdir().unwrap();
     let seg = dir.path().join("seg");
     for seed in ["1", "2"] {
-        let out = ringaug(&[
-            "synth",
-            "--out",
-            seg.to_str().unwrap(),
-            "--frames",
-            "1",
-            "--seed",
-            seed,
-            "--scale",
-            "0.2",
-            "--no-truth",
-        ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        synth_segment(&seg, "1", seed, "0.2");
     }
     let db = dir.path().join("db");
     for _ in 0..3 {
@@ -422,19 +418,7 @@ fn build_is_the_same_bytes_for_any_jobs_and_after_sigkill() {
     let dir = tempfile::tempdir().unwrap();
     let seg = dir.path().join("seg");
     for seed in ["1", "2"] {
-        let out = ringaug(&[
-            "synth",
-            "--out",
-            seg.to_str().unwrap(),
-            "--frames",
-            "2",
-            "--seed",
-            seed,
-            "--scale",
-            "0.2",
-            "--no-truth",
-        ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        synth_segment(&seg, "2", seed, "0.2");
     }
     let build = |db: &std::path::Path, jobs: &str| {
         let mut c = Command::new(env!("CARGO_BIN_EXE_ringaug"));
@@ -631,19 +615,7 @@ fn a_full_disk_is_a_clear_error_and_leaves_the_previous_database_intact() {
     let p = |s: &str| dir.path().join(s);
     for (seed, seg) in [("1", "seg_a"), ("2", "seg_b")] {
         let s = p(seg);
-        let out = ringaug(&[
-            "synth",
-            "--out",
-            s.to_str().unwrap(),
-            "--frames",
-            "2",
-            "--seed",
-            seed,
-            "--scale",
-            "0.2",
-            "--no-truth",
-        ]);
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        synth_segment(&s, "2", seed, "0.2");
     }
     for (seg, db) in [("seg_a", "ref_a"), ("seg_b", "ref_b")] {
         let out = ringaug(&["build", "--input", p(seg).to_str().unwrap(), "--out", p(db).to_str().unwrap()]);
