@@ -320,9 +320,13 @@ fn a_full_disk_is_a_clear_error_keeps_what_was_written_and_the_run_resumes() {
     let out = dir.path().join("out");
     std::fs::create_dir_all(&mnt).unwrap();
     std::fs::create_dir_all(&out).unwrap();
-    let cmd = format!(
-        "\"$BIN\" --config \"$CONFIG\" epochs --db \"$DB\" --out \"$MNT/ep\" --epochs {EPOCHS} --seed 5 --size {SIZE} --jobs 2 --ids --observed"
-    );
+    // The reference run's command line, onto the small disk (single-quoted for the shell).
+    let on_disk = epochs_cmd(&config, &db, &mnt.join("ep"), "2");
+    let quoted: Vec<String> = std::iter::once(on_disk.get_program())
+        .chain(on_disk.get_args())
+        .map(|a| format!("'{}'", a.to_str().unwrap()))
+        .collect();
+    let cmd = quoted.join(" ");
     let script = format!(
         "mount -t tmpfs -o size={room} tmpfs \"$MNT\"
          set +e
@@ -334,9 +338,7 @@ fn a_full_disk_is_a_clear_error_keeps_what_was_written_and_the_run_resumes() {
          cp -r \"$MNT/ep\" \"$OUT/resumed\"",
         room * 4
     );
-    let bin = PathBuf::from(env!("CARGO_BIN_EXE_ringaug"));
-    let env =
-        [("BIN", bin), ("CONFIG", config.clone()), ("DB", db.clone()), ("MNT", mnt), ("OUT", out.clone())];
+    let env = [("MNT", mnt), ("OUT", out.clone())];
     let env: Vec<(&str, &Path)> = env.iter().map(|(k, v)| (*k, v.as_path())).collect();
     let Some(run) = common::in_private_mount_namespace(&script, &env) else {
         eprintln!("skipped: this machine allows no private mount namespace (unshare -rm), so no small disk");
