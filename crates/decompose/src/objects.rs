@@ -35,6 +35,10 @@ pub struct ObjectModel {
     /// Triangles of the source-pixel grid, as indices into `points` (a triangle never joins
     /// pixels of two cameras). Derived from `pixels` and `footprints_m` by [`mesh_from_pixels`].
     pub triangles: Vec<[u32; 3]>,
+    /// The points on the mesh's rim, ascending: those on an edge of only one triangle or in no
+    /// triangle, and their neighbours. Derived from `triangles` by [`rim_vertices`]; empty when not
+    /// derived (a renderer then treats every point as on the rim).
+    pub rim: Vec<u32>,
     /// Pixels rectified by eq. 1–2.
     pub rectified_pixels: usize,
 }
@@ -186,11 +190,13 @@ fn grid_mesh(
     for r in 0..height.saturating_sub(1) {
         for c in 0..width - 1 {
             let q = [r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1];
-            let (k, z) = (q.map(&kept), q.map(|i| depth[i]));
+            // Spelled out rather than `q.map(..)`, which does not inline into this hot loop.
+            let k = [kept(q[0]), kept(q[1]), kept(q[2]), kept(q[3])];
+            let z = [depth[q[0]], depth[q[1]], depth[q[2]], depth[q[3]]];
             // Each of the four candidate triangles tested once.
             let ok =
                 |t: [usize; 3]| k[t[0]] && k[t[1]] && k[t[2]] && same_surface([z[t[0]], z[t[1]], z[t[2]]]);
-            let (km, ka) = (MAIN.map(ok), ANTI.map(ok));
+            let (km, ka) = ([ok(MAIN[0]), ok(MAIN[1])], [ok(ANTI[0]), ok(ANTI[1])]);
             let count = |k: [bool; 2]| usize::from(k[0]) + usize::from(k[1]);
             let (nm, na) = (count(km), count(ka));
             let (chosen, keep) = if nm > na || (nm == na && (z[0] - z[3]).abs() <= (z[1] - z[2]).abs()) {
@@ -200,7 +206,7 @@ fn grid_mesh(
             };
             for (t, k) in chosen.into_iter().zip(keep) {
                 if k {
-                    out.push(t.map(|j| id(q[j])));
+                    out.push([id(q[t[0]]), id(q[t[1]]), id(q[t[2]])]);
                 }
             }
         }
@@ -411,6 +417,7 @@ pub fn build_model(
     }
     drop_flying_points(&mut model, mesh);
     model.triangles = mesh_from_pixels(&model.pixels, &model.footprints_m, mesh);
+    model.rim = rim_vertices(model.points.len(), &model.triangles);
     model
 }
 
@@ -483,6 +490,64 @@ pub fn mesh_from_pixels(pixels: &[[u16; 3]], footprints_m: &[f32], params: &Mode
     out
 }
 
+/// The points of a mesh of `points` points on its rim, ascending: every point on an edge that
+/// only one triangle has, every point in no triangle, and every point that shares a triangle
+/// with one of those. Away from the rim, the triangles around a point cover everything near it.
+pub fn rim_vertices(points: usize, triangles: &[[u32; 3]]) -> Vec<u32> {
+    // Edges bucketed by their lower end (a counting sort): each bucket holds a handful.
+    let edges = || {
+        triangles
+            .iter()
+            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
+            .map(|(a, b)| (a.min(b) as usize, a.max(b)))
+            .filter(|(a, b)| *a < points && (*b as usize) < points)
+    };
+    let mut start = vec![0usize; points + 1];
+    for (a, _) in edges() {
+        start[a + 1] += 1;
+    }
+    for i in 0..points {
+        start[i + 1] += start[i];
+    }
+    let mut fill = start.clone();
+    let mut partners = vec![0u32; start[points]];
+    for (a, b) in edges() {
+        partners[fill[a]] = b;
+        fill[a] += 1;
+    }
+    let mut on_rim = vec![true; points];
+    for t in triangles {
+        for &v in t {
+            if let Some(r) = on_rim.get_mut(v as usize) {
+                *r = false;
+            }
+        }
+    }
+    for a in 0..points {
+        let bucket = &mut partners[start[a]..start[a + 1]];
+        bucket.sort_unstable();
+        for run in bucket.chunk_by(|x, y| x == y) {
+            if run.len() == 1 {
+                on_rim[a] = true;
+                on_rim[run[0] as usize] = true;
+            }
+        }
+    }
+    // Where the surface is seen obliquely, the footprint of a point one ring in still reaches
+    // past the mesh's edge: the rim is two rings wide.
+    let first = on_rim.clone();
+    for t in triangles {
+        if t.iter().any(|&v| first.get(v as usize).copied().unwrap_or(false)) {
+            for &v in t {
+                if let Some(r) = on_rim.get_mut(v as usize) {
+                    *r = true;
+                }
+            }
+        }
+    }
+    (0..points as u32).filter(|v| on_rim[*v as usize]).collect()
+}
+
 impl ObjectModel {
     /// The model on a grid twice as coarse: the points whose source column and row are both
     /// even, their footprints doubled, meshed anew. What a renderer draws when a source pixel
@@ -501,6 +566,7 @@ impl ObjectModel {
         let footprints_m: Vec<f32> = keep.iter().map(|i| self.footprints_m[*i] * 2.0).collect();
         let triangles = mesh_from_pixels(&pixels, &footprints_m, params);
         ObjectModel {
+            rim: rim_vertices(keep.len(), &triangles),
             points: keep.iter().map(|i| self.points[*i]).collect(),
             colours: keep.iter().map(|i| self.colours[*i]).collect(),
             footprints_m,
@@ -515,6 +581,26 @@ impl ObjectModel {
 #[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_rim_of_a_grid_is_its_border_and_its_holes() {
+        // 6×6 kept pixels on one plane: the 20 border points and the 12 next to them are on
+        // the rim, the 4 inner ones not.
+        let p = ModelParams::default();
+        let index: Vec<u32> = (0..36).collect();
+        let t = grid_triangles(&index, &[1.0; 36], 6, &p);
+        let rim = rim_vertices(36, &t);
+        assert_eq!(rim.len(), 32);
+        assert!([14, 15, 20, 21].iter().all(|v| !rim.contains(v)));
+        let index: Vec<u32> = (0..16).collect();
+        // A missing pixel puts its neighbours on the rim; a point in no triangle is on it.
+        let mut holed = index.clone();
+        holed[5] = u32::MAX;
+        let t = grid_triangles(&holed, &[1.0; 16], 4, &p);
+        let rim = rim_vertices(17, &t);
+        assert!(rim.contains(&5), "the hole's own point is in no triangle");
+        assert!(rim.contains(&6) && rim.contains(&9) && rim.contains(&10) && rim.contains(&16));
+    }
 
     #[test]
     fn a_full_quad_gives_two_triangles_and_a_step_cuts_them() {

@@ -29,6 +29,8 @@ fn main() {
 struct Fixture {
     _dir: tempfile::TempDir,
     recomposer: Recomposer,
+    /// The default settings (10–50 objects, τ_o drawn from {0.1, 0.3, 0.5, 0.7}), no rig motion.
+    defaults: Recomposer,
     pool: rayon::ThreadPool,
 }
 
@@ -52,13 +54,25 @@ fn fixture() -> &'static Fixture {
             ..RecomposeConfig::default()
         };
         let recomposer = Recomposer::new(Database::open(&db).unwrap(), cfg).unwrap();
+        let defaults = Recomposer::new(
+            Database::open(&db).unwrap(),
+            RecomposeConfig { rig: RigConfig::off(), ..RecomposeConfig::default() },
+        )
+        .unwrap();
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let s = pool.install(|| recomposer.sample(SampleKey::new(0, 0, 1)).unwrap());
         eprintln!(
             "sample: {} objects placed of {} wanted, {:?}",
             s.stats.placed, s.stats.wanted, s.stats.rejected
         );
-        Fixture { _dir: dir, recomposer, pool }
+        let placed: usize = pool.install(|| {
+            DEFAULT_KEYS
+                .iter()
+                .map(|k| defaults.sample(SampleKey::new(0, k.0, k.1)).unwrap().stats.placed)
+                .sum()
+        });
+        eprintln!("default settings: {placed} objects placed over {} keys", DEFAULT_KEYS.len());
+        Fixture { _dir: dir, recomposer, defaults, pool }
     })
 }
 
@@ -68,6 +82,32 @@ fn fixture() -> &'static Fixture {
 fn sample_30_objects(b: Bencher) {
     let f = fixture();
     b.bench(|| f.pool.install(|| black_box(f.recomposer.sample(SampleKey::new(0, 0, 1)).unwrap())));
+}
+
+/// (epoch, index) of the keys of [`default_settings_16_samples`]: every frame, four epochs.
+const DEFAULT_KEYS: [(u64, u64); 16] = {
+    let mut k = [(0, 0); 16];
+    let mut i = 0;
+    while i < 16 {
+        k[i] = ((i / 4) as u64, (i % 4) as u64);
+        i += 1;
+    }
+    k
+};
+
+/// Sixteen samples under the default settings (raw and empty scenes as `r_empty` draws them,
+/// 10–50 objects, τ_o drawn per sample), rig motion off: what a user's sample costs on average
+/// (divide by 16).
+#[divan::bench(sample_count = 10)]
+fn default_settings_16_samples(b: Bencher) {
+    let f = fixture();
+    b.bench(|| {
+        f.pool.install(|| {
+            for k in DEFAULT_KEYS {
+                black_box(f.defaults.sample(SampleKey::new(0, k.0, k.1)).unwrap());
+            }
+        })
+    });
 }
 
 /// Plain loading of the same scene: what any dataloader pays for a pre-cached sample.

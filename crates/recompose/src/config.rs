@@ -175,8 +175,8 @@ impl RecomposeConfig {
                 "depth_tolerance_m in [0, 5] and depth_tolerance_ratio in [0, 0.5]",
             );
         }
-        if !(self.max_triangle_px >= 1.0 && self.max_triangle_px <= 4096.0) {
-            return bad("max_triangle_px", "must be in [1, 4096]");
+        if !(self.max_triangle_px >= 1.0 && self.max_triangle_px <= 1024.0) {
+            return bad("max_triangle_px", "must be in [1, 1024]");
         }
         if !(self.max_footprint_px >= 1.0 && self.max_footprint_px <= 64.0) {
             return bad("max_footprint_px", "must be in [1, 64]");

@@ -58,35 +58,46 @@ impl ObjectImage {
         self.inv_depth.iter().filter(|v| **v > 0.0).count()
     }
 
-    /// Whether camera-image pixel `i` (of an image `image_width` wide) is a covered pixel with
-    /// an uncovered 4-neighbour.
-    pub fn on_silhouette(&self, i: usize, image_width: usize) -> bool {
-        let (x, y) = (i % image_width, i / image_width);
+    /// Whether camera-image pixel (column `x`, row `y`) is a covered pixel with an uncovered
+    /// 4-neighbour.
+    pub fn on_silhouette_at(&self, x: usize, y: usize) -> bool {
         let (Some(c), Some(r)) = (x.checked_sub(self.x0), y.checked_sub(self.y0)) else { return false };
-        if c >= self.width || r >= self.height || self.inv_depth[r * self.width + c] <= 0.0 {
+        if c >= self.width || r >= self.height {
             return false;
         }
-        let free = |c: Option<usize>, r: Option<usize>| match (c, r) {
-            (Some(c), Some(r)) if c < self.width && r < self.height => {
-                self.inv_depth[r * self.width + c] <= 0.0
-            }
-            _ => true,
-        };
-        free(c.checked_sub(1), Some(r))
-            || free(Some(c + 1), Some(r))
-            || free(Some(c), r.checked_sub(1))
-            || free(Some(c), Some(r + 1))
+        let k = r * self.width + c;
+        if self.inv_depth[k] <= 0.0 {
+            return false;
+        }
+        // Outside the rectangle counts as uncovered.
+        c == 0
+            || r == 0
+            || c + 1 == self.width
+            || r + 1 == self.height
+            || self.inv_depth[k - 1] <= 0.0
+            || self.inv_depth[k + 1] <= 0.0
+            || self.inv_depth[k - self.width] <= 0.0
+            || self.inv_depth[k + self.width] <= 0.0
     }
 
     /// Every covered pixel as (camera-image index, depth m, colour), row-major.
     pub fn covered(&self, image_width: usize) -> impl Iterator<Item = (usize, f32, [u8; 3])> + '_ {
-        (0..self.height).flat_map(move |r| {
-            (0..self.width).filter_map(move |c| {
-                let k = r * self.width + c;
-                let iz = self.inv_depth[k];
-                (iz > 0.0).then(|| ((self.y0 + r) * image_width + self.x0 + c, 1.0 / iz, self.rgb[k]))
+        self.covered_at().map(move |(x, y, z, rgb)| (y * image_width + x, z, rgb))
+    }
+
+    /// Every covered pixel as (camera-image column, row, depth m, colour), row-major.
+    pub fn covered_at(&self) -> impl Iterator<Item = (usize, usize, f32, [u8; 3])> + '_ {
+        self.inv_depth
+            .chunks_exact(self.width.max(1))
+            .zip(self.rgb.chunks_exact(self.width.max(1)))
+            .enumerate()
+            .flat_map(move |(r, (zs, cs))| {
+                zs.iter()
+                    .zip(cs)
+                    .enumerate()
+                    .filter(|(_, (iz, _))| **iz > 0.0)
+                    .map(move |(c, (iz, rgb))| (self.x0 + c, self.y0 + r, 1.0 / iz, *rgb))
             })
-        })
     }
 }
 
@@ -103,6 +114,35 @@ pub(crate) struct Vertex {
 /// is not projected at all (a vehicle that only grazes a camera costs that camera little).
 const CHUNK: usize = 256;
 
+/// The pixel rectangle (u0, v0, u1, v1) spanned by the part of the convex hull of `points`
+/// (camera frame, m) in front of the plane z = `near`: the projections of the points in front
+/// and of the crossings of every segment from a point in front to one behind (which include the
+/// hull's edges). `None` when the whole hull is behind the plane.
+pub(crate) fn hull_pixel_rect(points: &[[f64; 3]; 8], near: f64, cam: &PinholeCamera) -> Option<[f64; 4]> {
+    let i = &cam.intrinsics;
+    let mut r = [f64::MAX, f64::MAX, f64::MIN, f64::MIN];
+    let mut add = |p: [f64; 3]| {
+        let (u, v) = (i.f_x_px * p[0] / p[2] + i.c_x_px, i.f_y_px * p[1] / p[2] + i.c_y_px);
+        r = [r[0].min(u), r[1].min(v), r[2].max(u), r[3].max(v)];
+    };
+    for p in points.iter().filter(|p| p[2] > near) {
+        add(*p);
+        for q in points.iter().filter(|q| q[2] <= near) {
+            let t = (p[2] - near) / (p[2] - q[2]);
+            add(std::array::from_fn(|k| if k == 2 { near } else { p[k] + t * (q[k] - p[k]) }));
+        }
+    }
+    (r[0] <= r[2]).then_some(r)
+}
+
+/// Whether a pixel rectangle overlaps `cam`'s image grown by `grow` px.
+pub(crate) fn overlaps_image(r: [f64; 4], cam: &PinholeCamera, grow: f64) -> bool {
+    r[2] >= -grow
+        && r[3] >= -grow
+        && r[0] < f64::from(cam.width_px) + grow
+        && r[1] < f64::from(cam.height_px) + grow
+}
+
 /// Whether the box-frame axis-aligned box [lo, hi] may project into `cam`'s image (grown by
 /// `grow` px).
 fn may_reach(
@@ -114,32 +154,15 @@ fn may_reach(
     near: f32,
     grow: f32,
 ) -> bool {
-    let i = &cam.intrinsics;
-    let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
-    let (mut u0, mut v0, mut u1, mut v1) = (f32::MAX, f32::MAX, f32::MIN, f32::MIN);
-    let mut behind = 0;
-    for k in 0..8 {
+    let corners: [[f64; 3]; 8] = std::array::from_fn(|k| {
         let p = [
             if k & 1 == 0 { lo[0] } else { hi[0] },
             if k & 2 == 0 { lo[1] } else { hi[1] },
             if k & 4 == 0 { lo[2] } else { hi[2] },
         ];
-        let q: [f32; 3] = std::array::from_fn(|r| m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + t[r]);
-        if q[2] <= near {
-            behind += 1;
-            continue;
-        }
-        let (u, v) = (fx * q[0] / q[2] + cx, fy * q[1] / q[2] + cy);
-        (u0, v0, u1, v1) = (u0.min(u), v0.min(v), u1.max(u), v1.max(v));
-    }
-    match behind {
-        8 => false,
-        0 => {
-            u1 >= -grow && v1 >= -grow && u0 < cam.width_px as f32 + grow && v0 < cam.height_px as f32 + grow
-        }
-        // Partly behind the camera plane: the projection is unbounded, keep it.
-        _ => true,
-    }
+        std::array::from_fn(|r| f64::from(m[r][0] * p[0] + m[r][1] * p[1] + m[r][2] * p[2] + t[r]))
+    });
+    hull_pixel_rect(&corners, f64::from(near), cam).is_some_and(|r| overlaps_image(r, cam, f64::from(grow)))
 }
 
 /// `points` (in frame `F`) projected into `cam` placed by `camera_from_src`; chunks that cannot
@@ -182,17 +205,21 @@ pub(crate) fn project<F: Frame>(
             out.extend(std::iter::repeat_n(hidden, chunk.len()));
             continue;
         }
-        out.extend(chunk.iter().map(|p| {
+        let start = out.len();
+        out.resize(start + chunk.len(), hidden);
+        // Branch-free so that the loop vectorises: hidden points select (0, 0, 0).
+        for (o, p) in out[start..].iter_mut().zip(chunk) {
             let x = m[0][0] * p[0] + m[0][1] * p[1] + m[0][2] * p[2] + tx;
             let y = m[1][0] * p[0] + m[1][1] * p[1] + m[1][2] * p[2] + ty;
             let z = m[2][0] * p[0] + m[2][1] * p[1] + m[2][2] * p[2] + tz;
-            if z > near {
-                let iz = 1.0 / z;
-                Vertex { u: fx * x * iz + cx, v: fy * y * iz + cy, iz }
-            } else {
-                hidden
-            }
-        }));
+            let seen = z > near;
+            let iz = 1.0 / z;
+            *o = Vertex {
+                u: if seen { fx * x * iz + cx } else { 0.0 },
+                v: if seen { fy * y * iz + cy } else { 0.0 },
+                iz: if seen { iz } else { 0.0 },
+            };
+        }
     }
     out
 }
@@ -237,14 +264,20 @@ pub(crate) fn round_i(x: f32) -> i32 {
 const SUBPIXEL: f32 = 16.0;
 const SUBPIXEL_SHIFT: i32 = 4;
 
-/// A vertex in fixed point (1/16 px, rectangle pixel-centre coordinates), or `None` when it is
-/// behind the camera or absurdly far outside the image.
+/// A vertex in fixed point (1/16 px, rectangle pixel-centre coordinates), or [`HIDDEN`] when it
+/// is behind the camera or absurdly far outside the image.
 #[inline]
-pub(crate) fn fixed(p: &Vertex) -> Option<(i32, i32)> {
+pub(crate) fn fixed(p: &Vertex) -> [i32; 2] {
     const LIMIT: f32 = 1.0e6;
-    (p.iz > 0.0 && p.u.abs() < LIMIT && p.v.abs() < LIMIT)
-        .then(|| (round_i(p.u * SUBPIXEL), round_i(p.v * SUBPIXEL)))
+    if p.iz > 0.0 && p.u.abs() < LIMIT && p.v.abs() < LIMIT {
+        [round_i(p.u * SUBPIXEL), round_i(p.v * SUBPIXEL)]
+    } else {
+        HIDDEN
+    }
 }
+
+/// The fixed-point position of a vertex that is not drawn (no real vertex is this far out).
+pub(crate) const HIDDEN: [i32; 2] = [i32::MIN, i32::MIN];
 
 /// The winner of a pixel in a z-buffered triangle pass: the triangle's tag and the barycentric
 /// weights of its first two vertices at the pixel centre; [`NO_TRIANGLE`] where none.
@@ -267,72 +300,101 @@ impl ZBuffer {
     }
 }
 
-/// Every triangle z-buffered into `zb`, tagged `tag_base + its index`. `verts` are in the
-/// buffer's pixel-centre coordinates (pixel (c, r) has its centre at (c, r)). Coverage is
-/// decided exactly on 1/16-px fixed-point positions (a pixel centre on an edge belongs to both
-/// triangles; the z-test picks one). Triangles whose bounding box exceeds `max_px` are skipped.
-/// `fx[i] = fixed(&verts[i])`, computed once by the caller (which may draw one vertex set's
-/// triangles in several slices).
+/// Every triangle z-buffered into `zb`, tagged `tag_base + its index`: see
+/// [`raster_triangles_with`].
 pub(crate) fn raster_triangles(
     zb: &mut ZBuffer,
     verts: &[Vertex],
-    fx: &[Option<(i32, i32)>],
+    fx: &[[i32; 2]],
     triangles: &[[u32; 3]],
     tag_base: u32,
     max_px: f32,
 ) {
-    let (w, h) = (zb.width as i32, zb.height as i32);
-    let max_fx = (max_px * SUBPIXEL) as i32;
+    let ZBuffer { width, height, inv_depth, winner } = zb;
+    raster_triangles_with(inv_depth, *width, *height, verts, fx, triangles, max_px, |k, ti, w, _| {
+        winner[k] = (tag_base + ti, w);
+    });
+}
+
+/// Every triangle z-buffered into `inv_depth` (1/z, 0 = empty, `width` × `height`), calling
+/// `plot(pixel, triangle index, barycentric weights of its first two vertices, 1/z)` each time
+/// a triangle wins a pixel (the last call for a pixel is its final winner). `verts` are in the
+/// buffer's pixel-centre coordinates (pixel (c, r) has its centre at (c, r)). Coverage is
+/// decided exactly on 1/16-px fixed-point positions (a pixel centre on an edge belongs to both
+/// triangles; the z-test picks one). Triangles whose bounding box exceeds `max_px` (at most
+/// [`MAX_TRIANGLE_PX`]) are skipped. `fx[i] = fixed(&verts[i])`, computed once by the caller
+/// (which may draw one vertex set's triangles in several slices).
+#[allow(clippy::too_many_arguments)]
+#[inline]
+pub(crate) fn raster_triangles_with(
+    inv_depth: &mut [f32],
+    width: usize,
+    height: usize,
+    verts: &[Vertex],
+    fx: &[[i32; 2]],
+    triangles: &[[u32; 3]],
+    max_px: f32,
+    mut plot: impl FnMut(usize, u32, [f32; 2], f32),
+) {
+    let (w, h) = (width as i32, height as i32);
+    // Boxes of at most 2¹⁴ fixed-point steps keep every edge function within i32.
+    let max_fx = (max_px.min(MAX_TRIANGLE_PX) * SUBPIXEL) as i32;
     let one = 1i32 << SUBPIXEL_SHIFT;
     for (ti, t) in triangles.iter().enumerate() {
-        let (Some(a), Some(b), Some(c)) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]) else {
+        let (a, b, c) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]);
+        if a[0] == i32::MIN || b[0] == i32::MIN || c[0] == i32::MIN {
             continue;
-        };
-        let (u0, u1) = (a.0.min(b.0).min(c.0), a.0.max(b.0).max(c.0));
-        let (v0, v1) = (a.1.min(b.1).min(c.1), a.1.max(b.1).max(c.1));
+        }
+        let (u0, u1) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
+        let (v0, v1) = (a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]));
+        if u1 - u0 > max_fx || v1 - v0 > max_fx {
+            continue;
+        }
         // Pixel centres inside the box; most triangles of a model near its source scale hold
         // none or one.
         let (cx0, cx1) = (((u0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((u1 >> SUBPIXEL_SHIFT) + 1).min(w));
         let (cy0, cy1) = (((v0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((v1 >> SUBPIXEL_SHIFT) + 1).min(h));
-        if cx0 >= cx1 || cy0 >= cy1 || u1 - u0 > max_fx || v1 - v0 > max_fx {
+        if cx0 >= cx1 || cy0 >= cy1 {
             continue;
         }
-        let e = |p: (i32, i32), q: (i32, i32), x: i64, y: i64| -> i64 {
-            i64::from(q.0 - p.0) * (y - i64::from(p.1)) - i64::from(q.1 - p.1) * (x - i64::from(p.0))
+        let e = |p: [i32; 2], q: [i32; 2], x: i32, y: i32| -> i32 {
+            (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0])
         };
-        let area = e(a, b, i64::from(c.0), i64::from(c.1));
+        let area = e(a, b, c[0], c[1]);
         if area == 0 {
             continue;
         }
+        // Edge functions signed so that inside is "all three ≥ 0" whatever the winding; the
+        // barycentric weights e/area do not change.
+        let sign = area.signum();
         // The division only for triangles that cover a pixel centre (about half of them).
         let mut inv_area = f32::NAN;
-        let (za, zb_, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
-        let tag = tag_base + ti as u32;
+        let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
         for r in cy0..cy1 {
-            let y = i64::from(r) << SUBPIXEL_SHIFT;
+            let y = r << SUBPIXEL_SHIFT;
             for cc in cx0..cx1 {
-                let x = i64::from(cc) << SUBPIXEL_SHIFT;
-                let (e0, e1, e2) = (e(b, c, x, y), e(c, a, x, y), e(a, b, x, y));
-                // Inside (or on an edge) when all three share the area's sign.
-                let inside =
-                    if area > 0 { e0 >= 0 && e1 >= 0 && e2 >= 0 } else { e0 <= 0 && e1 <= 0 && e2 <= 0 };
-                if !inside {
+                let x = cc << SUBPIXEL_SHIFT;
+                let (e0, e1, e2) = (sign * e(b, c, x, y), sign * e(c, a, x, y), sign * e(a, b, x, y));
+                if (e0 | e1 | e2) < 0 {
                     continue;
                 }
                 if inv_area.is_nan() {
-                    inv_area = 1.0 / area as f32;
+                    inv_area = 1.0 / (sign * area) as f32;
                 }
                 let (l0, l1) = (e0 as f32 * inv_area, e1 as f32 * inv_area);
-                let k = r as usize * zb.width + cc as usize;
-                let iz = l0 * za + l1 * zb_ + (1.0 - l0 - l1) * zc;
-                if iz > zb.inv_depth[k] {
-                    zb.inv_depth[k] = iz;
-                    zb.winner[k] = (tag, [l0, l1]);
+                let k = r as usize * width + cc as usize;
+                let iz = l0 * za + l1 * zb + (1.0 - l0 - l1) * zc;
+                if iz > inv_depth[k] {
+                    inv_depth[k] = iz;
+                    plot(k, ti as u32, [l0, l1], iz);
                 }
             }
         }
     }
 }
+
+/// Triangles whose screen box is larger than this are always skipped (px).
+pub const MAX_TRIANGLE_PX: f32 = 1024.0;
 
 /// The perspective-correct weights of a winner's three vertices at a pixel of depth 1/`iz`.
 #[inline]
@@ -352,22 +414,16 @@ pub(crate) fn mix_colours(weights: [f32; 3], cols: [[u8; 3]; 3]) -> [u8; 3] {
     })
 }
 
-/// The mesh pass of an object: its triangles z-buffered into the image's rectangle, then the
-/// perspective-correct colour of each pixel's winner, computed once.
-fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], max_px: f32) {
-    let mut zb = ZBuffer::new(img.width, img.height);
-    let fx: Vec<Option<(i32, i32)>> = verts.iter().map(fixed).collect();
-    raster_triangles(&mut zb, verts, &fx, &model.triangles, 0, max_px);
-    for (k, &(ti, w)) in zb.winner.iter().enumerate() {
-        if ti == NO_TRIANGLE {
-            continue;
-        }
+/// The mesh pass of an object: its triangles z-buffered into the image's rectangle, each
+/// pixel taking the perspective-correct colour of the triangle that wins it.
+fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], fx: &[[i32; 2]], max_px: f32) {
+    let ObjectImage { width, height, inv_depth, rgb, .. } = img;
+    raster_triangles_with(inv_depth, *width, *height, verts, fx, &model.triangles, max_px, |k, ti, w, iz| {
         let t = model.triangles[ti as usize];
         let vz = [verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz];
         let cols = [model.colours[t[0] as usize], model.colours[t[1] as usize], model.colours[t[2] as usize]];
-        img.rgb[k] = mix_colours(perspective_weights(w, vz, zb.inv_depth[k]), cols);
-    }
-    img.inv_depth = zb.inv_depth;
+        rgb[k] = mix_colours(perspective_weights(w, vz, iz), cols);
+    });
 }
 
 /// The median source-pixel footprint of the model in the target image (px), at the depth of the
@@ -429,17 +485,32 @@ pub fn render_object(
         p.u -= ox;
         p.v -= oy;
     }
+    let fx: Vec<[i32; 2]> = verts.iter().map(fixed).collect();
     // Far smaller than at its source (a source pixel under half a target pixel at the box
     // centre), the 1-px footprints alone tile the silhouette: the mesh pass is skipped.
-    if median_footprint_px(model, cam, camera_from_box) >= 0.5 {
-        raster_mesh(&mut img, model, &verts, params.max_triangle_px);
+    let meshed_pass = median_footprint_px(model, cam, camera_from_box) >= 0.5;
+    if meshed_pass {
+        raster_mesh(&mut img, model, &verts, &fx, params.max_triangle_px);
     }
+    // Away from the mesh's rim the triangles around a point already cover its footprint: only
+    // the rim's points splat after a mesh pass.
+    let every: Vec<u32>;
+    let splatting: &[u32] = if meshed_pass && !model.rim.is_empty() {
+        &model.rim
+    } else {
+        every = (0..verts.len() as u32).collect();
+        &every
+    };
     let meshed: Vec<bool> = img.inv_depth.iter().map(|v| *v > 0.0).collect();
     let f = cam.intrinsics.f_x_px as f32 * SUBPIXEL / 2.0;
     let (w, h) = (img.width as i32, img.height as i32);
     let (max_half, one) = ((params.max_footprint_px * SUBPIXEL / 2.0) as i32, 1i32 << SUBPIXEL_SHIFT);
-    for (i, p) in verts.iter().enumerate() {
-        let Some((u, v)) = fixed(p) else { continue };
+    for &i in splatting {
+        let i = i as usize;
+        let (Some(p), Some(&[u, v])) = (verts.get(i), fx.get(i)) else { continue };
+        if u == i32::MIN {
+            continue;
+        }
         // Half the footprint's side in fixed point, at least half a pixel.
         let half =
             ((f * model.footprints_m.get(i).copied().unwrap_or(0.0) * p.iz) as i32).clamp(one / 2, max_half);

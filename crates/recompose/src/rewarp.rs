@@ -277,7 +277,7 @@ fn render_target(
         // Only the quads that can touch the target: a triangle no larger than max_triangle_px
         // that reaches the image has every vertex within that distance of it.
         let cols = reaching_columns(&v, mesh.width, w, h, p.max_triangle_px);
-        let fx: Vec<Option<(i32, i32)>> = v.iter().map(fixed).collect();
+        let fx: Vec<[i32; 2]> = v.iter().map(fixed).collect();
         for r in 0..cols.len().saturating_sub(1) {
             let (c0, c1) = (cols[r].0.min(cols[r + 1].0), cols[r].1.max(cols[r + 1].1));
             if c0 >= c1 {

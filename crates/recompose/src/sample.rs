@@ -8,7 +8,9 @@ use crate::config::{RawScenes, RecomposeConfig};
 use crate::error::RecomposeError;
 use crate::key::{SampleKey, Stream};
 use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box, sampling_cells};
-use crate::raster::{LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, render_object_lod};
+use crate::raster::{
+    LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, hull_pixel_rect, overlaps_image, render_object_lod,
+};
 use crate::rewarp::{RewarpParams, RewarpStats, RgbdView, rewarp_ring};
 use crate::rig::RigMotion;
 use crate::store::{Database, Scene};
@@ -338,14 +340,16 @@ impl Recomposer {
                     .collect()
             };
             // A quick look first, at a quarter of the resolution and a coarse level of detail: an
-            // object hidden far beyond τ_o there is rejected without its full render.
-            let preview = render(&previews, PREVIEW_FOOTPRINT_PX);
-            if let Err(reason) =
-                self.occlusion(canvas, &preview, PREVIEW_SCALE, (tau + PREVIEW_MARGIN).min(1.0))
-                && reason != "not_visible"
-            {
-                reject(stats, reason);
-                continue;
+            // object hidden far beyond τ_o there is rejected without its full render. (With
+            // τ_o + margin ≥ 1 the look could only reject on the coarse silhouettes' excess.)
+            if tau + PREVIEW_MARGIN < 1.0 {
+                let preview = render(&previews, PREVIEW_FOOTPRINT_PX);
+                if let Err(reason) = self.occlusion(canvas, &preview, PREVIEW_SCALE, tau + PREVIEW_MARGIN)
+                    && reason != "not_visible"
+                {
+                    reject(stats, reason);
+                    continue;
+                }
             }
             let cams: Vec<PinholeCamera> = canvas.cameras.iter().map(|c| c.cam).collect();
             let renders = render(&cams, LOD_MAX_FOOTPRINT_PX);
@@ -395,10 +399,8 @@ impl Recomposer {
         for (cam, r) in canvas.cameras.iter().zip(renders) {
             let Some(r) = r else { continue };
             let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
-            let rw = w.div_ceil(scale);
-            for (j, z, _) in r.covered(rw) {
-                let (x, y) =
-                    ((j % rw * scale + scale / 2).min(w - 1), (j / rw * scale + scale / 2).min(h - 1));
+            for (x, y, z, _) in r.covered_at() {
+                let (x, y) = ((x * scale + scale / 2).min(w - 1), (y * scale + scale / 2).min(h - 1));
                 let i = y * w + x;
                 t.own[cam.name.index()] += weight;
                 if Canvas::nearer(&canvas.objects, cam, i, z, &self.cfg) {
@@ -450,17 +452,11 @@ fn preview_camera(cam: &PinholeCamera) -> PinholeCamera {
 /// Whether any part of the box can be in front of the camera and inside its image.
 fn sees_box(cam: &PinholeCamera, b: &Box3) -> bool {
     let cfv = cam.camera_from_vehicle();
-    let corners = b.corners().map(|p| cfv * p);
-    if corners.iter().all(|p| p.z() <= 0.1) {
-        return false;
-    }
-    if corners.iter().any(|p| p.z() <= 0.1) {
-        return true;
-    }
-    let px: Vec<_> = corners.iter().filter_map(|p| cam.project_camera_point(*p)).collect();
-    let (u0, u1) = px.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.u), b.max(p.u)));
-    let (v0, v1) = px.iter().fold((f64::MAX, f64::MIN), |(a, b), p| (a.min(p.v), b.max(p.v)));
-    u1 >= 0.0 && v1 >= 0.0 && u0 < f64::from(cam.width_px) && v0 < f64::from(cam.height_px)
+    let corners = b.corners().map(|p| {
+        let q = cfv * p;
+        [q.x(), q.y(), q.z()]
+    });
+    hull_pixel_rect(&corners, 0.1, cam).is_some_and(|r| overlaps_image(r, cam, 0.0))
 }
 
 impl Canvas {
@@ -540,14 +536,15 @@ impl Canvas {
         for (cam, r) in self.cameras.iter_mut().zip(renders) {
             let Some(r) = r else { continue };
             let w = cam.cam.width_px as usize;
-            for (i, z, rgb) in r.covered(w) {
+            for (x, y, z, rgb) in r.covered_at() {
+                let i = y * w + x;
                 if Self::nearer(&self.objects, cam, i, z, cfg) {
                     continue;
                 }
                 // Silhouette pixels are half covered on average: blended with what lies behind,
                 // as a camera integrates them, instead of a cut-out edge.
                 let px = &mut cam.rgb[i * 3..i * 3 + 3];
-                if r.on_silhouette(i, w) {
+                if r.on_silhouette_at(x, y) {
                     for (p, o) in px.iter_mut().zip(rgb) {
                         *p = (u16::from(*p) + u16::from(o)).div_ceil(2) as u8;
                     }

@@ -13,7 +13,7 @@ use ringaug_decompose::build::{
     CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, SceneIndex,
 };
 use ringaug_decompose::db::{Blob, Manifest, parse_npy, read_blob, read_json};
-use ringaug_decompose::objects::{ModelParams, ObjectModel, mesh_from_pixels};
+use ringaug_decompose::objects::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
 use ringaug_freespace::{FreespaceMap, GroundPlane};
 use ringaug_geometry::{Box3, PinholeCamera, PinholeIntrinsics, Rigid3};
 use std::path::{Path, PathBuf};
@@ -407,6 +407,7 @@ impl Database {
         }
         let triangles = mesh_from_pixels(&pixels, &footprints_m, &self.segments[o.segment].mesh);
         Ok(ObjectModel {
+            rim: rim_vertices(points.len(), &triangles),
             points,
             colours,
             footprints_m,
