@@ -81,3 +81,31 @@ fn segment_one_core(b: Bencher) {
         pool.install(|| black_box(build_segment(&out.tfrecord, &db, &stages, false, &NoProgress).unwrap()))
     });
 }
+
+/// A large object model's source pixels: 360 × 360 of one camera (130k points, the size of the
+/// largest synthetic vehicle), a few holes.
+fn large_model_pixels() -> (Vec<[u16; 3]>, Vec<f32>) {
+    let pixels: Vec<[u16; 3]> = (0..360u16)
+        .flat_map(|r| (0..360u16).map(move |c| [0, c, r]))
+        .filter(|p| (p[1] * 7 + p[2] * 3) % 97 != 0)
+        .collect();
+    let footprints = pixels.iter().map(|p| 0.01 + f32::from(p[1] % 5) * 1e-4).collect();
+    (pixels, footprints)
+}
+
+/// What a model costs when first used, per level: its mesh from the source pixels ...
+#[divan::bench(sample_count = 20)]
+fn model_mesh(b: Bencher) {
+    let (pixels, footprints) = large_model_pixels();
+    let p = ringaug_decompose::objects::ModelParams::default();
+    b.bench(|| black_box(ringaug_decompose::objects::mesh_from_pixels(&pixels, &footprints, &p)));
+}
+
+/// ... and the rim of that mesh.
+#[divan::bench(sample_count = 20)]
+fn model_rim(b: Bencher) {
+    let (pixels, footprints) = large_model_pixels();
+    let p = ringaug_decompose::objects::ModelParams::default();
+    let t = ringaug_decompose::objects::mesh_from_pixels(&pixels, &footprints, &p);
+    b.bench(|| black_box(ringaug_decompose::objects::rim_vertices(pixels.len(), &t)));
+}

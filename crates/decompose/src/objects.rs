@@ -494,45 +494,25 @@ pub fn mesh_from_pixels(pixels: &[[u16; 3]], footprints_m: &[f32], params: &Mode
 /// only one triangle has, every point in no triangle, and every point that shares a triangle
 /// with one of those. Away from the rim, the triangles around a point cover everything near it.
 pub fn rim_vertices(points: usize, triangles: &[[u32; 3]]) -> Vec<u32> {
-    // Edges bucketed by their lower end (a counting sort): each bucket holds a handful.
-    let edges = || {
-        triangles
-            .iter()
-            .flat_map(|t| [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])])
-            .map(|(a, b)| (a.min(b) as usize, a.max(b)))
-            .filter(|(a, b)| *a < points && (*b as usize) < points)
+    // Per point, the XOR of a hash (a bijection of u32) of the other end of every triangle edge
+    // at it: an edge that two triangles share cancels, so the sum is 0 when every edge at the
+    // point is shared, and otherwise but for a 2⁻³²-rare coincidence (which would only skip the
+    // point's splat).
+    let mix = |v: u32| {
+        let x = v.wrapping_add(0x9e37_79b9).wrapping_mul(0x85eb_ca6b);
+        (x ^ (x >> 13)).wrapping_mul(0xc2b2_ae35)
     };
-    let mut start = vec![0usize; points + 1];
-    for (a, _) in edges() {
-        start[a + 1] += 1;
+    let mut acc = vec![0u32; points];
+    let mut used = vec![false; points];
+    for t in triangles.iter().filter(|t| t.iter().all(|&v| (v as usize) < points)) {
+        let [a, b, c] = t.map(|v| v as usize);
+        let [ha, hb, hc] = t.map(mix);
+        acc[a] ^= hb ^ hc;
+        acc[b] ^= ha ^ hc;
+        acc[c] ^= ha ^ hb;
+        (used[a], used[b], used[c]) = (true, true, true);
     }
-    for i in 0..points {
-        start[i + 1] += start[i];
-    }
-    let mut fill = start.clone();
-    let mut partners = vec![0u32; start[points]];
-    for (a, b) in edges() {
-        partners[fill[a]] = b;
-        fill[a] += 1;
-    }
-    let mut on_rim = vec![true; points];
-    for t in triangles {
-        for &v in t {
-            if let Some(r) = on_rim.get_mut(v as usize) {
-                *r = false;
-            }
-        }
-    }
-    for a in 0..points {
-        let bucket = &mut partners[start[a]..start[a + 1]];
-        bucket.sort_unstable();
-        for run in bucket.chunk_by(|x, y| x == y) {
-            if run.len() == 1 {
-                on_rim[a] = true;
-                on_rim[run[0] as usize] = true;
-            }
-        }
-    }
+    let mut on_rim: Vec<bool> = acc.iter().zip(&used).map(|(x, u)| *x != 0 || !u).collect();
     // Where the surface is seen obliquely, the footprint of a point one ring in still reaches
     // past the mesh's edge: the rim is two rings wide.
     let first = on_rim.clone();

@@ -680,6 +680,26 @@ mod tests {
     }
 
     #[test]
+    fn a_box_through_the_camera_plane_reaches_the_image_only_if_its_front_part_does() {
+        let cam = camera(100, 100);
+        let corners = |x: [f64; 2]| -> [[f64; 3]; 8] {
+            std::array::from_fn(|k| {
+                [x[k & 1], if k & 2 == 0 { -1.0 } else { 1.0 }, if k & 4 == 0 { -2.0 } else { 2.0 }]
+            })
+        };
+        // Beside the camera: its front part (z in (0.1, 2]) projects right of u = 300.
+        let beside = hull_pixel_rect(&corners([5.0, 7.0]), 0.1, &cam).unwrap();
+        assert!(beside[0] >= 299.9 && !overlaps_image(beside, &cam, 1.0), "{beside:?}");
+        // Straight ahead: it does reach it, and the crossings of the plane bound it.
+        let ahead = hull_pixel_rect(&corners([-1.0, 1.0]), 0.1, &cam).unwrap();
+        assert!(overlaps_image(ahead, &cam, 0.0));
+        assert!((ahead[0] + 950.0).abs() < 1e-6 && (ahead[2] - 1050.0).abs() < 1e-6, "{ahead:?}");
+        // Wholly behind.
+        let behind: [[f64; 3]; 8] = corners([-1.0, 1.0]).map(|p| [p[0], p[1], p[2] - 5.0]);
+        assert!(hull_pixel_rect(&behind, 0.1, &cam).is_none());
+    }
+
+    #[test]
     fn integer_rounding_matches_libm() {
         for x in [-3.5f32, -3.0, -0.25, 0.0, 0.25, 0.999, 1.0, 7.5, 1234.001, -2.5] {
             assert_eq!(round_i(x), x.round() as i32, "{x}");
