@@ -36,8 +36,9 @@ pub struct ObjectModel {
     /// pixels of two cameras). Derived from `pixels` and `footprints_m` by [`mesh_from_pixels`].
     pub triangles: Vec<[u32; 3]>,
     /// The points on the mesh's rim, ascending: those on an edge of only one triangle or in no
-    /// triangle, and their neighbours. Derived from `triangles` by [`rim_vertices`]; empty when not
-    /// derived (a renderer then treats every point as on the rim).
+    /// triangle, and their neighbours. Derived from `triangles` by [`rim_vertices`] where a model
+    /// is read to be drawn (and in [`ObjectModel::decimated`]); empty when not derived (a renderer
+    /// then treats every point as on the rim).
     pub rim: Vec<u32>,
     /// Pixels rectified by eq. 1–2.
     pub rectified_pixels: usize,
@@ -417,7 +418,6 @@ pub fn build_model(
     }
     drop_flying_points(&mut model, mesh);
     model.triangles = mesh_from_pixels(&model.pixels, &model.footprints_m, mesh);
-    model.rim = rim_vertices(model.points.len(), &model.triangles);
     model
 }
 
