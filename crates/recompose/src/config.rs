@@ -1,5 +1,6 @@
 //! `[recompose]` settings: the paper's Waymo-Ring defaults, validated on load.
 
+use crate::raster::MAX_TRIANGLE_PX;
 use serde::{Deserialize, Serialize};
 
 /// How a database object is matched to a sampled position.
@@ -175,8 +176,8 @@ impl RecomposeConfig {
                 "depth_tolerance_m in [0, 5] and depth_tolerance_ratio in [0, 0.5]",
             );
         }
-        if !(self.max_triangle_px >= 1.0 && self.max_triangle_px <= 1024.0) {
-            return bad("max_triangle_px", "must be in [1, 1024]");
+        if !(self.max_triangle_px >= 1.0 && self.max_triangle_px <= f64::from(MAX_TRIANGLE_PX)) {
+            return bad("max_triangle_px", &format!("must be in [1, {MAX_TRIANGLE_PX}]"));
         }
         if !(self.max_footprint_px >= 1.0 && self.max_footprint_px <= 64.0) {
             return bad("max_footprint_px", "must be in [1, 64]");

@@ -342,7 +342,8 @@ pub(crate) fn raster_triangles_with(
     let one = 1i32 << SUBPIXEL_SHIFT;
     for (ti, t) in triangles.iter().enumerate() {
         let (a, b, c) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]);
-        if a[0] == i32::MIN || b[0] == i32::MIN || c[0] == i32::MIN {
+        // A hidden vertex is HIDDEN in both coordinates: its first tells.
+        if a[0] == HIDDEN[0] || b[0] == HIDDEN[0] || c[0] == HIDDEN[0] {
             continue;
         }
         let (u0, u1) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
@@ -508,7 +509,7 @@ pub fn render_object(
     for &i in splatting {
         let i = i as usize;
         let (Some(p), Some(&[u, v])) = (verts.get(i), fx.get(i)) else { continue };
-        if u == i32::MIN {
+        if u == HIDDEN[0] {
             continue;
         }
         // Half the footprint's side in fixed point, at least half a pixel.
