@@ -4,7 +4,7 @@
 //! Two passes, both z-buffered on 1/z:
 //! 1. **Mesh**: the model's triangles (two per 2×2 quad of neighbouring source pixels, cut at
 //!    depth discontinuities when the database was built) rasterised with edge functions at pixel
-//!    centres and perspective-correct colour.
+//!    centres, colour interpolated within each (about one-pixel) triangle.
 //! 2. **Footprints**: every point splats the square its source pixel covers at the new depth
 //!    (`f · footprint_m / z`, at least 1 px, at most `max_footprint_px`), half-open so abutting
 //!    squares tile, but only into pixels the mesh left empty. A mesh through pixel *centres*
@@ -56,28 +56,6 @@ impl ObjectImage {
     /// Pixels the object covers.
     pub fn pixels(&self) -> usize {
         self.inv_depth.iter().filter(|v| **v > 0.0).count()
-    }
-
-    /// Whether camera-image pixel (column `x`, row `y`) is a covered pixel with an uncovered
-    /// 4-neighbour.
-    pub fn on_silhouette_at(&self, x: usize, y: usize) -> bool {
-        let (Some(c), Some(r)) = (x.checked_sub(self.x0), y.checked_sub(self.y0)) else { return false };
-        if c >= self.width || r >= self.height {
-            return false;
-        }
-        let k = r * self.width + c;
-        if self.inv_depth[k] <= 0.0 {
-            return false;
-        }
-        // Outside the rectangle counts as uncovered.
-        c == 0
-            || r == 0
-            || c + 1 == self.width
-            || r + 1 == self.height
-            || self.inv_depth[k - 1] <= 0.0
-            || self.inv_depth[k + 1] <= 0.0
-            || self.inv_depth[k - self.width] <= 0.0
-            || self.inv_depth[k + self.width] <= 0.0
     }
 
     /// Every covered pixel as (camera-image index, depth m, colour), row-major.
@@ -368,8 +346,9 @@ pub(crate) fn raster_triangles_with(
         // Edge functions signed so that inside is "all three ≥ 0" whatever the winding; the
         // barycentric weights e/area do not change.
         let sign = area.signum();
-        // The division only for triangles that cover a pixel centre (about half of them).
-        let mut inv_area = f32::NAN;
+        // Computed before the first pixel needs it, off the z-test's dependency chain.
+        let area2 = (sign * area) as f32;
+        let inv_area = 1.0 / area2;
         let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
         for r in cy0..cy1 {
             let y = r << SUBPIXEL_SHIFT;
@@ -379,15 +358,14 @@ pub(crate) fn raster_triangles_with(
                 if (e0 | e1 | e2) < 0 {
                     continue;
                 }
-                if inv_area.is_nan() {
-                    inv_area = 1.0 / (sign * area) as f32;
-                }
-                let (l0, l1) = (e0 as f32 * inv_area, e1 as f32 * inv_area);
+                // 1/z times twice the area (the three edge functions sum to it), so that the
+                // z-test waits on no division.
                 let k = r as usize * width + cc as usize;
-                let iz = l0 * za + l1 * zb + (1.0 - l0 - l1) * zc;
-                if iz > inv_depth[k] {
+                let scaled = e0 as f32 * za + e1 as f32 * zb + e2 as f32 * zc;
+                if scaled > inv_depth[k] * area2 {
+                    let iz = scaled * inv_area;
                     inv_depth[k] = iz;
-                    plot(k, ti as u32, [l0, l1], iz);
+                    plot(k, ti as u32, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
                 }
             }
         }
@@ -411,19 +389,22 @@ pub(crate) fn mix_colours(weights: [f32; 3], cols: [[u8; 3]; 3]) -> [u8; 3] {
         let v = weights[0] * f32::from(cols[0][ch])
             + weights[1] * f32::from(cols[1][ch])
             + weights[2] * f32::from(cols[2][ch]);
-        (v + 0.5).clamp(0.0, 255.0) as u8
+        // `as` saturates: a weight a hair outside [0, 1] cannot wrap.
+        (v + 0.5) as u8
     })
 }
 
 /// The mesh pass of an object: its triangles z-buffered into the image's rectangle, each
-/// pixel taking the perspective-correct colour of the triangle that wins it.
+/// pixel taking the colour of the triangle that wins it, interpolated in screen space. A
+/// model's triangles span about one target pixel (the level of detail sees to it, and the
+/// distance rule bounds the magnification) and never a depth step (cut when the database was
+/// built), so perspective correction would move a colour by far less than one level.
 fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], fx: &[[i32; 2]], max_px: f32) {
     let ObjectImage { width, height, inv_depth, rgb, .. } = img;
-    raster_triangles_with(inv_depth, *width, *height, verts, fx, &model.triangles, max_px, |k, ti, w, iz| {
+    raster_triangles_with(inv_depth, *width, *height, verts, fx, &model.triangles, max_px, |k, ti, w, _| {
         let t = model.triangles[ti as usize];
-        let vz = [verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz];
         let cols = [model.colours[t[0] as usize], model.colours[t[1] as usize], model.colours[t[2] as usize]];
-        rgb[k] = mix_colours(perspective_weights(w, vz, iz), cols);
+        rgb[k] = mix_colours([w[0], w[1], 1.0 - w[0] - w[1]], cols);
     });
 }
 
@@ -553,8 +534,21 @@ fn fill_cracks(img: &mut ObjectImage) {
             if src[k] {
                 continue;
             }
-            let up = (1..=2).find(|d| r >= *d && src[k - d * w]).map(|d| k - d * w);
-            let down = (1..=2).find(|d| r + d < h && src[k + d * w]).map(|d| k + d * w);
+            // The nearest covered pixel within 2 rows above, and below.
+            let up = if r >= 1 && src[k - w] {
+                Some(k - w)
+            } else if r >= 2 && src[k - 2 * w] {
+                Some(k - 2 * w)
+            } else {
+                None
+            };
+            let down = if r + 1 < h && src[k + w] {
+                Some(k + w)
+            } else if r + 2 < h && src[k + 2 * w] {
+                Some(k + 2 * w)
+            } else {
+                None
+            };
             let pair = match (up, down) {
                 (Some(a), Some(b)) => Some((a, b)),
                 _ if c >= 1 && c + 1 < w && src[k - 1] && src[k + 1] => Some((k - 1, k + 1)),

@@ -227,11 +227,12 @@ impl Recomposer {
             ..Stats::default()
         };
         let total = key.rng(Stream::Count).random_range(self.cfg.min_objects..=self.cfg.max_objects);
-        stats.wanted = total.saturating_sub(self.counted_originals(&scene));
+        let area = mask_areas(&scene);
+        stats.wanted = total.saturating_sub(self.counted_originals(&scene, &area));
         let plans = self.plan(&key, &scene, &mut stats);
         let (segment, frame, freespace) = (scene.segment.clone(), scene.frame, scene.freespace.clone());
         let ground = scene.ground;
-        let mut canvas = Canvas::new(scene);
+        let mut canvas = Canvas::new(scene, area);
         self.insert(&mut canvas, plans, &mut stats)?;
         let Canvas { mut cameras, mut objects, area, .. } = canvas;
         let rig = RigMotion::draw(&key, &self.cfg.rig);
@@ -244,20 +245,14 @@ impl Recomposer {
 
     /// The scene's own objects that count towards a sample's object total: those within
     /// `max_range_m` that some camera sees (mask pixels in the stored scene).
-    fn counted_originals(&self, scene: &Scene) -> usize {
-        let mut seen = vec![false; scene.movable.len()];
-        for c in &scene.cameras {
-            for &m in &c.mask {
-                if m != 0 && usize::from(m) <= seen.len() {
-                    seen[usize::from(m) - 1] = true;
-                }
-            }
-        }
+    fn counted_originals(&self, scene: &Scene, area: &[[usize; 5]]) -> usize {
         scene
             .movable
             .iter()
-            .zip(&seen)
-            .filter(|((_, b, _), s)| **s && b.center.coords.truncate().length() <= self.cfg.max_range_m)
+            .zip(area)
+            .filter(|((_, b, _), a)| {
+                a.iter().any(|n| *n > 0) && b.center.coords.truncate().length() <= self.cfg.max_range_m
+            })
             .count()
     }
 
@@ -374,7 +369,6 @@ impl Recomposer {
                         },
                         &renders,
                         &test,
-                        &self.cfg,
                     );
                     stats.placed += 1;
                 }
@@ -397,18 +391,34 @@ impl Recomposer {
         let mut t = Occlusion::default();
         let weight = scale * scale;
         for (cam, r) in canvas.cameras.iter().zip(renders) {
-            let Some(r) = r else { continue };
+            let Some(r) = r else {
+                t.hidden_px.push(Vec::new());
+                continue;
+            };
             let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
-            for (x, y, z, _) in r.covered_at() {
-                let (x, y) = ((x * scale + scale / 2).min(w - 1), (y * scale + scale / 2).min(h - 1));
-                let i = y * w + x;
-                t.own[cam.name.index()] += weight;
-                if Canvas::nearer(&canvas.objects, cam, i, z, &self.cfg) {
-                    t.hidden += weight;
-                } else if cam.ids[i] != 0 {
-                    *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += weight;
+            // At full resolution the canvas pixel of each covered pixel, hidden or not, for
+            // `Canvas::accept`.
+            let mut hidden_px = if scale == 1 { vec![false; r.inv_depth.len()] } else { Vec::new() };
+            for (row, zs) in r.inv_depth.chunks_exact(r.width.max(1)).enumerate() {
+                let y = ((r.y0 + row) * scale + scale / 2).min(h - 1);
+                for (col, &iz) in zs.iter().enumerate() {
+                    if iz <= 0.0 {
+                        continue;
+                    }
+                    let x = ((r.x0 + col) * scale + scale / 2).min(w - 1);
+                    let i = y * w + x;
+                    t.own[cam.name.index()] += weight;
+                    if Canvas::nearer(&canvas.objects, cam, i, 1.0 / iz, &self.cfg) {
+                        t.hidden += weight;
+                        if scale == 1 {
+                            hidden_px[row * r.width + col] = true;
+                        }
+                    } else if cam.ids[i] != 0 {
+                        *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += weight;
+                    }
                 }
             }
+            t.hidden_px.push(hidden_px);
         }
         let own: usize = t.own.iter().sum();
         if own < self.cfg.min_pixels {
@@ -440,6 +450,9 @@ struct Occlusion {
     own: [usize; 5],
     hidden: usize,
     takes: BTreeMap<usize, usize>,
+    /// Per camera, over its render's rectangle: the covered pixels that something already
+    /// there hides (full-resolution tests only).
+    hidden_px: Vec<Vec<bool>>,
 }
 
 /// `cam` at 1/[`PREVIEW_SCALE`] of its resolution (pixel k of the preview spans the canvas
@@ -459,20 +472,34 @@ fn sees_box(cam: &PinholeCamera, b: &Box3) -> bool {
     hull_pixel_rect(&corners, 0.1, cam).is_some_and(|r| overlaps_image(r, cam, 0.0))
 }
 
+/// Per object of the scene, its mask pixels in each camera.
+fn mask_areas(scene: &Scene) -> Vec<[usize; 5]> {
+    let n = scene.movable.len();
+    let mut area = vec![[0usize; 5]; n];
+    for c in &scene.cameras {
+        for &m in &c.mask {
+            if m != 0 && usize::from(m) <= n {
+                area[usize::from(m) - 1][c.name.index()] += 1;
+            }
+        }
+    }
+    area
+}
+
 impl Canvas {
-    fn new(scene: Scene) -> Self {
+    /// The canvas of `scene`, whose objects' pixels per camera are `area` ([`mask_areas`]).
+    fn new(scene: Scene, area: Vec<[usize; 5]>) -> Self {
         let n = scene.movable.len();
-        let mut area = vec![[0usize; 5]; n];
         let cameras: Vec<SampleCamera> = scene
             .cameras
             .into_iter()
             .map(|c| {
-                for &m in &c.mask {
-                    if m != 0 && usize::from(m) <= n {
-                        area[usize::from(m) - 1][c.name.index()] += 1;
+                let mut ids = c.mask;
+                for m in &mut ids {
+                    if usize::from(*m) > n {
+                        *m = 0;
                     }
                 }
-                let ids: Vec<u16> = c.mask.iter().map(|&m| if usize::from(m) <= n { m } else { 0 }).collect();
                 let observed = vec![true; ids.len()];
                 SampleCamera {
                     name: c.name,
@@ -518,14 +545,9 @@ impl Canvas {
         d + tol < z
     }
 
-    /// Add an object that passed the filter and draw its unhidden pixels.
-    fn accept(
-        &mut self,
-        object: SampleObject,
-        renders: &[Option<ObjectImage>],
-        test: &Occlusion,
-        cfg: &RecomposeConfig,
-    ) {
+    /// Add an object that passed the filter and draw the pixels of it that the filter found
+    /// unhidden.
+    fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: &Occlusion) {
         self.objects.push(object);
         let id = u16::try_from(self.objects.len()).unwrap_or(u16::MAX);
         self.area.push(test.own);
@@ -533,26 +555,43 @@ impl Canvas {
         for (&j, &n) in &test.takes {
             self.taken[j] += n;
         }
-        for (cam, r) in self.cameras.iter_mut().zip(renders) {
+        for ((cam, r), hidden) in self.cameras.iter_mut().zip(renders).zip(&test.hidden_px) {
             let Some(r) = r else { continue };
             let w = cam.cam.width_px as usize;
-            for (x, y, z, rgb) in r.covered_at() {
-                let i = y * w + x;
-                if Self::nearer(&self.objects, cam, i, z, cfg) {
-                    continue;
-                }
-                // Silhouette pixels are half covered on average: blended with what lies behind,
-                // as a camera integrates them, instead of a cut-out edge.
-                let px = &mut cam.rgb[i * 3..i * 3 + 3];
-                if r.on_silhouette_at(x, y) {
-                    for (p, o) in px.iter_mut().zip(rgb) {
-                        *p = (u16::from(*p) + u16::from(o)).div_ceil(2) as u8;
+            let rw = r.width;
+            for (row, zs) in r.inv_depth.chunks_exact(rw.max(1)).enumerate() {
+                let y = r.y0 + row;
+                for (col, &iz) in zs.iter().enumerate() {
+                    let k = row * rw + col;
+                    if iz <= 0.0 || hidden[k] {
+                        continue;
                     }
-                } else {
-                    px.copy_from_slice(&rgb);
+                    let i = y * w + r.x0 + col;
+                    let rgb = r.rgb[k];
+                    // Silhouette pixels (a covered pixel with an uncovered 4-neighbour, outside
+                    // the rectangle counting as uncovered) are half covered on average: blended
+                    // with what lies behind, as a camera integrates them, instead of a cut-out
+                    // edge.
+                    let iz_at = |j: usize| r.inv_depth[j];
+                    let edge = col == 0
+                        || row == 0
+                        || col + 1 == rw
+                        || row + 1 == r.height
+                        || iz_at(k - 1) <= 0.0
+                        || iz_at(k + 1) <= 0.0
+                        || iz_at(k - rw) <= 0.0
+                        || iz_at(k + rw) <= 0.0;
+                    let px = &mut cam.rgb[i * 3..i * 3 + 3];
+                    if edge {
+                        for (p, o) in px.iter_mut().zip(rgb) {
+                            *p = (u16::from(*p) + u16::from(o)).div_ceil(2) as u8;
+                        }
+                    } else {
+                        px.copy_from_slice(&rgb);
+                    }
+                    cam.depth[i] = 1.0 / iz;
+                    cam.ids[i] = id;
                 }
-                cam.depth[i] = z;
-                cam.ids[i] = id;
             }
         }
     }
@@ -588,13 +627,15 @@ fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &
     for cam in cameras {
         let w = cam.cam.width_px as usize;
         let ci = cam.name.index();
-        for (i, &id) in cam.ids.iter().enumerate() {
-            if id == 0 || usize::from(id) > n {
-                continue;
+        for (y, row) in cam.ids.chunks_exact(w.max(1)).enumerate() {
+            for (x, &id) in row.iter().enumerate() {
+                if id == 0 || usize::from(id) > n {
+                    continue;
+                }
+                let (x, y) = (x as u32, y as u32);
+                let b = &mut boxes[usize::from(id) - 1][ci];
+                *b = (b.0.min(x), b.1.min(y), b.2.max(x + 1), b.3.max(y + 1), b.4 + 1);
             }
-            let (x, y) = ((i % w) as u32, (i / w) as u32);
-            let b = &mut boxes[usize::from(id) - 1][ci];
-            *b = (b.0.min(x), b.1.min(y), b.2.max(x + 1), b.3.max(y + 1), b.4 + 1);
         }
     }
     for (k, o) in objects.iter_mut().enumerate() {
