@@ -59,6 +59,7 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
         no_rig: false,
         png: Some(args.out.join("sample")),
         json: false,
+        gpu: false,
     };
     cmd_sample::run(&sample, settings)?;
     Ok(errors + failed)

@@ -34,6 +34,10 @@ pub struct SampleArgs {
     /// Print the sample's labels and statistics as JSON.
     #[arg(long)]
     pub json: bool,
+    /// Re-render the moved rig on a GPU through wgpu (a `ringaug` built with `--features gpu`);
+    /// without an adapter it says so and renders on the CPU.
+    #[arg(long)]
+    pub gpu: bool,
 }
 
 /// Outline colours: inserted objects, original objects.
@@ -44,6 +48,35 @@ fn write(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     write_atomic(path, bytes).with_context(|| format!("writing {}", path.display()))
 }
 
+/// The recomposer with a GPU attached when asked for and one is there; what it got, on stderr.
+#[cfg(feature = "gpu")]
+fn with_device(r: Recomposer, gpu: bool) -> Recomposer {
+    if !gpu {
+        return r;
+    }
+    match ringaug_recompose::gpu::GpuRewarp::new() {
+        Ok(g) => {
+            eprintln!("rig re-render on {}", g.adapter());
+            r.with_gpu(std::sync::Arc::new(g))
+        }
+        Err(e) => {
+            eprintln!("ringaug: {e}; the rig is re-rendered on the CPU");
+            r
+        }
+    }
+}
+
+#[cfg(not(feature = "gpu"))]
+fn with_device(r: Recomposer, gpu: bool) -> Recomposer {
+    if gpu {
+        eprintln!(
+            "ringaug: built without the gpu feature (cargo build --release -p ringaug --features gpu); \
+             the rig is re-rendered on the CPU"
+        );
+    }
+    r
+}
+
 /// Run `ringaug sample`.
 pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
     let db = Database::open(&args.db)?;
@@ -51,7 +84,7 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
     if args.no_rig {
         cfg.rig.enabled = false;
     }
-    let recomposer = Recomposer::new(db, cfg)?;
+    let recomposer = with_device(Recomposer::new(db, cfg)?, args.gpu);
     let key = SampleKey::new(args.seed, args.epoch, args.index);
     let sample = recomposer.sample(key).with_context(|| format!("sample {key:?}"))?;
     if let Some(dir) = &args.png {

@@ -194,3 +194,32 @@ fn rewarp_ring_sample(b: Bencher) {
     eprintln!("rewarp: {pixels} pixels per ring sample");
     b.bench(|| f.pool.install(|| black_box(rewarp_ring(&views, &motion, &scene.ground, &params).unwrap())));
 }
+
+/// The same re-render on the GPU path (`--features gpu`), one ring per submission, and four
+/// rings in one submission (divide by 4). The adapter is printed: Mesa's lavapipe or llvmpipe
+/// are CPU renderers, whose timings are not GPU timings.
+#[cfg(feature = "gpu")]
+#[divan::bench(sample_count = 3, args = [1, 4])]
+fn rewarp_ring_gpu(b: Bencher, rings: usize) {
+    let f = fixture();
+    let gpu = match ringaug_recompose::gpu::GpuRewarp::new() {
+        Ok(g) => g,
+        Err(e) => {
+            eprintln!("rewarp_ring_gpu skipped: {e}");
+            return;
+        }
+    };
+    eprintln!("gpu: {}", gpu.adapter());
+    let scene = f.recomposer.database().load_scene(1, false).unwrap();
+    let views: Vec<RgbdView> = scene
+        .cameras
+        .iter()
+        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
+        .collect();
+    let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
+    let jobs: Vec<ringaug_recompose::gpu::RingJob> = (0..rings)
+        .map(|_| ringaug_recompose::gpu::RingJob { views: &views, motion: &motion, ground: &scene.ground })
+        .collect();
+    let params = RewarpParams::default();
+    b.bench(|| f.pool.install(|| black_box(gpu.rewarp_rings(&jobs, &params).unwrap())));
+}

@@ -66,4 +66,8 @@ pub enum RecomposeError {
     /// The re-render of a perturbed rig refused its inputs.
     #[error(transparent)]
     Rewarp(#[from] crate::rewarp::RewarpError),
+    /// The GPU re-render failed.
+    #[cfg(feature = "gpu")]
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
 }

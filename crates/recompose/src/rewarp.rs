@@ -131,7 +131,7 @@ pub enum RewarpError {
 /// Views one re-render takes at most (the source part of a tag).
 pub const MAX_VIEWS: usize = 1 << (32 - SOURCE_SHIFT - 1);
 
-fn check_views(views: &[RgbdView]) -> Result<(), RewarpError> {
+pub(crate) fn check_views(views: &[RgbdView]) -> Result<(), RewarpError> {
     if views.len() > MAX_VIEWS {
         return Err(RewarpError::TooManyViews(views.len()));
     }
@@ -176,7 +176,9 @@ struct SourceMesh {
 /// a source can reach a target at all.
 const PROBE_STEP: usize = 16;
 
-fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
+/// Every pixel of `view` as a point of its camera frame (pixels without depth at `far_m`),
+/// row-major.
+pub(crate) fn view_points(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
     let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
     let i = &view.cam.intrinsics;
     let (fx, fy, cx, cy) = (i.f_x_px, i.f_y_px, i.c_x_px, i.c_y_px);
@@ -191,6 +193,20 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
             points.push([x * z, y * z, z]);
         }
     }
+    points
+}
+
+/// The probes of [`reaches`] among a `w`×`h` source's points.
+pub(crate) fn probes(points: &[[f32; 3]], w: usize, h: usize) -> Vec<[f32; 3]> {
+    let rows = (0..h).step_by(PROBE_STEP).chain([h - 1]);
+    rows.flat_map(|r| (0..w).step_by(PROBE_STEP).chain([w - 1]).map(move |c| r * w + c))
+        .map(|k| points[k])
+        .collect()
+}
+
+fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
+    let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
+    let points = view_points(view, p);
     let inv: Vec<f32> = points.iter().map(|q| 1.0 / q[2]).collect();
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
     // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo.
@@ -198,23 +214,19 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
         hi - lo <= step || hi - lo <= ratio * lo
     });
-    let rows = (0..h).step_by(PROBE_STEP).chain([h - 1]);
-    let probes = rows
-        .flat_map(|r| (0..w).step_by(PROBE_STEP).chain([w - 1]).map(move |c| r * w + c))
-        .map(|k| points[k])
-        .collect();
+    let probes = probes(&points, w, h);
     let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
     SourceMesh { width: w, points, triangles, row_start, probes }
 }
 
-/// Whether any probe of `mesh` lands in `target` (grown by a probe step).
-fn reaches(
-    mesh: &SourceMesh,
+/// Whether any of a source's `probes` lands in `target` (grown by a probe step).
+pub(crate) fn reaches(
+    probes: &[[f32; 3]],
     target: &PinholeCamera,
     target_from_source: &Rigid3<OpenCvCamera, OpenCvCamera>,
 ) -> bool {
     let grow = PROBE_STEP as f64;
-    mesh.probes.iter().any(|q| {
+    probes.iter().any(|q| {
         let p = *target_from_source * Point3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
         target.project_camera_point(p).is_some_and(|px| {
             px.u > -grow
@@ -265,7 +277,7 @@ fn render_target(
     let mut zb = ZBuffer::new(w, h);
     for (s, (view, mesh)) in views.iter().zip(meshes).enumerate() {
         let target_from_source = target.camera_from_vehicle().then_from(&view.cam.vehicle_from_camera);
-        if !reaches(mesh, target, &target_from_source) {
+        if !reaches(&mesh.probes, target, &target_from_source) {
             continue;
         }
         let mut v = project(&mesh.points, target, &target_from_source, 0.1, 1.0, p.far_m);
@@ -393,6 +405,21 @@ fn render_target(
         out.observed[i] = true;
         z[i] = if iz < far_iz { f32::INFINITY } else { 1.0 / iz };
     }
+    finish_target(out, z, views, own, target, ground, p)
+}
+
+/// Stages 3 and 4 of a target whose mesh and point passes are in `out` (colour, ids, observed,
+/// their pixel counts) and `z` (depth: +∞ far, 0 hole), then the depth written out.
+pub(crate) fn finish_target(
+    mut out: Rewarped,
+    mut z: Vec<f32>,
+    views: &[RgbdView],
+    own: usize,
+    target: &PinholeCamera,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+) -> Rewarped {
+    let (w, h) = (target.width_px as usize, target.height_px as usize);
     // 3. Holes that see the road.
     out.stats.plane = plane_fill(&mut out, &mut z, views, own, target, ground, p);
     // 4. Whatever is left.
@@ -406,7 +433,7 @@ fn render_target(
 
 /// Another camera's surface replaces the target's own camera's only when nearer by more than
 /// this share of the depth.
-const OWN_CAMERA_MARGIN: f32 = 0.02;
+pub(crate) const OWN_CAMERA_MARGIN: f32 = 0.02;
 
 /// A source that reaches a target: its vertices projected there and, per source row, the columns
 /// that can reach it ([`reaching_columns`]).

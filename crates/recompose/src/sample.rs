@@ -11,7 +11,7 @@ use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box
 use crate::raster::{
     LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, hull_pixel_rect, overlaps_image, render_object_lod,
 };
-use crate::rewarp::{RewarpParams, RewarpStats, RgbdView, rewarp_ring};
+use crate::rewarp::{RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring};
 use crate::rig::RigMotion;
 use crate::store::{Database, Scene};
 use rand::RngExt;
@@ -132,6 +132,9 @@ pub struct Recomposer {
     candidates: Candidates,
     raster: RasterParams,
     rewarp: RewarpParams,
+    /// The GPU that re-renders moved rigs, if one was attached ([`Recomposer::with_gpu`]).
+    #[cfg(feature = "gpu")]
+    gpu: Option<std::sync::Arc<crate::gpu::GpuRewarp>>,
 }
 
 /// A planned insertion: the database object and its new box.
@@ -166,7 +169,24 @@ impl Recomposer {
             max_footprint_px: cfg.max_footprint_px as f32,
             ..RasterParams::default()
         };
-        Ok(Self { db, cfg, candidates, raster, rewarp: RewarpParams::default() })
+        Ok(Self {
+            db,
+            cfg,
+            candidates,
+            raster,
+            rewarp: RewarpParams::default(),
+            #[cfg(feature = "gpu")]
+            gpu: None,
+        })
+    }
+
+    /// Re-render moved rigs on `gpu` instead of the CPU. The GPU path agrees with the CPU path
+    /// within its stated tolerance, not to the byte: a sample is then a function of the key,
+    /// the settings and the renderer.
+    #[cfg(feature = "gpu")]
+    pub fn with_gpu(mut self, gpu: std::sync::Arc<crate::gpu::GpuRewarp>) -> Self {
+        self.gpu = Some(gpu);
+        self
     }
 
     /// The database.
@@ -237,10 +257,24 @@ impl Recomposer {
         let Canvas { mut cameras, mut objects, area, .. } = canvas;
         let rig = RigMotion::draw(&key, &self.cfg.rig);
         if !rig.is_identity() {
-            perturb(&mut cameras, &mut objects, &rig, &ground, &self.rewarp)?;
+            perturb(&mut cameras, &mut objects, &rig, |views| self.rewarp_ring(views, &rig, &ground))?;
         }
         finish_labels(&cameras, &mut objects, &area);
         Ok(Sample { key, segment, frame, empty, rig, cameras, objects, stats, freespace })
+    }
+
+    /// The ring re-rendered from the rig moved by `rig`, on the attached GPU or the CPU.
+    fn rewarp_ring(
+        &self,
+        views: &[RgbdView],
+        rig: &RigMotion,
+        ground: &GroundPlane,
+    ) -> Result<Vec<Rewarped>, RecomposeError> {
+        #[cfg(feature = "gpu")]
+        if let Some(gpu) = &self.gpu {
+            return Ok(gpu.rewarp_ring(views, rig, ground, &self.rewarp)?);
+        }
+        Ok(rewarp_ring(views, rig, ground, &self.rewarp)?)
     }
 
     /// The scene's own objects that count towards a sample's object total: those within
@@ -603,12 +637,11 @@ fn perturb(
     cameras: &mut [SampleCamera],
     objects: &mut [SampleObject],
     rig: &RigMotion,
-    ground: &GroundPlane,
-    params: &RewarpParams,
+    render: impl FnOnce(&[RgbdView]) -> Result<Vec<Rewarped>, RecomposeError>,
 ) -> Result<(), RecomposeError> {
     let views: Vec<RgbdView> =
         cameras.iter().map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids }).collect();
-    let warped = rewarp_ring(&views, rig, ground, params)?;
+    let warped = render(&views)?;
     for (c, w) in cameras.iter_mut().zip(warped) {
         (c.rgb, c.depth, c.ids, c.observed, c.rewarp) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
     }
