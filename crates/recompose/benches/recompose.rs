@@ -176,6 +176,15 @@ fn render_largest_object(b: Bencher) {
     });
 }
 
+/// The stored scene's cameras as re-render inputs.
+fn stored_views(scene: &ringaug_recompose::Scene) -> Vec<RgbdView<'_>> {
+    scene
+        .cameras
+        .iter()
+        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
+        .collect()
+}
+
 /// Rig perturbation alone: the five cameras of the stored raw scene re-rendered from a rig
 /// pitched 1°, rolled −1° and moved 1 m forward, from all five (mesh, points, ground plane,
 /// propagation).
@@ -183,11 +192,7 @@ fn render_largest_object(b: Bencher) {
 fn rewarp_ring_sample(b: Bencher) {
     let f = fixture();
     let scene = f.recomposer.database().load_scene(1, false).unwrap();
-    let views: Vec<RgbdView> = scene
-        .cameras
-        .iter()
-        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
-        .collect();
+    let views = stored_views(&scene);
     let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
     let params = RewarpParams::default();
     let pixels: usize = scene.cameras.iter().map(|c| c.depth.len()).sum();
@@ -211,11 +216,7 @@ fn rewarp_ring_gpu(b: Bencher, rings: usize) {
     };
     eprintln!("gpu: {}", gpu.adapter());
     let scene = f.recomposer.database().load_scene(1, false).unwrap();
-    let views: Vec<RgbdView> = scene
-        .cameras
-        .iter()
-        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
-        .collect();
+    let views = stored_views(&scene);
     let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
     let jobs: Vec<ringaug_recompose::gpu::RingJob> = (0..rings)
         .map(|_| ringaug_recompose::gpu::RingJob { views: &views, motion: &motion, ground: &scene.ground })

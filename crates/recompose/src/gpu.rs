@@ -17,8 +17,8 @@
 //! arithmetic; the test `gpu_matches_cpu` states the tolerance.
 
 use crate::rewarp::{
-    OWN_CAMERA_MARGIN, RewarpError, RewarpParams, RewarpStats, Rewarped, RgbdView, check_views,
-    finish_target, probes, reaches, view_points,
+    OWN_CAMERA_MARGIN, RewarpError, RewarpParams, Rewarped, RgbdView, check_views, depth_of, finish_target,
+    probes, reaches, view_points,
 };
 use crate::rig::RigMotion;
 use bytemuck::{Pod, Zeroable};
@@ -410,15 +410,7 @@ fn params(
 /// The passes merged as the CPU path merges them, then stages 3 and 4.
 fn resolve(job: &RingJob, own: usize, target: &PinholeCamera, passes: &Passes, p: &RewarpParams) -> Rewarped {
     let n = passes[0].len();
-    let mut out = Rewarped {
-        rgb: vec![0; n * 3],
-        depth: vec![0.0; n],
-        ids: vec![0; n],
-        observed: vec![false; n],
-        stats: RewarpStats::default(),
-    };
-    let far_iz = 2.0 / p.far_m;
-    let mut z = vec![0f32; n];
+    let (mut out, mut z) = Rewarped::blank(n);
     let iz = |q: &[u32; 4]| if q[3] != 0 { f32::from_bits(q[2]) } else { 0.0 };
     // The own camera's sample unless another's is nearer by the margin.
     let pick = |own: &[u32; 4], other: &[u32; 4]| -> Option<[u32; 4]> {
@@ -446,8 +438,7 @@ fn resolve(job: &RingJob, own: usize, target: &PinholeCamera, passes: &Passes, p
         out.rgb[i * 3..i * 3 + 3].copy_from_slice(&[c as u8, (c >> 8) as u8, (c >> 16) as u8]);
         out.ids[i] = u16::try_from(q[1]).unwrap_or(u16::MAX);
         out.observed[i] = true;
-        let v = f32::from_bits(q[2]);
-        z[i] = if v < far_iz { f32::INFINITY } else { 1.0 / v };
+        z[i] = depth_of(f32::from_bits(q[2]), p);
     }
     finish_target(out, z, job.views, own, target, job.ground, p)
 }

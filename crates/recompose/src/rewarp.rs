@@ -366,16 +366,7 @@ fn render_target(
             _ => Explained::Hole,
         }
     };
-    let mut out = Rewarped {
-        rgb: vec![0; n * 3],
-        depth: vec![0.0; n],
-        ids: vec![0; n],
-        observed: vec![false; n],
-        stats: RewarpStats::default(),
-    };
-    // Internal depth: +∞ for "far" (sky), 0 for a hole.
-    let far_iz = 2.0 / p.far_m;
-    let mut z = vec![0f32; n];
+    let (mut out, mut z) = Rewarped::blank(n);
     let rgb_at = |s: usize, k: usize| -> [u8; 3] {
         let c = &views[s].rgb[k * 3..k * 3 + 3];
         [c[0], c[1], c[2]]
@@ -403,9 +394,29 @@ fn render_target(
         out.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
         out.ids[i] = id;
         out.observed[i] = true;
-        z[i] = if iz < far_iz { f32::INFINITY } else { 1.0 / iz };
+        z[i] = depth_of(iz, p);
     }
     finish_target(out, z, views, own, target, ground, p)
+}
+
+impl Rewarped {
+    /// `n` pixels, none explained yet, and the internal depth of each (all holes).
+    pub(crate) fn blank(n: usize) -> (Self, Vec<f32>) {
+        let out = Self {
+            rgb: vec![0; n * 3],
+            depth: vec![0.0; n],
+            ids: vec![0; n],
+            observed: vec![false; n],
+            stats: RewarpStats::default(),
+        };
+        (out, vec![0f32; n])
+    }
+}
+
+/// The internal depth of a pixel whose winner has inverse depth `iz`: +∞ for "far" (sky, at
+/// `far_m`), 0 is kept for holes.
+pub(crate) fn depth_of(iz: f32, p: &RewarpParams) -> f32 {
+    if iz < 2.0 / p.far_m { f32::INFINITY } else { 1.0 / iz }
 }
 
 /// Stages 3 and 4 of a target whose mesh and point passes are in `out` (colour, ids, observed,
