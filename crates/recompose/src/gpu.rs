@@ -1,4 +1,4 @@
-//! The rig re-render on a GPU through wgpu (feature `gpu`): the mesh and point passes of
+//! The rig re-render on a GPU through wgpu's Vulkan backend (feature `gpu`): the mesh and point passes of
 //! [`crate::rewarp`] (stages 1 and 2, most of the work) drawn by the GPU, the rest on the CPU
 //! with the very code of the CPU path, which stays the reference.
 //!
@@ -30,7 +30,7 @@ use wgpu::util::DeviceExt;
 /// Why the GPU path cannot run.
 #[derive(Debug, thiserror::Error)]
 pub enum GpuError {
-    /// No adapter (no Vulkan or GL driver, or none usable).
+    /// No adapter (no Vulkan driver, or none usable).
     #[error(
         "no GPU adapter: {0} (install a Vulkan driver, e.g. Mesa's lavapipe: apt-get install \
          mesa-vulkan-drivers libvulkan1; or run the CPU path)"
@@ -87,10 +87,12 @@ const DEPTH_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Depth32Float;
 const NEAR_M: f32 = 0.1;
 
 impl GpuRewarp {
-    /// The first Vulkan or GL adapter (a hardware one preferred), with the pipelines built.
+    /// The first Vulkan adapter (a hardware one preferred), with the pipelines built. GL is
+    /// not offered: on Mesa's llvmpipe it agreed with the CPU path on depth but left 1.06% of a
+    /// camera's pixels off by more than 2/255 in colour, beyond the tolerance.
     pub fn new() -> Result<Self, GpuError> {
         let instance = wgpu::Instance::new(wgpu::InstanceDescriptor {
-            backends: wgpu::Backends::VULKAN | wgpu::Backends::GL,
+            backends: wgpu::Backends::VULKAN,
             ..wgpu::InstanceDescriptor::new_without_display_handle()
         });
         let options = wgpu::RequestAdapterOptions {

@@ -22,8 +22,8 @@
 //! * **Rig perturbation** ([`rig`], [`rewarp`]): the whole rig moves as one body (pitch, roll,
 //!   forward shift by default); every camera is re-rendered from the RGB-D of all five, with an
 //!   `observed` mask, and the labels move into the moved rig's frame. With the cargo feature
-//!   `gpu`, [`gpu::GpuRewarp`] draws the re-render's mesh and point passes through wgpu (Vulkan
-//!   or GL); the CPU path stays the reference.
+//!   `gpu`, [`gpu::GpuRewarp`] draws the re-render's mesh and point passes through wgpu's Vulkan
+//!   backend; the CPU path stays the reference.
 //! * **Occlusion** (τ_o drawn per sample): measured over the object's pixels in all cameras
 //!   together; a newcomer hidden beyond τ_o, or that would hide more than τ_o of an object
 //!   already present, is rejected. Objects are inserted near → far.
