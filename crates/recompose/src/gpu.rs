@@ -18,7 +18,7 @@
 
 use crate::rewarp::{
     OWN_CAMERA_MARGIN, RewarpError, RewarpParams, Rewarped, RgbdView, check_views, depth_of, finish_target,
-    probes, reaches, view_points,
+    probes, reaches,
 };
 use crate::rig::RigMotion;
 use bytemuck::{Pod, Zeroable};
@@ -182,7 +182,6 @@ impl GpuRewarp {
     }
 
     fn upload(&self, v: &RgbdView, p: &RewarpParams) -> Source {
-        let (w, h) = (v.cam.width_px as usize, v.cam.height_px as usize);
         let colours: Vec<u32> = v
             .rgb
             .chunks_exact(3)
@@ -200,7 +199,7 @@ impl GpuRewarp {
             depth: buffer("depth", bytemuck::cast_slice(v.depth)),
             colour: buffer("colour", bytemuck::cast_slice(&colours)),
             ids: buffer("ids", bytemuck::cast_slice(&ids)),
-            probes: probes(&view_points(v, p), w, h),
+            probes: probes(v, p),
         }
     }
 

@@ -176,31 +176,40 @@ struct SourceMesh {
 /// a source can reach a target at all.
 const PROBE_STEP: usize = 16;
 
-/// Every pixel of `view` as a point of its camera frame (pixels without depth at `far_m`),
-/// row-major.
-pub(crate) fn view_points(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
-    let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
-    let i = &view.cam.intrinsics;
-    let (fx, fy, cx, cy) = (i.f_x_px, i.f_y_px, i.c_x_px, i.c_y_px);
-    // The ray of pixel (c, r) at unit depth: ((c + ½ − c_x) / f_x, (r + ½ − c_y) / f_y, 1).
-    let xs: Vec<f32> = (0..w).map(|c| ((c as f64 + 0.5 - cx) / fx) as f32).collect();
-    let ys: Vec<f32> = (0..h).map(|r| ((r as f64 + 0.5 - cy) / fy) as f32).collect();
-    let mut points: Vec<[f32; 3]> = Vec::with_capacity(w * h);
-    for (r, y) in ys.iter().enumerate() {
-        for (c, x) in xs.iter().enumerate() {
-            let d = view.depth[r * w + c];
-            let z = if d > 0.0 { d } else { p.far_m };
-            points.push([x * z, y * z, z]);
-        }
-    }
-    points
+/// Pixel (c, r) of `view` as a point of its camera frame (pixels without depth at `far_m`),
+/// through the pixel rays `xs` (per column) and `ys` (per row) of [`rays`].
+fn point_at(view: &RgbdView, xs: &[f32], ys: &[f32], c: usize, r: usize, p: &RewarpParams) -> [f32; 3] {
+    let d = view.depth[r * xs.len() + c];
+    let z = if d > 0.0 { d } else { p.far_m };
+    [xs[c] * z, ys[r] * z, z]
 }
 
-/// The probes of [`reaches`] among a `w`×`h` source's points.
-pub(crate) fn probes(points: &[[f32; 3]], w: usize, h: usize) -> Vec<[f32; 3]> {
+/// The ray of pixel (c, r) at unit depth, ((c + ½ − c_x) / f_x, (r + ½ − c_y) / f_y, 1), as its
+/// x per column and y per row.
+fn rays(cam: &PinholeCamera) -> (Vec<f32>, Vec<f32>) {
+    let i = &cam.intrinsics;
+    let xs = (0..cam.width_px).map(|c| ((f64::from(c) + 0.5 - i.c_x_px) / i.f_x_px) as f32).collect();
+    let ys = (0..cam.height_px).map(|r| ((f64::from(r) + 0.5 - i.c_y_px) / i.f_y_px) as f32).collect();
+    (xs, ys)
+}
+
+/// Every pixel of `view` as a point of its camera frame, row-major ([`point_at`]).
+fn view_points(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
+    let (xs, ys) = rays(view.cam);
+    (0..ys.len())
+        .flat_map(|r| (0..xs.len()).map(move |c| (c, r)))
+        .map(|(c, r)| point_at(view, &xs, &ys, c, r, p))
+        .collect()
+}
+
+/// The probes of [`reaches`]: every `PROBE_STEP`-th pixel of every `PROBE_STEP`-th row, and the
+/// last row and column, as points of the source camera's frame.
+pub(crate) fn probes(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
+    let (xs, ys) = rays(view.cam);
+    let (w, h) = (xs.len(), ys.len());
     let rows = (0..h).step_by(PROBE_STEP).chain([h - 1]);
-    rows.flat_map(|r| (0..w).step_by(PROBE_STEP).chain([w - 1]).map(move |c| r * w + c))
-        .map(|k| points[k])
+    rows.flat_map(|r| (0..w).step_by(PROBE_STEP).chain([w - 1]).map(move |c| (c, r)))
+        .map(|(c, r)| point_at(view, &xs, &ys, c, r, p))
         .collect()
 }
 
@@ -214,7 +223,7 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
         hi - lo <= step || hi - lo <= ratio * lo
     });
-    let probes = probes(&points, w, h);
+    let probes = probes(view, p);
     let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
     SourceMesh { width: w, points, triangles, row_start, probes }
 }
