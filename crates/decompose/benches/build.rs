@@ -6,7 +6,7 @@
 //! `ringaug synth`) and at full size (1920 × 1280 and 1920 × 886, as real frames): the full-size
 //! JPEGs cost more to decode, everything after rectification is the same work. `jpeg_decode_only`
 //! is plain decoding of the full-size frame's five JPEGs, for a ratio measured in the same run.
-//! `segment_one_core` is the whole `ringaug build` of a 4-frame half-size segment on one thread,
+//! `segment_one_core` is the whole `ringaug build` of a 6-frame half-size segment on one thread,
 //! from its file to a finished database: reading, the per-rig set-up (rectification maps,
 //! freespace tables), every stage, encoding and atomic writes.
 #![allow(clippy::unwrap_used, missing_docs)]
@@ -55,6 +55,63 @@ fn ring_frame_full_size_one_core(b: Bencher) {
     one_core(b, full_size());
 }
 
+/// Nineteen processed half-size frames of one segment.
+fn nineteen_frames() -> &'static (Vec<RingFrame>, Vec<ringaug_decompose::build::FrameProducts>) {
+    static F: OnceLock<(Vec<RingFrame>, Vec<ringaug_decompose::build::FrameProducts>)> = OnceLock::new();
+    F.get_or_init(|| {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg =
+            SynthConfig { frames: 19, seed: 5, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+        let out = generate_segment(dir.path(), &cfg).unwrap();
+        let frames: Vec<RingFrame> = FrameReader::open(&out.tfrecord, ReaderOptions::default())
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap();
+        let (stages, maps) = (Stages::default(), MapCache::default());
+        let products =
+            frames.iter().enumerate().map(|(i, f)| process_frame(f, i, &stages, &maps).unwrap()).collect();
+        (frames, products)
+    })
+}
+
+/// The empty scenes of one frame filled from the frames before and after it (the default
+/// `fill_history_frames`, 9, on either side: 18 frames), on one thread: compare with
+/// `ring_frame_one_core`, the rest of the frame's work.
+#[divan::bench(sample_count = 10)]
+fn fill_from_eighteen_frames(b: Bencher) {
+    let (frames, products) = nineteen_frames();
+    let cfg = Stages::default().build;
+    assert_eq!(cfg.fill_history_frames, 9);
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let mut window = ringaug_decompose::fill::FrameWindow::default();
+    for (i, (f, p)) in frames.iter().zip(products).enumerate() {
+        window.push(ringaug_decompose::fill::StaticFrame::of(i, f.global_from_vehicle, &p.cameras));
+    }
+    let sources = window.sources(9, &cfg);
+    assert_eq!(sources.len(), 18);
+    let params = ringaug_decompose::fill::params_of(&cfg);
+    b.with_inputs(|| clone_products(&products[9])).bench_local_values(|mut p| {
+        pool.install(|| {
+            black_box(ringaug_decompose::fill::fill_frame(
+                &mut p,
+                &frames[9].global_from_vehicle,
+                &sources,
+                &params,
+            ))
+        })
+    });
+}
+
+fn clone_products(p: &ringaug_decompose::build::FrameProducts) -> ringaug_decompose::build::FrameProducts {
+    ringaug_decompose::build::FrameProducts {
+        cameras: p.cameras.clone(),
+        ground: p.ground,
+        objects: Vec::new(),
+        rejected: p.rejected,
+        freespace: None,
+    }
+}
+
 /// Plain full decoding of the full-size frame's five camera JPEGs.
 #[divan::bench(sample_count = 10)]
 fn jpeg_decode_only(b: Bencher) {
@@ -66,20 +123,39 @@ fn jpeg_decode_only(b: Bencher) {
     });
 }
 
-/// The whole build of a 4-frame half-size segment on one thread (time / 4 = time per frame).
-#[divan::bench(sample_count = 5)]
-fn segment_one_core(b: Bencher) {
+/// The whole build of a 6-frame half-size segment on one thread (time / 6 = time per frame),
+/// with `stages`.
+fn segment(b: Bencher, stages: &Stages) {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = SynthConfig { frames: 4, seed: 5, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+    let cfg = SynthConfig { frames: 6, seed: 5, scale: 0.5, write_truth: false, ..SynthConfig::default() };
     let out = generate_segment(dir.path(), &cfg).unwrap();
     let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
-    let stages = Stages::default();
     let mut run = 0;
     b.bench_local(|| {
         run += 1;
         let db = dir.path().join(format!("db{run}"));
-        pool.install(|| black_box(build_segment(&out.tfrecord, &db, &stages, false, &NoProgress).unwrap()))
+        pool.install(|| black_box(build_segment(&out.tfrecord, &db, stages, false, &NoProgress).unwrap()))
     });
+}
+
+/// The default settings: each freespace map also takes the static returns of the frames around
+/// it (here every third frame of six; 20 neighbours in a long segment, see the freespace bench),
+/// and each empty scene the pixels the other frames saw (here five; 18 in a long segment, see
+/// `fill_from_eighteen_frames`).
+#[divan::bench(sample_count = 5)]
+fn segment_one_core(b: Bencher) {
+    segment(b, &Stages::default());
+}
+
+/// The same with every frame alone (`[freespace] history_frames = 0`, `[build]
+/// fill_history_frames = 0`), as the build was before it used the whole segment: the ratio of
+/// the two is what the segment's other frames cost.
+#[divan::bench(sample_count = 5)]
+fn segment_one_core_frames_alone(b: Bencher) {
+    let mut stages = Stages::default();
+    stages.freespace.history_frames = 0;
+    stages.build.fill_history_frames = 0;
+    segment(b, &stages);
 }
 
 /// A large object model's source pixels: 360 × 360 of one camera (130k points, the size of the

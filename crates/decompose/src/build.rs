@@ -10,11 +10,14 @@ use crate::objects::{CameraContribution, ModelParams, ObjectModel, build_model};
 use crate::rectify::{RectifyMap, decode_for, working_camera};
 use image::RgbImage;
 use rayon::prelude::*;
-use ringaug_decode::encode::{EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray16};
+use ringaug_decode::encode::{EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16};
 use ringaug_decode::{
     CameraName, FrameReader, ObjectClass, PointColumns, ReaderOptions, RingFrame, point_positions,
 };
-use ringaug_freespace::{FreespaceConfig, GroundConfig, GroundPlane, fit_ground};
+use ringaug_freespace::{
+    FrameInput, FreespaceBuilder, FreespaceConfig, GroundConfig, GroundPlane, HistoryRule, HistoryWindow,
+    ReadyFrame, StaticEvidence, fit_ground,
+};
 use ringaug_geometry::{Box3, PinholeCamera, Point3, Vehicle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -72,6 +75,11 @@ pub struct EmptyPatch {
     pub rgb: Blob,
     /// Empty-scene depth inside the rectangle (16-bit PNG, m × 256).
     pub depth: Blob,
+    /// Per pixel inside the rectangle, where the empty scene came from (8-bit PNG: 0 the
+    /// frame's own pixel, 1 another frame, 2 inpainted). Absent in databases built before
+    /// empty scenes took pixels from other frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub source: Option<Blob>,
 }
 
 /// One rectified camera of a frame.
@@ -192,6 +200,7 @@ pub struct ObjectIndex {
 }
 
 /// Everything computed for one camera of one frame (kept in memory for tests and for writing).
+#[derive(Clone)]
 pub struct CameraProducts {
     /// Which camera.
     pub name: CameraName,
@@ -207,6 +216,10 @@ pub struct CameraProducts {
     pub empty_image: RgbImage,
     /// Empty-scene depth.
     pub empty_depth: Grid<f32>,
+    /// The pixels the empty scene replaces (the masks grown by the removal dilation).
+    pub removed: Grid<u8>,
+    /// Per pixel, where the empty scene's colour and depth came from ([`crate::fill::source`]).
+    pub empty_source: Grid<u8>,
 }
 
 /// An object that passed the filters, before writing.
@@ -231,8 +244,27 @@ pub struct FrameProducts {
     pub objects: Vec<ObjectProducts>,
     /// Objects rejected by the filters.
     pub rejected: usize,
-    /// Freespace map PNG.
-    pub freespace_png: Option<Vec<u8>>,
+    /// What the frame's freespace map is built from, and what it lends to its neighbours'
+    /// maps; `None` without LiDAR.
+    pub freespace: Option<FreespaceInput>,
+}
+
+/// One frame's part of the multi-frame freespace maps ([`ringaug_freespace::history`]).
+pub struct FreespaceInput {
+    /// Its own returns, ground and boxes.
+    pub frame: FrameInput,
+    /// Its static returns, for the neighbours.
+    pub evidence: StaticEvidence,
+    /// The builder of its rig.
+    pub builder: std::sync::Arc<FreespaceBuilder>,
+}
+
+impl FreespaceInput {
+    /// Its map built from its own returns alone (what the map was before it had a history).
+    pub fn single_frame_map(&self) -> ringaug_freespace::FreespaceMap {
+        let f = &self.frame;
+        self.builder.build(&f.points, &f.ground, &f.movable)
+    }
 }
 
 /// The settings of every stage a build runs.
@@ -507,7 +539,33 @@ pub fn process_frame(
                 None => inpaint(&image, &removed),
             };
             let empty_depth = empty_depth(&depth, &removed, &ground_d);
-            Ok(CameraProducts { name: view.name, cam: target, image, depth, mask, empty_image, empty_depth })
+            let empty_source =
+                Grid {
+                    width: w,
+                    height: h,
+                    data: removed
+                        .data
+                        .iter()
+                        .map(|m| {
+                            if *m != 0 {
+                                crate::fill::source::INPAINTED
+                            } else {
+                                crate::fill::source::ORIGINAL
+                            }
+                        })
+                        .collect(),
+                };
+            Ok(CameraProducts {
+                name: view.name,
+                cam: target,
+                image,
+                depth,
+                mask,
+                empty_image,
+                empty_depth,
+                removed,
+                empty_source,
+            })
         })
         .collect::<Result<_, String>>()?;
     // Per camera, each object's mask rectangle and pixel count, in one pass.
@@ -589,14 +647,22 @@ pub fn process_frame(
             rejected += 1;
         }
     }
-    let freespace_png = if points.is_empty() {
+    let freespace = if points.is_empty() {
         None
     } else {
         let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
         let builder = maps.freespace(&stages.freespace, &cameras).map_err(|e| format!("freespace: {e}"))?;
-        Some(builder.build(&columns, &ground, &boxes).to_png_bytes().map_err(|e| format!("freespace: {e}"))?)
+        let (input, evidence) = FrameInput::new(
+            &builder,
+            frame.timestamp_micros,
+            frame.global_from_vehicle,
+            &columns,
+            ground,
+            boxes,
+        );
+        Some(FreespaceInput { frame: input, evidence, builder })
     };
-    Ok(FrameProducts { cameras, ground, objects, rejected, freespace_png })
+    Ok(FrameProducts { cameras, ground, objects, rejected, freespace })
 }
 
 /// A pixel rectangle [x0, x1) × [y0, y1) as (x0, y0, x1, y1).
@@ -666,15 +732,28 @@ fn write_camera(
                 .put(&jpeg_rgb(w, h, crop.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
                 .map_err(db)?;
             let mut d = Grid::new(w as usize, h as usize);
+            let mut from = Grid::new(w as usize, h as usize);
             for r in 0..h as usize {
                 for col in 0..w as usize {
                     d.set(col, r, c.empty_depth.get(x0 + col, y0 + r));
+                    from.set(col, r, c.empty_source.get(x0 + col, y0 + r));
                 }
             }
             let depth = pack
                 .put(&depth_png(w, h, &d.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
                 .map_err(db)?;
-            Some(EmptyPatch { x: x0 as u32, y: y0 as u32, width: w, height: h, rgb, depth })
+            let source = pack
+                .put(&png_gray8(w, h, &from.data, PngLevel::Default).map_err(enc)?, "image/png")
+                .map_err(db)?;
+            Some(EmptyPatch {
+                x: x0 as u32,
+                y: y0 as u32,
+                width: w,
+                height: h,
+                rgb,
+                depth,
+                source: Some(source),
+            })
         }
     };
     Ok(CameraRecord {
@@ -726,32 +805,65 @@ pub fn build_segment(
     let mut object_pack: Option<PackWriter> = None;
     let mut frames = Vec::new();
     let mut objects: Vec<ObjectRecord> = Vec::new();
-    let mut freespace_maps = 0;
+    // Freespace maps wait for the frames after them (their evidence); they go into the pack
+    // after every frame, in frame order, whatever the batch size.
+    let mut window: HistoryWindow<(usize, std::sync::Arc<FreespaceBuilder>)> =
+        HistoryWindow::new(HistoryRule::of(&stages.freespace));
+    let mut freespace_pngs: BTreeMap<usize, Vec<u8>> = BTreeMap::new();
+    // The static scenes of the frames the waiting ones' empty scenes may take pixels from.
+    let mut statics = crate::fill::FrameWindow::default();
     let mut index = 0usize;
+    // Frames wait, processed, until the frames after them that their empty scenes may take
+    // pixels from are processed too; then they are filled and written in order.
+    let lookahead = cfg.fill_history_frames;
+    let mut waiting: std::collections::VecDeque<(usize, RingFrame, FrameProducts)> =
+        std::collections::VecDeque::new();
+    let params = crate::fill::params_of(cfg);
     loop {
         let batch: Vec<RingFrame> = reader.by_ref().take(chunk).collect::<Result<_, _>>()?;
-        if batch.is_empty() {
-            break;
-        }
-        let name = segment.get_or_insert_with(|| batch[0].segment.clone()).clone();
-        if scene_pack.is_none() {
-            scene_pack = Some(PackWriter::create(&db.join("scenes").join(format!("{name}.pack")))?);
-            object_pack = Some(PackWriter::create(&db.join("objects").join(format!("{name}.pack")))?);
-        }
-        let (Some(sp), Some(op)) = (scene_pack.as_mut(), object_pack.as_mut()) else { break };
-        let products: Vec<FrameProducts> = batch
-            .par_iter()
-            .enumerate()
-            .map(|(k, f)| {
-                process_frame(f, index + k, stages, &maps).map_err(|message| BuildError::Frame {
-                    path: input.into(),
-                    index: index + k,
-                    message,
+        let done = batch.is_empty();
+        if !done {
+            let name = segment.get_or_insert_with(|| batch[0].segment.clone()).clone();
+            if scene_pack.is_none() {
+                scene_pack = Some(PackWriter::create(&db.join("scenes").join(format!("{name}.pack")))?);
+                object_pack = Some(PackWriter::create(&db.join("objects").join(format!("{name}.pack")))?);
+            }
+            let products: Vec<FrameProducts> = batch
+                .par_iter()
+                .enumerate()
+                .map(|(k, f)| {
+                    process_frame(f, index + k, stages, &maps).map_err(|message| BuildError::Frame {
+                        path: input.into(),
+                        index: index + k,
+                        message,
+                    })
                 })
-            })
-            .collect::<Result<_, _>>()?;
-        for (k, (f, p)) in batch.iter().zip(products).enumerate() {
-            let i = index + k;
+                .collect::<Result<_, _>>()?;
+            let n = batch.len();
+            for (k, (f, p)) in batch.into_iter().zip(products).enumerate() {
+                if lookahead > 0 {
+                    statics.push(crate::fill::StaticFrame::of(index + k, f.global_from_vehicle, &p.cameras));
+                }
+                waiting.push_back((index + k, f, p));
+            }
+            index += n;
+        }
+        // The frames whose sources are all processed (all of them at the end).
+        let n_ready = waiting.iter().take_while(|(i, _, _)| done || i + lookahead < index).count();
+        let mut batch: Vec<(usize, RingFrame, FrameProducts)> = waiting.drain(..n_ready).collect();
+        batch.par_iter_mut().for_each(|(i, f, p)| {
+            crate::fill::fill_frame(p, &f.global_from_vehicle, &statics.sources(*i, cfg), &params);
+        });
+        if let Some(front) = waiting.front() {
+            statics.drop_before(front.0.saturating_sub(lookahead));
+        }
+        let name = segment.clone().unwrap_or_default();
+        let (Some(sp), Some(op)) = (scene_pack.as_mut(), object_pack.as_mut()) else { break };
+        let mut ready = Vec::new();
+        for (i, f, p) in batch {
+            if let Some(fs) = p.freespace {
+                ready.extend(window.push(fs.frame, fs.evidence, (i, fs.builder)));
+            }
             let frame_err = |message: String| BuildError::Frame { path: input.into(), index: i, message };
             let cameras = p
                 .cameras
@@ -759,13 +871,6 @@ pub fn build_segment(
                 .map(|c| write_camera(sp, c, cfg))
                 .collect::<Result<Vec<_>, _>>()
                 .map_err(frame_err)?;
-            let freespace = match &p.freespace_png {
-                Some(bytes) => {
-                    freespace_maps += 1;
-                    Some(sp.put(bytes, "image/png")?)
-                }
-                None => None,
-            };
             for o in &p.objects {
                 let pts: Vec<u8> = o.model.points.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
                 let cols: Vec<u8> = o.model.colours.iter().flatten().copied().collect();
@@ -805,19 +910,30 @@ pub fn build_segment(
                     })
                     .collect(),
                 cameras,
-                freespace,
+                freespace: None,
             });
             progress.frame(&name, i + 1, reader_fraction(&reader, total_bytes));
         }
-        index += batch.len();
+        freespace_pngs.extend(freespace_maps_of(&ready, input)?);
+        if done {
+            break;
+        }
     }
-    let (Some(name), Some(sp), Some(op)) = (segment, scene_pack, object_pack) else {
+    freespace_pngs.extend(freespace_maps_of(&window.finish(), input)?);
+    let (Some(name), Some(mut sp), Some(op)) = (segment, scene_pack, object_pack) else {
         return Err(BuildError::Frame {
             path: input.into(),
             index: 0,
             message: "segment has no frames".into(),
         });
     };
+    let freespace_maps = freespace_pngs.len();
+    for (i, png) in freespace_pngs {
+        let blob = sp.put(&png, "image/png")?;
+        if let Some(f) = frames.iter_mut().find(|f| f.index == i) {
+            f.freespace = Some(blob);
+        }
+    }
     let full = fully_annotated(&name, cfg.sparse_full_percent);
     if sparse && !full {
         mark_sparse(&mut objects);
@@ -863,6 +979,25 @@ pub fn build_segment(
         m.insert(entry.clone());
     })?;
     Ok(entry)
+}
+
+/// The maps of the frames whose evidence is complete, built in parallel: (frame index, PNG).
+fn freespace_maps_of(
+    ready: &[ReadyFrame<(usize, std::sync::Arc<FreespaceBuilder>)>],
+    input: &Path,
+) -> Result<Vec<(usize, Vec<u8>)>, BuildError> {
+    ready
+        .par_iter()
+        .map(|r| {
+            let (i, builder) = &r.payload;
+            let png = r.build(builder).to_png_bytes().map_err(|e| BuildError::Frame {
+                path: input.into(),
+                index: *i,
+                message: format!("freespace: {e}"),
+            })?;
+            Ok((*i, png))
+        })
+        .collect()
 }
 
 fn reader_fraction(reader: &FrameReader, total: u64) -> f64 {

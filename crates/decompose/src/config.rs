@@ -49,6 +49,14 @@ pub struct BuildConfig {
     pub jpeg_quality: u8,
     /// Sparse supervision: share of segments kept fully annotated (0–100).
     pub sparse_full_percent: f64,
+    /// Empty scenes from other frames: the pixels behind removed objects are looked up in the
+    /// static scenes of up to this many frames before and after (0: inpaint only) ...
+    pub fill_history_frames: usize,
+    /// ... every this-many-th of them, nearest first.
+    pub fill_history_stride: usize,
+    /// Another frame's surface point must reproject within this distance of the pixel it
+    /// fills (px at the working resolution).
+    pub fill_max_reprojection_px: f64,
     /// Folders with results computed elsewhere (`<dir>/<segment>/<frame:06>_<CAMERA>.png`).
     #[serde(default)]
     pub import: ImportDirs,
@@ -88,6 +96,9 @@ impl Default for BuildConfig {
             min_object_points: 200,
             jpeg_quality: 90,
             sparse_full_percent: 10.0,
+            fill_history_frames: 9,
+            fill_history_stride: 1,
+            fill_max_reprojection_px: 1.0,
             import: ImportDirs::default(),
         }
     }
@@ -96,7 +107,7 @@ impl Default for BuildConfig {
 impl BuildConfig {
     /// Check every value; the message names the key.
     pub fn validate(&self) -> Result<(), String> {
-        let checks: [(bool, &str); 16] = [
+        let checks: [(bool, &str); 19] = [
             ((64..=4096).contains(&self.working_width_px), "build.working_width_px must be in 64..=4096"),
             (self.max_depth_m > 1.0 && self.max_depth_m < 1000.0, "build.max_depth_m must be in (1, 1000)"),
             ((1..=15).contains(&self.dilation_radius_px), "build.dilation_radius_px must be in 1..=15"),
@@ -125,6 +136,12 @@ impl BuildConfig {
             (
                 (0.0..=100.0).contains(&self.sparse_full_percent),
                 "build.sparse_full_percent must be in [0, 100]",
+            ),
+            (self.fill_history_frames <= 100, "build.fill_history_frames must be in 0..=100"),
+            ((1..=100).contains(&self.fill_history_stride), "build.fill_history_stride must be in 1..=100"),
+            (
+                self.fill_max_reprojection_px > 0.0 && self.fill_max_reprojection_px <= 10.0,
+                "build.fill_max_reprojection_px must be in (0, 10]",
             ),
         ];
         match checks.iter().find(|(ok, _)| !ok) {

@@ -24,8 +24,11 @@
 //!    with colours, per-point footprints and source pixels (from which the renderer's mesh is
 //!    rebuilt); quality filters (depth, truncation, occlusion, the share of the box hidden by
 //!    nearer surfaces over every camera, points), figures kept.
-//! 6. **Empty scenes** ([`empty`]): masks inpainted; depth from the background column fill and
-//!    the ground plane (paper eq. 3–4); only the changed rectangle is stored.
+//! 6. **Empty scenes** ([`empty`], [`fill`]): where a nearby frame of the segment saw the
+//!    background behind a removed object, its pixels (a surface point of that frame's static
+//!    scene that reprojects onto the pixel); elsewhere the masks inpainted and depth from the
+//!    background column fill and the ground plane (paper eq. 3–4); only the changed rectangle is
+//!    stored, with a per-pixel record of which it was.
 //! 7. **Sparse supervision**: per track only its closest frame, plus k% fully annotated segments,
 //!    recorded as flags.
 //! 8. **Storage** ([`db`]): few large pack files with standard encodings, JSON indexes,
@@ -36,6 +39,7 @@ pub mod config;
 pub mod db;
 pub mod depth;
 pub mod empty;
+pub mod fill;
 pub mod grid;
 mod hash;
 pub mod masks;

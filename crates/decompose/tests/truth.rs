@@ -24,8 +24,13 @@ struct Fixture {
 }
 
 fn build_fixture(seed: u64) -> Fixture {
+    build_fixture_of(seed, FRAMES)
+}
+
+fn build_fixture_of(seed: u64, frames_n: usize) -> Fixture {
     let dir = tempfile::tempdir().unwrap();
-    let cfg = SynthConfig { frames: FRAMES, seed, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+    let cfg =
+        SynthConfig { frames: frames_n, seed, scale: 0.5, write_truth: false, ..SynthConfig::default() };
     let out = generate_segment(dir.path(), &cfg).unwrap();
     let frames: Vec<RingFrame> = FrameReader::open(&out.tfrecord, ReaderOptions::default())
         .unwrap()
@@ -35,7 +40,7 @@ fn build_fixture(seed: u64) -> Fixture {
     let maps = MapCache::default();
     let products =
         frames.iter().enumerate().map(|(i, f)| process_frame(f, i, &stages, &maps).unwrap()).collect();
-    let world = World::generate(seed, FRAMES as f64 / 10.0);
+    let world = World::generate(seed, frames_n as f64 / 10.0);
     Fixture { tfrecord: out.tfrecord, frames, world, products, dir }
 }
 
@@ -270,6 +275,120 @@ fn empty_scenes_beat_the_naive_fill() {
         naive_d / n
     );
     assert!(ours_c < naive_c && ours_d < naive_d);
+}
+
+/// Colour (mean over RGB, /255) and depth (m, where the truth has depth within 50 m) absolute
+/// errors summed over a set of pixels.
+#[derive(Default, Debug)]
+struct Errors {
+    pixels: usize,
+    colour: f64,
+    depth: f64,
+    depth_pixels: usize,
+}
+
+impl Errors {
+    fn add(&mut self, rgb: &[u8], d: f32, truth_rgb: &[u8], truth_d: f32) {
+        self.pixels += 1;
+        self.colour += (0..3).map(|k| (f64::from(rgb[k]) - f64::from(truth_rgb[k])).abs()).sum::<f64>() / 3.0;
+        if truth_d > 0.0 && truth_d < 50.0 {
+            self.depth += f64::from((d - truth_d).abs());
+            self.depth_pixels += 1;
+        }
+    }
+    fn colour_mae(&self) -> f64 {
+        self.colour / self.pixels.max(1) as f64
+    }
+    fn depth_mae(&self) -> f64 {
+        self.depth / self.depth_pixels.max(1) as f64
+    }
+}
+
+#[test]
+fn empty_scenes_take_the_background_from_other_frames() {
+    // 12 frames: each takes pixels from the frames up to 9 before and after it.
+    let f = build_fixture_of(SEED, 12);
+    let cfg = Stages::default().build;
+    let inpainted: Vec<Vec<(image::RgbImage, Vec<f32>)>> = f
+        .products
+        .iter()
+        .map(|p| p.cameras.iter().map(|c| (c.empty_image.clone(), c.empty_depth.data.clone())).collect())
+        .collect();
+    let mut products = f.products;
+    ringaug_decompose::fill::fill_segment(&mut products, &f.frames, &cfg);
+    let f = Fixture { products, ..f };
+    // Over every removed pixel of every camera of every frame: before (inpainting alone) and
+    // after; and over the pixels taken from earlier frames, both.
+    let (mut before, mut after, mut taken_before, mut taken_after) =
+        (Errors::default(), Errors::default(), Errors::default(), Errors::default());
+    let mut worst_frame = f64::MAX;
+    for (i, p) in f.products.iter().enumerate() {
+        let mut frame_taken = (0usize, 0usize);
+        for (ci, c) in p.cameras.iter().enumerate() {
+            let t = truth(&f, i, ci, false);
+            let (old_rgb, old_d) = &inpainted[i][ci];
+            for (k, &m) in c.removed.data.iter().enumerate() {
+                if m == 0 {
+                    continue;
+                }
+                let px = k * 3..k * 3 + 3;
+                let (truth_rgb, truth_d) = (&t.rgb[px.clone()], t.depth[k]);
+                before.add(&old_rgb.as_raw()[px.clone()], old_d[k], truth_rgb, truth_d);
+                after.add(&c.empty_image.as_raw()[px.clone()], c.empty_depth.data[k], truth_rgb, truth_d);
+                frame_taken.1 += 1;
+                match c.empty_source.data[k] {
+                    ringaug_decompose::fill::source::OTHER_FRAME => {
+                        frame_taken.0 += 1;
+                        taken_before.add(&old_rgb.as_raw()[px.clone()], old_d[k], truth_rgb, truth_d);
+                        taken_after.add(
+                            &c.empty_image.as_raw()[px],
+                            c.empty_depth.data[k],
+                            truth_rgb,
+                            truth_d,
+                        );
+                    }
+                    v => assert_eq!(v, ringaug_decompose::fill::source::INPAINTED),
+                }
+            }
+        }
+        let share = frame_taken.0 as f64 / frame_taken.1.max(1) as f64;
+        eprintln!(
+            "frame {i}: {} of {} removed pixels from other frames ({:.1}%)",
+            frame_taken.0,
+            frame_taken.1,
+            100.0 * share
+        );
+        worst_frame = worst_frame.min(share);
+    }
+    eprintln!(
+        "empty scenes, all {} removed pixels of 12 frames: colour MAE {:.1} → {:.1} /255, depth MAE {:.2} → {:.2} m \
+         (inpainting alone → with other frames); the {} pixels ({:.1}%) taken from other frames: colour MAE \
+         {:.1} → {:.1} /255, depth MAE {:.3} → {:.3} m; worst frame: {:.1}% taken",
+        before.pixels,
+        before.colour_mae(),
+        after.colour_mae(),
+        before.depth_mae(),
+        after.depth_mae(),
+        taken_after.pixels,
+        100.0 * taken_after.pixels as f64 / before.pixels as f64,
+        taken_before.colour_mae(),
+        taken_after.colour_mae(),
+        taken_before.depth_mae(),
+        taken_after.depth_mae(),
+        100.0 * worst_frame,
+    );
+    assert!(
+        taken_after.pixels * 5 >= before.pixels,
+        "at least a fifth of the removed pixels taken from earlier frames"
+    );
+    assert!(worst_frame >= 0.1, "worst frame: {:.1}% taken", 100.0 * worst_frame);
+    assert!(
+        taken_after.colour_mae() <= 0.5 * taken_before.colour_mae(),
+        "half the inpainting's colour error where taken"
+    );
+    assert!(taken_after.colour_mae() <= 9.8, "colour MAE {:.1}", taken_after.colour_mae());
+    assert!(taken_after.depth_mae() <= 0.1, "depth MAE {:.3} m", taken_after.depth_mae());
+    assert!(after.colour_mae() < before.colour_mae() && after.depth_mae() < before.depth_mae());
 }
 
 #[test]

@@ -10,9 +10,10 @@
 use divan::{Bencher, black_box};
 use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_positions};
 use ringaug_freespace::{
-    FreespaceBuilder, FreespaceConfig, GroundConfig, GroundPlane, fit_ground, movable_boxes,
+    FrameInput, FreespaceBuilder, FreespaceConfig, GroundConfig, GroundPlane, HistoryRule, HistoryWindow,
+    ReadyFrame, fit_ground, movable_boxes,
 };
-use ringaug_geometry::{Box3, Vehicle, WaymoCameraModel};
+use ringaug_geometry::{Box3, DVec3, Global, Rigid3, Vehicle, WaymoCameraModel};
 use ringaug_synth::{SynthConfig, generate_segment};
 use std::sync::OnceLock;
 
@@ -55,6 +56,13 @@ fn builder() -> &'static FreespaceBuilder {
 
 fn main() {
     println!("{} points, {} movable boxes", frame().points.len(), frame().movable.len());
+    let r = middle_of_window();
+    println!(
+        "multi-frame map: {} own returns kept, {} borrowed from {} frames",
+        r.frame.points.len(),
+        r.borrowed_points(),
+        r.history.len()
+    );
     divan::main();
 }
 
@@ -66,6 +74,47 @@ fn frame_ground_and_map(b: Bencher) {
         let ground = fit_ground(&f.points, &f.labels, &cfg);
         black_box(builder.build(&f.points, &ground, &f.movable))
     });
+}
+
+/// What each frame adds for the multi-frame maps: its thinned own returns and its static
+/// returns for the neighbours (two passes over its points).
+#[divan::bench(sample_count = 50)]
+fn frame_inputs(b: Bencher) {
+    let (f, builder) = (frame(), builder());
+    b.bench(|| {
+        black_box(FrameInput::new(builder, 0, Rigid3::identity(), &f.points, f.ground, f.movable.clone()))
+    });
+}
+
+/// The frame in the middle of a window of the default settings (30 frames either side, every
+/// third: 20 neighbours), each neighbour this same frame at a pose 0.9 m per frame along x (the
+/// ego at 9 m/s), so their static returns are as many as a real neighbour's.
+fn middle_of_window() -> &'static ReadyFrame<()> {
+    static R: OnceLock<ReadyFrame<()>> = OnceLock::new();
+    R.get_or_init(|| {
+        let (f, builder, cfg) = (frame(), builder(), FreespaceConfig::default());
+        let mut window = HistoryWindow::new(HistoryRule::of(&cfg));
+        let n = 2 * cfg.history_frames + 1;
+        let mut ready = Vec::new();
+        for k in 0..n {
+            let pose =
+                Rigid3::<Global, Vehicle>::from_yaw_translation(0.0, DVec3::new(0.9 * k as f64, 0.0, 0.0));
+            let (input, evidence) =
+                FrameInput::new(builder, 100_000 * k as i64, pose, &f.points, f.ground, f.movable.clone());
+            ready.extend(window.push(input, evidence, ()));
+        }
+        ready.extend(window.finish());
+        ready.swap_remove(cfg.history_frames)
+    })
+}
+
+/// The map of a frame from its thinned own returns and its 20 neighbours' static returns (the
+/// default settings), given the inputs: compare with `map_only`.
+#[divan::bench(sample_count = 50)]
+fn map_with_history(b: Bencher) {
+    let (r, builder) = (middle_of_window(), builder());
+    assert_eq!(r.history.len(), 20);
+    b.bench(|| black_box(r.build(builder)));
 }
 
 /// The map alone (given the ground plane).

@@ -37,6 +37,18 @@ impl GrownBox {
             && (-self.sin * dx + self.cos * dy).abs() <= self.half.y
     }
 
+    /// Whether the footprint and the axis-aligned square of half side `h` centred on (x, y)
+    /// share interior points (separating axes: the square's two and the box's two).
+    pub(crate) fn overlaps_square(&self, x: f64, y: f64, h: f64) -> bool {
+        let (dx, dy) = (x - self.center.x, y - self.center.y);
+        let (c, s) = (self.cos.abs(), self.sin.abs());
+        let (u, v) = (self.cos * dx + self.sin * dy, -self.sin * dx + self.cos * dy);
+        dx.abs() < h + c * self.half.x + s * self.half.y
+            && dy.abs() < h + s * self.half.x + c * self.half.y
+            && u.abs() < self.half.x + h * (c + s)
+            && v.abs() < self.half.y + h * (c + s)
+    }
+
     /// Whether height `z` is within the grown box's vertical extent.
     pub(crate) fn contains_z(&self, z: f64) -> bool {
         (z - self.center.z).abs() <= self.half.z

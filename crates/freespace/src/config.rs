@@ -75,6 +75,16 @@ pub struct FreespaceConfig {
     /// ... and at most this fraction of the range of that last observation (LiDAR rings are
     /// dense near the sensor, so a long gap close by means something hid the ground).
     pub max_fill_gap_ratio: f64,
+    /// Multi-frame evidence: a frame's map also takes the static returns (outside every
+    /// movable box of their own frame) of the frames up to this many before and after it in
+    /// the segment; 0 builds each map from its own frame alone.
+    pub history_frames: usize,
+    /// ... of every this-many-th of those frames (1 = all; consecutive frames at 10 Hz see
+    /// nearly the same ground).
+    pub history_stride: usize,
+    /// ... and only of frames at most this far apart in time (s): a gap in the sequence or a
+    /// long stop does not bring in stale evidence.
+    pub history_max_age_s: f64,
 }
 
 impl Default for FreespaceConfig {
@@ -96,6 +106,9 @@ impl Default for FreespaceConfig {
             max_fill_gap_m: 12.0,
             max_fill_gap_ratio: 0.25,
             max_shadow_fill_m: 4.0,
+            history_frames: 30,
+            history_stride: 3,
+            history_max_age_s: 3.5,
         }
     }
 }
@@ -164,6 +177,19 @@ impl FreespaceConfig {
         finite_in(T, "max_fill_gap_m", self.max_fill_gap_m, 0.0, 1000.0)?;
         finite_in(T, "max_shadow_fill_m", self.max_shadow_fill_m, 0.0, 1000.0)?;
         finite_in(T, "max_fill_gap_ratio", self.max_fill_gap_ratio, 0.0, 10.0)?;
+        check(
+            T,
+            "history_frames",
+            self.history_frames <= 200,
+            format!("must be in 0..=200, got {}", self.history_frames),
+        )?;
+        check(
+            T,
+            "history_stride",
+            (1..=200).contains(&self.history_stride),
+            format!("must be in 1..=200, got {}", self.history_stride),
+        )?;
+        finite_in(T, "history_max_age_s", self.history_max_age_s, 0.0, 60.0)?;
         Ok(())
     }
 

@@ -25,7 +25,8 @@
 //!   *movable* objects (vehicles, pedestrians, cyclists; boxes grown by `box_margin_m`) are not
 //!   obstacles: the object's footprint counts as ground ([`FootprintMode::Ground`], the map of
 //!   the empty scene, where these objects are removed; in raw scenes the collision filter keeps
-//!   new objects off them) or, as a setting, as occupied ([`FootprintMode::Occupied`]).
+//!   new objects off them) or, as a setting, as occupied ([`FootprintMode::Occupied`]; not grown
+//!   like an observed obstacle).
 //! * **Polar completion** ([`FreespaceBuilder::complete`]): LiDAR leaves most far cells empty,
 //!   and the gaps lie along rays from the sensor. The raw grid is resampled into polar bins about
 //!   the vehicle origin over the whole 360° (`angle_bins` × `radial_step_m`); walking each ray
@@ -44,6 +45,13 @@
 //!   no camera sees (on the Waymo ring, the rear ~130°) can never be used. A cell is visible when
 //!   the ground point above its centre projects inside some camera's image through the
 //!   distortion model. The rig is fixed on the vehicle: compute the mask once per rig.
+//! * **Multi-frame evidence** ([`history`]): a frame's map classifies its own returns together
+//!   with the *static* returns of its neighbours in the segment (outside every movable box of
+//!   their own frame), moved into its vehicle frame by the poses: ground a car hides in this
+//!   frame but another frame saw is observed ground. [`HistoryWindow`] streams a segment and
+//!   hands each frame out with its neighbours' evidence once they are read. Both the own and the
+//!   lent returns are thinned to a few per cell and band (the classification only asks whether a
+//!   cell has enough), about 2% of a frame's points.
 //! * **Final map** ([`FreespaceMap`], [`CellState`]): 0 `Invalid` (seen, not free), 1 `Valid`
 //!   (seen and free: placement samples these), 2 `HiddenInvalid`, 3 `HiddenFree` (no camera sees
 //!   it; kept so the 360° result is not lost). Stored as an 8-bit grey PNG with exactly these
@@ -89,12 +97,14 @@ mod boxes;
 pub mod config;
 mod error;
 pub mod ground;
+pub mod history;
 mod map;
 mod png;
 
 pub use config::{ConfigError, FootprintMode, FreespaceConfig, GroundConfig};
 pub use error::FreespaceError;
 pub use ground::{GroundPlane, PointSet, VehiclePosition, fit_ground};
+pub use history::{FrameInput, HistoryRule, HistoryWindow, ReadyFrame, StaticEvidence};
 pub use map::{
     BuilderCache, CellState, FreespaceBuilder, FreespaceMap, Grid, RawGrid, RawState, VisibilityMask,
 };

@@ -53,9 +53,15 @@ pub enum RawState {
     /// ([`FootprintMode::Ground`]). Free itself, but it is no observation of what lies behind
     /// it: completion carries the state from before the object, and the fill gap keeps counting.
     Footprint = 2,
-    /// 3: obstacle returns (or a movable footprint counted as occupied). The values are ordered
-    /// by precedence: where a polar bin gathers several cells, the highest wins.
+    /// 3: obstacle returns. The values are ordered by precedence: where a polar bin gathers
+    /// several cells, the highest wins.
     Obstacle = 3,
+    /// 4: the footprint of a labelled movable object counted as occupied
+    /// ([`FootprintMode::Occupied`], the raw-scene map): not free, like an obstacle, but not
+    /// grown by `obstacle_dilation_cells` (the box is exact, and the collision filter keeps new
+    /// boxes off it; the growth is for returns, whose cell says little about where within it the
+    /// surface is).
+    Occupied = 4,
 }
 
 impl RawState {
@@ -66,6 +72,7 @@ impl RawState {
             1 => Some(Self::Ground),
             2 => Some(Self::Footprint),
             3 => Some(Self::Obstacle),
+            4 => Some(Self::Occupied),
             _ => None,
         }
     }
@@ -422,13 +429,20 @@ impl FreespaceBuilder {
                 *a = a.saturating_add(*b);
             }
         }
+        // Footprint cells: those whose centre the box holds (as ground), or every cell the box
+        // overlaps (as occupied: no part of an occupied cell is free).
         let mut footprint = vec![false; n * n];
+        let occupied = cfg.footprints == FootprintMode::Occupied;
         for b in movable.iter().filter_map(|b| GrownBox::new(b, 0.0)) {
-            self.rasterize(&b, &mut footprint);
+            if occupied {
+                self.for_cells_overlapping(&b, |r, c| footprint[r * n + c] = true);
+            } else {
+                self.rasterize(&b, &mut footprint);
+            }
         }
         let footprint_state = match cfg.footprints {
             FootprintMode::Ground => RawState::Footprint,
-            FootprintMode::Occupied => RawState::Obstacle,
+            FootprintMode::Occupied => RawState::Occupied,
         };
         let (min_g, min_o) = (cfg.min_ground_points, cfg.min_obstacle_points);
         let states = (0..n * n)
@@ -450,6 +464,87 @@ impl FreespaceBuilder {
             })
             .collect();
         RawGrid { grid: self.grid, states }
+    }
+
+    /// The returns of one frame that its neighbours' maps may borrow ([`crate::history`]): those
+    /// in the grid, in the ground, obstacle or overhang band of this frame's `ground`, and
+    /// outside every `movable` box grown by `box_margin_m` (what moves is no evidence for another
+    /// moment). Where LiDAR is dense a cell keeps at most twice the returns a state needs per
+    /// band, in scan order: more change no decision and only cost time.
+    pub fn static_returns(
+        &self,
+        points: &PointColumns,
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+    ) -> PointColumns {
+        self.thin_returns(points, ground, movable, true)
+    }
+
+    /// The returns of a frame that decide its own classification, thinned as in
+    /// [`Self::static_returns`] but with ground returns inside movable boxes kept (as
+    /// [`Self::classify`] counts them): classifying these gives the same raw grid as classifying
+    /// all of them, from a few percent of the points.
+    pub fn own_returns(
+        &self,
+        points: &PointColumns,
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+    ) -> PointColumns {
+        self.thin_returns(points, ground, movable, false)
+    }
+
+    fn thin_returns(
+        &self,
+        points: &PointColumns,
+        ground: &GroundPlane,
+        movable: &[Box3<Vehicle>],
+        lent: bool,
+    ) -> PointColumns {
+        let cfg = &self.cfg;
+        let n = self.grid.cells;
+        let cell_boxes = self.cell_boxes(movable, cfg.box_margin_m);
+        let cap = (2 * cfg.min_ground_points.max(cfg.min_obstacle_points)).min(255) as u8;
+        let mut kept = vec![[0u8; 3]; n * n];
+        let half = self.grid.half_extent_m() as f32;
+        let inv_cell = (1.0 / self.grid.cell_m) as f32;
+        let nf = n as f32;
+        let [a, b, c, d] = ground.to_array().map(|v| v as f32);
+        let (tol, o_lo, o_hi, h_hi) = (
+            cfg.ground_tolerance_m as f32,
+            cfg.obstacle_min_height_m as f32,
+            cfg.obstacle_max_height_m as f32,
+            cfg.overhang_max_height_m as f32,
+        );
+        let mut out = PointColumns::default();
+        for (i, ((&x, &y), &z)) in points.x.iter().zip(&points.y).zip(&points.z).enumerate() {
+            let (fr, fc) = ((half - x) * inv_cell, (half - y) * inv_cell);
+            if !(fr >= 0.0 && fc >= 0.0 && fr < nf && fc < nf) {
+                continue;
+            }
+            let cell = (floor_index(fr) * n as u32 + floor_index(fc)) as usize;
+            let h = a * x + b * y + c * z + d;
+            let band = if h.abs() <= tol {
+                0
+            } else if (o_lo..=o_hi).contains(&h) {
+                1
+            } else if h > o_hi && h <= h_hi {
+                2
+            } else {
+                continue;
+            };
+            let k = &mut kept[cell][band];
+            let box_test = lent || band > 0;
+            if *k >= cap
+                || (box_test && cell_boxes.any(cell) && cell_boxes.contains(cell, points.position(i).coords))
+            {
+                continue;
+            }
+            *k += 1;
+            out.x.push(x);
+            out.y.push(y);
+            out.z.push(z);
+        }
+        out
     }
 
     /// Per cell, the boxes of `movable` grown by `margin` whose footprint may reach it (its
@@ -491,6 +586,29 @@ impl FreespaceBuilder {
     fn rasterize(&self, b: &GrownBox, out: &mut [bool]) {
         let n = self.grid.cells;
         self.for_cells_in(b, |r, c| out[r * n + c] = true);
+    }
+
+    /// Call `f(r, c)` for the cells that share interior points with the footprint of `b`.
+    fn for_cells_overlapping(&self, b: &GrownBox, mut f: impl FnMut(usize, usize)) {
+        let g = self.grid;
+        let n = g.cells;
+        let (half, h) = (g.half_extent_m(), g.cell_m / 2.0);
+        let (cx, cy, rad) = b.bev_circle();
+        let rad = rad + g.cell_m;
+        let to_index = |v: f64| ((half - v) / g.cell_m).floor();
+        let (r0, r1) = (to_index(cx + rad).max(0.0), to_index(cx - rad).min(n as f64 - 1.0));
+        let (c0, c1) = (to_index(cy + rad).max(0.0), to_index(cy - rad).min(n as f64 - 1.0));
+        if !(r0 <= r1 && c0 <= c1) {
+            return;
+        }
+        for r in r0 as usize..=r1 as usize {
+            for c in c0 as usize..=c1 as usize {
+                let (x, y) = g.cell_center(r, c);
+                if b.overlaps_square(x, y, h) {
+                    f(r, c);
+                }
+            }
+        }
     }
 
     /// Call `f(r, c)` for the cells whose centre is inside the footprint of `b`.

@@ -3,10 +3,11 @@
 
 use ringaug_decode::PointColumns;
 use ringaug_freespace::{
-    CellState, FootprintMode, FreespaceBuilder, FreespaceConfig, FreespaceError, FreespaceMap, GroundConfig,
-    GroundPlane, RawGrid, RawState, VisibilityMask, render_png,
+    CellState, FootprintMode, FrameInput, FreespaceBuilder, FreespaceConfig, FreespaceError, FreespaceMap,
+    GroundConfig, GroundPlane, HistoryRule, HistoryWindow, RawGrid, RawState, ReadyFrame, StaticEvidence,
+    VisibilityMask, render_png,
 };
-use ringaug_geometry::{Box3, Point3, Vehicle};
+use ringaug_geometry::{Box3, Global, Point3, Rigid3, Vehicle};
 
 /// 20 × 20 cells of 1 m (±10 m), 1° bins, 0.5 m radial step, no dilation, and unbounded fill
 /// gaps: the paper's completion.
@@ -64,7 +65,7 @@ fn polar_completion_fills_rays_and_stops_at_obstacles() {
             // Observed cells keep their observation.
             match raw.state(r, c) {
                 RawState::Ground | RawState::Footprint => assert_eq!(s, CellState::Valid, "({r}, {c})"),
-                RawState::Obstacle => assert_eq!(s, CellState::Invalid, "({r}, {c})"),
+                RawState::Obstacle | RawState::Occupied => assert_eq!(s, CellState::Invalid, "({r}, {c})"),
                 RawState::Unknown => {}
             }
             // Inside the ring: before the first ground, the ray starts invalid.
@@ -177,7 +178,25 @@ fn classify_uses_heights_boxes_and_footprints() {
     let builder = FreespaceBuilder::new(&occupied, VisibilityMask::all_visible(20)).unwrap();
     let raw = builder.classify(&PointColumns::from_positions(&pts), &ground, &[car]);
     let (r, c) = g.cell_of(5.5, -4.5).unwrap();
-    assert_eq!(raw.state(r, c), RawState::Obstacle);
+    assert_eq!(raw.state(r, c), RawState::Occupied);
+}
+
+#[test]
+fn occupied_footprints_are_not_grown_like_obstacles() {
+    let cfg =
+        FreespaceConfig { obstacle_dilation_cells: 1, footprints: FootprintMode::Occupied, ..small_cfg() };
+    // Ground everywhere within 8 m, an occupied footprint at (4.5, 0.5), an observed obstacle at
+    // (-4.5, 0.5).
+    let raw = raw_from(&cfg, |x, y| match (x, y) {
+        (4.5, 0.5) => RawState::Occupied,
+        (-4.5, 0.5) => RawState::Obstacle,
+        _ if x.hypot(y) <= 8.0 => RawState::Ground,
+        _ => RawState::Unknown,
+    });
+    let map = FreespaceBuilder::new(&cfg, VisibilityMask::all_visible(20)).unwrap().complete(&raw).unwrap();
+    assert!(!map.is_free(4.5, 0.5) && !map.is_free(-4.5, 0.5));
+    assert!(map.is_free(4.5, 1.5) && map.is_free(3.5, 0.5), "beside the footprint is free");
+    assert!(!map.is_free(-4.5, 1.5) && !map.is_free(-3.5, 0.5), "beside the obstacle is grown");
 }
 
 #[test]
@@ -321,4 +340,84 @@ fn shipped_toml_is_the_default_and_rejects_unknown_keys() {
     assert!(toml::from_str::<Both>(&typo).is_err());
     let mode = text.replace("footprints = \"ground\"", "footprints = \"occupied\"");
     assert_eq!(toml::from_str::<Both>(&mode).unwrap().freespace.footprints, FootprintMode::Occupied);
+}
+
+/// Frames of a hand-made segment for the history window: frame k at x = 2k m (global), 0.1 s
+/// apart, each with one ground return 4 m ahead of it and, in frame 0, a car standing at global
+/// x = 10 m with a return on its side.
+fn history_frame(builder: &FreespaceBuilder, k: usize) -> (FrameInput, StaticEvidence) {
+    let x0 = 2.0 * k as f64;
+    let global_from_vehicle =
+        Rigid3::<Global, Vehicle>::from_yaw_translation(0.0, ringaug_geometry::DVec3::new(x0, 0.0, 0.0));
+    let mut pts = vec![Point3::<Vehicle>::new(4.5, 0.5, 0.0)];
+    let mut movable = Vec::new();
+    if k == 0 {
+        pts.push(Point3::new(10.5, 0.5, 1.0));
+        movable.push(Box3 {
+            center: Point3::new(10.5, 0.5, 0.75),
+            length: 0.9,
+            width: 0.9,
+            height: 1.5,
+            heading: 0.0,
+        });
+    }
+    FrameInput::new(
+        builder,
+        100_000 * k as i64,
+        global_from_vehicle,
+        &PointColumns::from_positions(&pts),
+        GroundPlane::flat(),
+        movable,
+    )
+}
+
+#[test]
+fn history_lends_static_returns_moved_by_the_poses() {
+    let cfg =
+        FreespaceConfig { history_frames: 4, history_stride: 2, history_max_age_s: 0.35, ..small_cfg() };
+    let builder = FreespaceBuilder::new(&cfg, VisibilityMask::all_visible(20)).unwrap();
+    let mut window = HistoryWindow::new(HistoryRule::of(&cfg));
+    let mut ready = Vec::new();
+    for k in 0..6 {
+        let (input, evidence) = history_frame(&builder, k);
+        let out = window.push(input, evidence, k);
+        // A frame comes out once the frames it may take (4 after it) are in, in order.
+        assert_eq!(
+            out.iter().map(|r| r.payload).collect::<Vec<_>>(),
+            if k >= 4 { vec![k - 4] } else { vec![] }
+        );
+        ready.extend(out);
+    }
+    ready.extend(window.finish());
+    assert_eq!(ready.iter().map(|r| r.position).collect::<Vec<_>>(), vec![0, 1, 2, 3, 4, 5]);
+    // Frame 2 takes frames 0 and 4 (stride 2; 0.2 s apart), not 1, 3 (stride) or 6 (none).
+    let times = |r: &ReadyFrame<usize>| r.history.iter().map(|e| e.timestamp_micros).collect::<Vec<_>>();
+    assert_eq!(times(&ready[2]), vec![0, 400_000]);
+    // Frame 1 takes 3 and 5, but 5 is 0.4 s away (more than 0.35 s): only 3.
+    assert_eq!(times(&ready[1]), vec![300_000]);
+    // Frame 2 stands at x = 4 m: frame 0's ground return (global 4.5) is 0.5 m ahead of it and
+    // frame 4's (global 12.5) 8.5 m ahead; its own is at 4.5.
+    let map = ready[2].build(&builder);
+    for x in [0.5, 4.5, 8.5] {
+        let (r, c) = map.cell_of(x, 0.5).unwrap();
+        assert_eq!(map.state(r, c), CellState::Valid, "x = {x}");
+        let raw = builder.classify(
+            &PointColumns::from_positions(&[Point3::new(x, 0.5, 0.0)]),
+            &GroundPlane::flat(),
+            &[],
+        );
+        assert_eq!(raw.state(r, c), RawState::Ground);
+    }
+    // Frame 0's car (global 10.5) lends nothing: no obstacle 6.5 m ahead of frame 2, where the
+    // ray carries the ground seen before it.
+    assert!(map.is_free(6.5, 0.5));
+    assert_eq!(ready[2].borrowed_points(), 2, "one ground return from each of frames 0 and 4");
+    // Without a history the map is the frame's own.
+    let none = FreespaceConfig { history_frames: 0, ..cfg };
+    let mut w0 = HistoryWindow::new(HistoryRule::of(&none));
+    let (input, evidence) = history_frame(&builder, 2);
+    let r = w0.push(input, evidence, ());
+    assert_eq!(r.len(), 1);
+    assert!(r[0].history.is_empty());
+    assert_eq!(r[0].build(&builder), builder.build(&r[0].frame.points, &GroundPlane::flat(), &[]));
 }

@@ -19,7 +19,7 @@ fn config(seed: u64) -> SynthConfig {
 
 /// The database folder, built on first use (a new fixture version builds anew).
 pub fn database() -> PathBuf {
-    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("recompose-fixture-v20");
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("recompose-fixture-v21");
     let db = root.join("db");
     if db.join("db.json").exists() {
         return db;

@@ -1,0 +1,309 @@
+//! Empty scenes from other frames: the pixels behind a removed object taken from a nearby frame
+//! of the segment that saw the background there, inpainted only where none did.
+//!
+//! A segment is one street seen from ~200 poses: what a parked car hides now, the cameras saw a
+//! second ago from farther back, or will see from beside it; what a moving car covers now it
+//! uncovered a frame ago. For each removed pixel `p` of a target camera the fill looks for a
+//! source pixel `q` in the static scene of a nearby frame (its own movable objects removed, so
+//! nothing that moves is copied) that sees the same surface point:
+//!
+//! 1. take a depth hypothesis `z` along `p`'s ray (the empty-scene estimate: the background
+//!    column fill or the ground plane);
+//! 2. move the point into a source camera (`camera_k ← vehicle_s ← global ← vehicle_t ← camera`)
+//!    and read the source's depth at the pixel `q` it lands in;
+//! 3. move the source's surface point at `q` back into the target camera: if it lands within
+//!    `max_reprojection_px` of `p`, that surface is what `p` sees behind the object (colour and
+//!    depth from it), else its depth becomes the next hypothesis (a few rounds walk along `p`'s
+//!    ray to the surface), then the next camera, then the next frame.
+//!
+//! A source point nearer than the target's own surface at `p` (the removed object) is rejected:
+//! the background lies behind the object. Frames are tried nearest first (the earlier one first
+//! at equal distance); within one, the target camera's own name first.
+
+use crate::build::{CameraProducts, FrameProducts};
+use crate::config::BuildConfig;
+use crate::grid::Grid;
+use image::RgbImage;
+use rayon::prelude::*;
+use ringaug_decode::CameraName;
+use ringaug_decode::RingFrame;
+use ringaug_geometry::{Global, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
+use std::collections::VecDeque;
+
+/// Per pixel of an empty scene, where its colour and depth came from (stored with each empty
+/// patch, see `docs/formats.md`).
+pub mod source {
+    /// The pixel was not removed: the frame's own.
+    pub const ORIGINAL: u8 = 0;
+    /// Taken from another frame that saw the background there.
+    pub const OTHER_FRAME: u8 = 1;
+    /// Inpainted (no other frame saw it).
+    pub const INPAINTED: u8 = 2;
+}
+
+/// One camera of another frame: its static scene (image and depth where its own movable
+/// objects are not).
+#[derive(Clone, Debug)]
+pub struct StaticView {
+    /// Which camera.
+    pub name: CameraName,
+    /// The working pinhole.
+    pub cam: PinholeCamera,
+    /// Rectified image.
+    pub image: RgbImage,
+    /// Dense depth (m, z along the optical axis; 0 unknown).
+    pub depth: Grid<f32>,
+    /// Its removed pixels (its movable objects' masks, grown): never a source.
+    pub removed: Grid<u8>,
+}
+
+/// Another frame: its pose and its cameras' static scenes.
+#[derive(Clone, Debug)]
+pub struct StaticFrame {
+    /// Position of the frame in the segment.
+    pub index: usize,
+    /// Its pose.
+    pub global_from_vehicle: Rigid3<Global, Vehicle>,
+    /// Its cameras.
+    pub views: Vec<StaticView>,
+}
+
+impl StaticFrame {
+    /// The static scene of a processed frame.
+    pub fn of(
+        index: usize,
+        global_from_vehicle: Rigid3<Global, Vehicle>,
+        cameras: &[CameraProducts],
+    ) -> Self {
+        let views = cameras
+            .iter()
+            .map(|c| StaticView {
+                name: c.name,
+                cam: c.cam,
+                image: c.image.clone(),
+                depth: c.depth.clone(),
+                removed: c.removed.clone(),
+            })
+            .collect();
+        Self { index, global_from_vehicle, views }
+    }
+}
+
+/// The static scenes of the frames around the ones being filled, in segment order.
+#[derive(Clone, Debug, Default)]
+pub struct FrameWindow {
+    frames: VecDeque<StaticFrame>,
+}
+
+impl FrameWindow {
+    /// Add the next frame's static scene.
+    pub fn push(&mut self, frame: StaticFrame) {
+        self.frames.push_back(frame);
+    }
+
+    /// Drop the frames before `index`.
+    pub fn drop_before(&mut self, index: usize) {
+        while self.frames.front().is_some_and(|s| s.index < index) {
+            self.frames.pop_front();
+        }
+    }
+
+    /// The sources of the frame at `index`, nearest first and the earlier one first at equal
+    /// distance: `index − stride`, `index + stride`, `index − 2·stride`, ... up to `frames` away.
+    pub fn sources(&self, index: usize, cfg: &BuildConfig) -> Vec<&StaticFrame> {
+        let stride = cfg.fill_history_stride.max(1);
+        (1..=cfg.fill_history_frames / stride)
+            .flat_map(|m| [index.checked_sub(m * stride), Some(index + m * stride)])
+            .flatten()
+            .filter_map(|j| self.frames.iter().find(|s| s.index == j))
+            .collect()
+    }
+}
+
+/// The fill's settings from `[build]`.
+pub fn params_of(cfg: &BuildConfig) -> FillParams {
+    FillParams { max_reprojection_px: cfg.fill_max_reprojection_px, ..FillParams::default() }
+}
+
+/// Fill every camera of one frame from `sources`, in parallel over the cameras.
+pub fn fill_frame(
+    p: &mut FrameProducts,
+    global_from_vehicle: &Rigid3<Global, Vehicle>,
+    sources: &[&StaticFrame],
+    params: &FillParams,
+) -> FillCounts {
+    if sources.is_empty() {
+        let inpainted = p.cameras.iter().map(|c| c.removed.data.iter().filter(|m| **m != 0).count()).sum();
+        return FillCounts { from_frames: 0, inpainted };
+    }
+    p.cameras.par_iter_mut().map(|c| fill_from_frames(c, global_from_vehicle, sources, params)).reduce(
+        FillCounts::default,
+        |a, b| FillCounts {
+            from_frames: a.from_frames + b.from_frames,
+            inpainted: a.inpainted + b.inpainted,
+        },
+    )
+}
+
+/// Fill every frame of a segment held in memory (`products[i]` of `frames[i]`), each from the
+/// frames up to `fill_history_frames` before and after it; what `ringaug build` does while it
+/// streams the segment.
+pub fn fill_segment(
+    products: &mut [FrameProducts],
+    frames: &[RingFrame],
+    cfg: &BuildConfig,
+) -> Vec<FillCounts> {
+    let mut window = FrameWindow::default();
+    for (i, (f, p)) in frames.iter().zip(products.iter()).enumerate() {
+        window.push(StaticFrame::of(i, f.global_from_vehicle, &p.cameras));
+    }
+    let params = params_of(cfg);
+    products
+        .par_iter_mut()
+        .zip(frames)
+        .enumerate()
+        .map(|(i, (p, f))| fill_frame(p, &f.global_from_vehicle, &window.sources(i, cfg), &params))
+        .collect()
+}
+
+/// Settings of the fill.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct FillParams {
+    /// A source surface point must land this close to the target pixel (px).
+    pub max_reprojection_px: f64,
+    /// Rounds along the target ray per source camera.
+    pub rounds: usize,
+    /// A source point may be nearer than the target's own surface by at most this share.
+    pub depth_slack: f64,
+}
+
+impl Default for FillParams {
+    fn default() -> Self {
+        Self { max_reprojection_px: 1.0, rounds: 2, depth_slack: 0.05 }
+    }
+}
+
+/// What a fill did to one camera.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct FillCounts {
+    /// Removed pixels taken from another frame.
+    pub from_frames: usize,
+    /// Removed pixels left inpainted.
+    pub inpainted: usize,
+}
+
+/// One source camera as seen from the target camera.
+struct Link<'a> {
+    view: &'a StaticView,
+    /// `source_camera_from_target_camera`.
+    src_from_dst: Rigid3<OpenCvCamera, OpenCvCamera>,
+    dst_from_src: Rigid3<OpenCvCamera, OpenCvCamera>,
+}
+
+/// Fill camera `c` of the frame at `global_from_vehicle` from `sources` (nearest first): every
+/// removed pixel another frame saw takes that frame's colour and depth, and
+/// `c.empty_source` records which pixels did.
+pub fn fill_from_frames(
+    c: &mut CameraProducts,
+    global_from_vehicle: &Rigid3<Global, Vehicle>,
+    sources: &[&StaticFrame],
+    params: &FillParams,
+) -> FillCounts {
+    let links = links_for(&c.cam, c.name, global_from_vehicle, sources);
+    let (w, h) = (c.removed.width, c.removed.height);
+    let mut counts = FillCounts::default();
+    for r in 0..h {
+        for col in 0..w {
+            if c.removed.get(col, r) == 0 {
+                continue;
+            }
+            let p = Pixel::new(col as f64 + 0.5, r as f64 + 0.5);
+            let own = f64::from(c.depth.get(col, r));
+            let hypothesis = f64::from(c.empty_depth.get(col, r));
+            match find_source(&c.cam, &links, p, own, hypothesis, params) {
+                Some((rgb, z)) => {
+                    let i = (r * w + col) * 3;
+                    c.empty_image.as_mut()[i..i + 3].copy_from_slice(&rgb);
+                    c.empty_depth.set(col, r, z as f32);
+                    c.empty_source.set(col, r, source::OTHER_FRAME);
+                    counts.from_frames += 1;
+                }
+                None => counts.inpainted += 1,
+            }
+        }
+    }
+    counts
+}
+
+/// The source cameras in the order they are tried: frames as given, the target camera's own
+/// name first within each.
+fn links_for<'a>(
+    cam: &PinholeCamera,
+    name: CameraName,
+    global_from_vehicle: &Rigid3<Global, Vehicle>,
+    sources: &[&'a StaticFrame],
+) -> Vec<Link<'a>> {
+    let mut links = Vec::new();
+    for s in sources {
+        let then_from_now: Rigid3<Vehicle, Vehicle> = s.global_from_vehicle.inverse() * *global_from_vehicle;
+        let mut views: Vec<&StaticView> = s.views.iter().collect();
+        views.sort_by_key(|v| v.name != name);
+        for v in views {
+            let src_from_dst = v.cam.camera_from_vehicle() * then_from_now * cam.vehicle_from_camera;
+            links.push(Link { view: v, src_from_dst, dst_from_src: src_from_dst.inverse() });
+        }
+    }
+    links
+}
+
+/// The colour and depth (z in the target camera) of the surface `p` sees behind the object,
+/// from the first source that saw it; `own` is the target's depth at `p` (the removed object),
+/// `hypothesis` the empty-scene estimate.
+fn find_source(
+    cam: &PinholeCamera,
+    links: &[Link<'_>],
+    p: Pixel,
+    own: f64,
+    hypothesis: f64,
+    params: &FillParams,
+) -> Option<([u8; 3], f64)> {
+    let start = if hypothesis > 0.0 { hypothesis } else { own.max(1.0) * 2.0 };
+    let floor = if own > 0.0 { own * (1.0 - params.depth_slack) } else { 0.0 };
+    for link in links {
+        let v = link.view;
+        let mut z = start;
+        for _ in 0..params.rounds {
+            let Some((q, d)) = source_pixel(v, &link.src_from_dst, cam.unproject(p, z)) else { break };
+            let back = link.dst_from_src * v.cam.unproject(q, d);
+            if back.z() <= floor {
+                break;
+            }
+            let Some(pp) = cam.project_camera_point(back) else { break };
+            if (pp.u - p.u).abs() <= params.max_reprojection_px
+                && (pp.v - p.v).abs() <= params.max_reprojection_px
+            {
+                let i = ((q.v as usize) * v.image.width() as usize + q.u as usize) * 3;
+                let rgb = v.image.as_raw();
+                return Some(([rgb[i], rgb[i + 1], rgb[i + 2]], back.z()));
+            }
+            z = back.z();
+        }
+    }
+    None
+}
+
+/// The source pixel centre (with its depth) that the target-camera point `x` lands in, when it
+/// lands inside the image, on a static pixel with depth.
+fn source_pixel(
+    v: &StaticView,
+    src_from_dst: &Rigid3<OpenCvCamera, OpenCvCamera>,
+    x: Point3<OpenCvCamera>,
+) -> Option<(Pixel, f64)> {
+    let q = v.cam.project_camera_point(*src_from_dst * x).filter(|q| v.cam.contains(*q))?;
+    let (qc, qr) = (q.u as usize, q.v as usize);
+    if qc >= v.depth.width || qr >= v.depth.height || v.removed.get(qc, qr) != 0 {
+        return None;
+    }
+    let d = f64::from(v.depth.get(qc, qr));
+    (d > 0.0).then(|| (Pixel::new(qc as f64 + 0.5, qr as f64 + 0.5), d))
+}
