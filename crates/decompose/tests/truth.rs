@@ -119,6 +119,10 @@ fn masks_of_one_segment(f: &Fixture) {
     let (mut all, mut kept, mut by_class): (Vec<f64>, Vec<f64>, BTreeMap<&str, Vec<f64>>) =
         (Vec::new(), Vec::new(), BTreeMap::new());
     let (mut prec, mut rec) = (Vec::new(), Vec::new());
+    // By range band (m) and by truncation (the true pixels touch the image's border: cut by the
+    // frame or at a seam).
+    let mut by_band: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
+    let mut by_truncation: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
     for (fi, frame) in f.frames.iter().enumerate() {
         let movable: Vec<usize> = frame
             .labels
@@ -138,11 +142,15 @@ fn masks_of_one_segment(f: &Fixture) {
                 let Some(&true_id) = movers.get(l.id.as_str()) else { continue };
                 let id = (k + 1) as u16;
                 let (mut inter, mut ours, mut theirs) = (0usize, 0usize, 0usize);
+                let (w, h) = (c.mask.width, c.mask.height);
+                let mut cut = false;
                 for (i, &m) in c.mask.data.iter().enumerate() {
                     let (a, b) = (m == id, t.instance[i] == true_id);
                     inter += usize::from(a && b);
                     ours += usize::from(a);
                     theirs += usize::from(b);
+                    let (col, row) = (i % w, i / w);
+                    cut |= b && (col == 0 || row == 0 || col + 1 == w || row + 1 == h);
                 }
                 if theirs < 50 {
                     continue;
@@ -154,6 +162,16 @@ fn masks_of_one_segment(f: &Fixture) {
                 }
                 rec.push(inter as f64 / theirs as f64);
                 by_class.entry(l.class.as_str()).or_default().push(iou);
+                let range = l.box3.center.coords.truncate().length();
+                let band = if range < 20.0 {
+                    "0-20 m"
+                } else if range < 35.0 {
+                    "20-35 m"
+                } else {
+                    "35-50 m"
+                };
+                by_band.entry(band).or_default().push(iou);
+                by_truncation.entry(if cut { "truncated" } else { "whole in the image" }).or_default().push(iou);
                 if in_db.contains(&li) {
                     kept.push(iou);
                 }
@@ -173,7 +191,7 @@ fn masks_of_one_segment(f: &Fixture) {
         q(&prec, 0.5),
         q(&rec, 0.5)
     );
-    for (c, v) in &by_class {
+    for (c, v) in by_class.iter().chain(&by_band).chain(&by_truncation) {
         eprintln!("  {c}: median {:.3}, p10 {:.3}, n {}", q(v, 0.5), q(v, 0.1), v.len());
     }
     eprintln!(
