@@ -171,7 +171,10 @@ fn masks_of_one_segment(f: &Fixture) {
                     "35-50 m"
                 };
                 by_band.entry(band).or_default().push(iou);
-                by_truncation.entry(if cut { "truncated" } else { "whole in the image" }).or_default().push(iou);
+                by_truncation
+                    .entry(if cut { "truncated" } else { "whole in the image" })
+                    .or_default()
+                    .push(iou);
                 if in_db.contains(&li) {
                     kept.push(iou);
                 }

@@ -365,16 +365,8 @@ impl FreespaceBuilder {
         // counting pass.
         const CHUNK: usize = 512;
         let (mut cells, mut classes, mut waiting) = ([0u32; CHUNK], [0u8; CHUNK], [0u16; CHUNK]);
-        let half = self.grid.half_extent_m() as f32;
-        let inv_cell = (1.0 / self.grid.cell_m) as f32;
-        let nf = n as f32;
-        let [a, b, c, d] = ground.to_array().map(|v| v as f32);
-        let (tol, o_lo, o_hi, h_hi) = (
-            cfg.ground_tolerance_m as f32,
-            cfg.obstacle_min_height_m as f32,
-            cfg.obstacle_max_height_m as f32,
-            cfg.overhang_max_height_m as f32,
-        );
+        let F32Setup { half, inv_cell, nf, plane: [a, b, c, d], tol, o_lo, o_hi, h_hi } =
+            F32Setup::new(self.grid, cfg, ground);
         let count = points.len();
         for start in (0..count).step_by(CHUNK) {
             let end = (start + CHUNK).min(count);
@@ -505,16 +497,8 @@ impl FreespaceBuilder {
         let cell_boxes = self.cell_boxes(movable, cfg.box_margin_m);
         let cap = (2 * cfg.min_ground_points.max(cfg.min_obstacle_points)).min(255) as u8;
         let mut kept = vec![[0u8; 3]; n * n];
-        let half = self.grid.half_extent_m() as f32;
-        let inv_cell = (1.0 / self.grid.cell_m) as f32;
-        let nf = n as f32;
-        let [a, b, c, d] = ground.to_array().map(|v| v as f32);
-        let (tol, o_lo, o_hi, h_hi) = (
-            cfg.ground_tolerance_m as f32,
-            cfg.obstacle_min_height_m as f32,
-            cfg.obstacle_max_height_m as f32,
-            cfg.overhang_max_height_m as f32,
-        );
+        let F32Setup { half, inv_cell, nf, plane: [a, b, c, d], tol, o_lo, o_hi, h_hi } =
+            F32Setup::new(self.grid, cfg, ground);
         let mut out = PointColumns::default();
         for (i, ((&x, &y), &z)) in points.x.iter().zip(&points.y).zip(&points.z).enumerate() {
             let (fr, fc) = ((half - x) * inv_cell, (half - y) * inv_cell);
@@ -725,6 +709,35 @@ impl FreespaceBuilder {
             Err(_) => FreespaceMap::all_invalid(self.grid),
         };
         (raw, map)
+    }
+}
+
+/// The constants of the per-point passes in f32: the grid's, the ground plane's and the height
+/// bands'.
+#[derive(Clone, Copy)]
+struct F32Setup {
+    half: f32,
+    inv_cell: f32,
+    nf: f32,
+    plane: [f32; 4],
+    tol: f32,
+    o_lo: f32,
+    o_hi: f32,
+    h_hi: f32,
+}
+
+impl F32Setup {
+    fn new(grid: Grid, cfg: &FreespaceConfig, ground: &GroundPlane) -> Self {
+        Self {
+            half: grid.half_extent_m() as f32,
+            inv_cell: (1.0 / grid.cell_m) as f32,
+            nf: grid.cells as f32,
+            plane: ground.to_array().map(|v| v as f32),
+            tol: cfg.ground_tolerance_m as f32,
+            o_lo: cfg.obstacle_min_height_m as f32,
+            o_hi: cfg.obstacle_max_height_m as f32,
+            h_hi: cfg.overhang_max_height_m as f32,
+        }
     }
 }
 
