@@ -573,34 +573,30 @@ impl FreespaceBuilder {
     }
 
     /// Call `f(r, c)` for the cells that share interior points with the footprint of `b`.
-    fn for_cells_overlapping(&self, b: &GrownBox, mut f: impl FnMut(usize, usize)) {
-        let g = self.grid;
-        let n = g.cells;
-        let (half, h) = (g.half_extent_m(), g.cell_m / 2.0);
-        let (cx, cy, rad) = b.bev_circle();
-        let rad = rad + g.cell_m;
-        let to_index = |v: f64| ((half - v) / g.cell_m).floor();
-        let (r0, r1) = (to_index(cx + rad).max(0.0), to_index(cx - rad).min(n as f64 - 1.0));
-        let (c0, c1) = (to_index(cy + rad).max(0.0), to_index(cy - rad).min(n as f64 - 1.0));
-        if !(r0 <= r1 && c0 <= c1) {
-            return;
-        }
-        for r in r0 as usize..=r1 as usize {
-            for c in c0 as usize..=c1 as usize {
-                let (x, y) = g.cell_center(r, c);
-                if b.overlaps_square(x, y, h) {
-                    f(r, c);
-                }
-            }
-        }
+    fn for_cells_overlapping(&self, b: &GrownBox, f: impl FnMut(usize, usize)) {
+        let h = self.grid.cell_m / 2.0;
+        self.for_cells_near(b, self.grid.cell_m, |x, y| b.overlaps_square(x, y, h), f);
     }
 
     /// Call `f(r, c)` for the cells whose centre is inside the footprint of `b`.
-    fn for_cells_in(&self, b: &GrownBox, mut f: impl FnMut(usize, usize)) {
+    fn for_cells_in(&self, b: &GrownBox, f: impl FnMut(usize, usize)) {
+        self.for_cells_near(b, 0.0, |x, y| b.contains_xy(x, y), f);
+    }
+
+    /// Call `f(r, c)` for the cells within `pad_m` of the footprint's circumscribed circle whose
+    /// centre passes `keep`.
+    fn for_cells_near(
+        &self,
+        b: &GrownBox,
+        pad_m: f64,
+        keep: impl Fn(f64, f64) -> bool,
+        mut f: impl FnMut(usize, usize),
+    ) {
         let g = self.grid;
         let n = g.cells;
         let half = g.half_extent_m();
         let (cx, cy, rad) = b.bev_circle();
+        let rad = rad + pad_m;
         let to_index = |v: f64| ((half - v) / g.cell_m).floor();
         let (r0, r1) = (to_index(cx + rad).max(0.0), to_index(cx - rad).min(n as f64 - 1.0));
         let (c0, c1) = (to_index(cy + rad).max(0.0), to_index(cy - rad).min(n as f64 - 1.0));
@@ -610,7 +606,7 @@ impl FreespaceBuilder {
         for r in r0 as usize..=r1 as usize {
             for c in c0 as usize..=c1 as usize {
                 let (x, y) = g.cell_center(r, c);
-                if b.contains_xy(x, y) {
+                if keep(x, y) {
                     f(r, c);
                 }
             }
