@@ -670,3 +670,106 @@ fn a_full_disk_is_a_clear_error_and_leaves_the_previous_database_intact() {
         assert!(reference[k] == *v, "{k} changed after the failed build");
     }
 }
+
+/// Waymo v2 input (issue 15): the same synthetic segment written as v1 and as v2 Parquet
+/// components builds databases whose frames and objects are the same bytes (only the manifest's
+/// and the scene index's `source` differ); bad v2 input is named, and the good segments beside
+/// a bad one still build.
+#[test]
+fn v2_input_builds_the_same_database_as_v1_and_bad_v2_input_is_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n);
+    let s = |n: &str| p(n).to_str().unwrap().to_string();
+    for (format, out) in [("v1", "v1"), ("v2", "v2")] {
+        let args = [
+            "synth",
+            "--out",
+            &s(out),
+            "--frames",
+            "2",
+            "--seed",
+            "4",
+            "--scale",
+            "0.25",
+            "--no-truth",
+            "--format",
+            format,
+        ];
+        let o = ringaug(&args);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    let segment = "synth_0000000000000004_0002_025";
+    assert!(!p("v2").join(format!("{segment}.tfrecord")).exists(), "v2 output holds no TFRecord");
+    assert!(p("v2").join("camera_image").join(format!("{segment}.parquet")).is_file());
+    for (input, db) in [("v1", "db1"), ("v2", "db2")] {
+        let o = ringaug(&["build", "--input", &s(input), "--out", &s(db)]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    }
+    for f in ["scenes/X.pack", "objects/X.pack", "objects/X.json"] {
+        let f = f.replace('X', segment);
+        assert!(
+            std::fs::read(p("db1").join(&f)).unwrap() == std::fs::read(p("db2").join(&f)).unwrap(),
+            "{f} differs"
+        );
+    }
+    let index = |db: &str| -> serde_json::Value {
+        let mut v: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(p(db).join("scenes").join(format!("{segment}.json"))).unwrap(),
+        )
+        .unwrap();
+        v.as_object_mut().unwrap().remove("source");
+        v
+    };
+    assert_eq!(index("db1"), index("db2"));
+    let o = ringaug(&["inspect", "--json", &s("v2")]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(v["frames"].as_array().unwrap().len(), 2);
+
+    // A truncated component: inspect and build name the file and the component.
+    let cut = p("cut");
+    copy_dir(&p("v2"), &cut);
+    let image = cut.join("camera_image").join(format!("{segment}.parquet"));
+    let bytes = std::fs::read(&image).unwrap();
+    std::fs::write(&image, &bytes[..bytes.len() / 3]).unwrap();
+    for args in [
+        vec!["inspect", cut.to_str().unwrap()],
+        vec!["build", "--input", cut.to_str().unwrap(), "--out", &s("db3")],
+    ] {
+        let o = ringaug(&args);
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains(&format!("{} (camera_image): not a readable Parquet file", image.display())),
+            "{err}"
+        );
+        assert!(!err.contains("panicked"), "{err}");
+    }
+    // A segment missing a component beside a good one: the good one builds.
+    let mixed = p("mixed");
+    copy_dir(&p("v2"), &mixed);
+    for c in ["camera_image", "camera_calibration", "vehicle_pose", "lidar_box"] {
+        std::fs::copy(mixed.join(c).join(format!("{segment}.parquet")), mixed.join(c).join("broken.parquet"))
+            .unwrap();
+    }
+    std::fs::remove_file(mixed.join("camera_calibration").join("broken.parquet")).unwrap();
+    let o = ringaug(&["build", "--input", mixed.to_str().unwrap(), "--out", &s("db4")]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("segment broken: component camera_calibration is missing"), "{err}");
+    let info = ringaug(&["db", "info", "--json", &s("db4")]);
+    let info: serde_json::Value = serde_json::from_slice(&info.stdout).unwrap();
+    assert_eq!(info["segments"], 1);
+}
+
+fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let e = e.unwrap();
+        if e.path().is_dir() {
+            copy_dir(&e.path(), &to.join(e.file_name()));
+        } else {
+            std::fs::copy(e.path(), to.join(e.file_name())).unwrap();
+        }
+    }
+}

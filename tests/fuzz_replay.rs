@@ -13,13 +13,14 @@ use std::path::{Path, PathBuf};
 
 type Body = fn(&[u8]);
 
-const TARGETS: [(&str, Body); 6] = [
+const TARGETS: [(&str, Body); 7] = [
     ("tfrecord", bodies::tfrecord),
     ("frame", bodies::frame),
     ("range_image", bodies::range_image),
     ("eval_json", bodies::eval_json),
     ("db", bodies::db),
     ("settings", bodies::settings),
+    ("v2", bodies::v2),
 ];
 
 fn fuzz_dir() -> PathBuf {

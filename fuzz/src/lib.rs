@@ -19,6 +19,8 @@
 //!   opened and read the way `ringaug sample` reads it.
 //! - [`settings`]: a `--config` TOML file merged over `configs/default.toml`, deserialized and
 //!   validated section by section.
+//! - [`v2`]: a Waymo v2 root whose component file is the input (a Parquet file, its footer,
+//!   pages, schema and values), joined into ring frames.
 
 #![allow(missing_docs)]
 
@@ -119,6 +121,7 @@ pub fn range_image(data: &[u8]) {
         camera_projection_compressed: (!b.is_empty()).then(|| zlib(b)),
         ..Default::default()
     };
+    let Some(ri) = ringaug_decode::lidar::ReturnImages::from_proto(ri) else { return };
     let pose = if c.is_empty() {
         None
     } else {
@@ -163,6 +166,60 @@ pub fn eval_json(data: &[u8]) {
         cfg.min_num_pts = None;
         let _ = ringaug_eval::evaluate(&gt, &pred, &cfg);
     }
+}
+
+/// A v2 dataset root whose `camera_calibration`, `camera_image`, `lidar_box`,
+/// `lidar_calibration`, `stats` or `vehicle_pose` file (the selector byte, in that order) is the
+/// input, read into ring frames as `ringaug build` and `inspect` read a v2 root.
+pub fn v2(data: &[u8]) {
+    let Some((&selector, rest)) = data.split_first() else { return };
+    let t = template_v2();
+    let (path, original) = &t.files[usize::from(selector) % t.files.len()];
+    if std::fs::write(path, rest).is_ok()
+        && let Ok(frames) = ringaug_decode_v2::Dataset::open(&t.root).and_then(|d| d.frames(&t.segment))
+    {
+        for frame in frames.take(4).flatten() {
+            exercise_frame(&frame);
+        }
+    }
+    std::fs::write(path, original).expect("restoring the template v2 root");
+}
+
+/// Build the template v2 root once, before fuzzing starts.
+pub fn warm_up_v2() {
+    let _ = template_v2();
+}
+
+/// A one-frame synthetic v2 root (no LiDAR returns, which the `range_image` target covers) and
+/// the pristine bytes of its files, sorted by path.
+struct TemplateV2 {
+    _dir: tempfile::TempDir,
+    root: PathBuf,
+    segment: String,
+    files: Vec<(PathBuf, Vec<u8>)>,
+}
+
+fn template_v2() -> &'static TemplateV2 {
+    static T: OnceLock<TemplateV2> = OnceLock::new();
+    T.get_or_init(|| {
+        let dir = tempfile::tempdir().expect("temporary folder");
+        let root = dir.path().join("v2");
+        let mut frame = synthetic_frame().clone();
+        frame.lasers.clear();
+        let segment = frame.context.as_ref().and_then(|c| c.name.clone()).expect("synthetic segment name");
+        let mut w = ringaug_decode_v2::SegmentWriter::create(&root, &segment).expect("template v2 root");
+        w.push(&frame).expect("template v2 frame");
+        let mut paths = w.finish().expect("template v2 files");
+        paths.sort();
+        let files = paths
+            .into_iter()
+            .map(|p| {
+                let bytes = std::fs::read(&p).expect("template file");
+                (p, bytes)
+            })
+            .collect();
+        TemplateV2 { _dir: dir, root, segment, files }
+    })
 }
 
 /// A built one-frame synthetic database, its working copy, and the pristine bytes of its files.
@@ -368,7 +425,14 @@ pub mod seeds {
             ("eval_json", eval_json()),
             ("db", db()),
             ("settings", settings()),
+            ("v2", v2()),
         ]
+    }
+
+    /// Each file of the template v2 root, behind its selector byte.
+    pub fn v2() -> Vec<Vec<u8>> {
+        let t = template_v2();
+        t.files.iter().enumerate().map(|(k, (_, bytes))| [vec![k as u8], bytes.clone()].concat()).collect()
     }
 
     fn framed(payloads: &[&[u8]]) -> Vec<u8> {

@@ -1,8 +1,12 @@
 //! `ringaug build` and `ringaug db info`.
 
+use crate::inputs::Input;
 use crate::settings::Settings;
 use anyhow::Context as _;
-use ringaug_decompose::{Progress, Stages, already_built, build_segment, info};
+use ringaug_decompose::db::SegmentEntry;
+use ringaug_decompose::{
+    BuildError, FrameSource, Progress, Stages, already_built, build_segment, build_segment_from, info,
+};
 use std::io::Write as _;
 use std::path::PathBuf;
 use std::time::Instant;
@@ -10,7 +14,8 @@ use std::time::Instant;
 /// Options of `ringaug build`.
 #[derive(clap::Args, Debug)]
 pub struct BuildArgs {
-    /// Segment files or folders of them (`*.tfrecord`).
+    /// Waymo segments: v1 files (`.tfrecord`), folders of them, or v2 dataset roots
+    /// (`<root>/<component>/<segment>.parquet`, every segment in it).
     #[arg(long = "input", required = true, num_args = 1.., value_name = "PATH")]
     pub inputs: Vec<PathBuf>,
     /// Database folder.
@@ -38,23 +43,53 @@ pub struct DbInfoArgs {
     pub json: bool,
 }
 
-fn segments(inputs: &[PathBuf]) -> anyhow::Result<Vec<PathBuf>> {
-    let mut out = Vec::new();
-    for p in inputs {
-        if p.is_dir() {
-            for e in std::fs::read_dir(p).with_context(|| format!("reading {}", p.display()))? {
-                let path = e.with_context(|| format!("reading {}", p.display()))?.path();
-                if path.extension().is_some_and(|x| x == "tfrecord") {
-                    out.push(path);
-                }
-            }
-        } else {
-            out.push(p.clone());
+/// The frames of a v2 segment, for the database build.
+struct V2Source {
+    label: PathBuf,
+    frames: ringaug_decode_v2::SegmentFrames,
+    done: usize,
+}
+
+impl V2Source {
+    fn open(root: &std::path::Path, segment: &str, label: PathBuf) -> Result<Self, BuildError> {
+        let frames = ringaug_decode_v2::Dataset::open(root)
+            .and_then(|d| d.frames(segment))
+            .map_err(|e| BuildError::Read(Box::new(e)))?;
+        for c in frames.missing() {
+            eprintln!("note: {}: no {c} component", label.display());
+        }
+        Ok(V2Source { label, frames, done: 0 })
+    }
+}
+
+impl FrameSource for V2Source {
+    fn path(&self) -> &std::path::Path {
+        &self.label
+    }
+    fn next_frame(&mut self) -> Option<Result<ringaug_decode::RingFrame, BuildError>> {
+        let next = self.frames.next()?;
+        self.done += 1;
+        Some(next.map_err(|e| BuildError::Read(Box::new(e))))
+    }
+    fn fraction(&self) -> f64 {
+        self.done as f64 / self.frames.frame_count().max(1) as f64
+    }
+}
+
+fn build_one(
+    input: &Input,
+    out: &std::path::Path,
+    stages: &Stages,
+    sparse: bool,
+    bar: &Bar,
+) -> Result<SegmentEntry, BuildError> {
+    match input {
+        Input::V1(path) => build_segment(path, out, stages, sparse, bar),
+        Input::V2 { root, segment } => {
+            let mut source = V2Source::open(root, segment, input.label())?;
+            build_segment_from(&mut source, out, stages, sparse, bar)
         }
     }
-    out.sort();
-    out.dedup();
-    Ok(out)
 }
 
 fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
@@ -91,10 +126,10 @@ pub fn run(args: &BuildArgs, settings: &Settings) -> anyhow::Result<usize> {
         anyhow::ensure!(n >= 1, "--jobs must be at least 1");
         rayon::ThreadPoolBuilder::new().num_threads(n).build_global().context("--jobs")?;
     }
-    let mut all = segments(&args.inputs)?;
+    let mut all = crate::inputs::expand(&args.inputs)?;
     anyhow::ensure!(
         !all.is_empty(),
-        "no segment to build: {} holds no .tfrecord file",
+        "no segment to build: {} holds no .tfrecord file and no v2 segment",
         args.inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
     );
     if let Some(s) = &args.shard {
@@ -119,13 +154,13 @@ pub fn run(args: &BuildArgs, settings: &Settings) -> anyhow::Result<usize> {
     let bar = Bar { start: Instant::now(), total_segments: all.len(), done_segments: 0.into() };
     let mut failed = 0;
     for input in &all {
-        if already_built(&args.out, input)? {
-            eprintln!("skip {} (already in {})", input.display(), args.out.display());
+        if already_built(&args.out, &input.label())? {
+            eprintln!("skip {} (already in {})", input.label().display(), args.out.display());
             bar.done_segments.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
             continue;
         }
         let bar_start = Instant::now();
-        match build_segment(input, &args.out, &stages, args.sparse, &bar) {
+        match build_one(input, &args.out, &stages, args.sparse, &bar) {
             Ok(e) => eprintln!(
                 "\r{}: {} frames, {} objects, {} bytes in {:.1} s{}",
                 e.segment,

@@ -34,6 +34,7 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
         seed: args.seed,
         scale: args.scale,
         no_truth: false,
+        format: cmd_synth::Format::V1,
     };
     let tfrecord = cmd_synth::run(&synth)?;
     let png = args.out.join("inspect");

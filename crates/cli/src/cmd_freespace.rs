@@ -15,7 +15,8 @@ use std::sync::Arc;
 /// Options of `ringaug freespace`.
 #[derive(clap::Args, Debug)]
 pub struct FreespaceArgs {
-    /// Waymo v1 segment files (`.tfrecord`).
+    /// Waymo segments: v1 files (`.tfrecord`), folders of them, or v2 dataset roots
+    /// (`<root>/<component>/<segment>.parquet`).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
     /// Write the colour views here (created if missing).
@@ -125,7 +126,7 @@ pub fn run(args: &FreespaceArgs, cfg: &FreespaceConfig, ground_cfg: &GroundConfi
     let mut failed = 0usize;
     // The segment being read and its window.
     let mut window: Option<(String, HistoryWindow<Waiting>)> = None;
-    let bad = crate::frames::each_frame(&args.files, options, |file, frame| {
+    let bad = crate::frames::each_frame(&crate::inputs::expand(&args.files)?, options, |file, frame| {
         if window.as_ref().is_some_and(|(segment, _)| *segment != frame.segment)
             && let Some((_, w)) = window.take()
         {

@@ -9,7 +9,8 @@ use std::path::{Path, PathBuf};
 /// Options of `ringaug inspect`.
 #[derive(clap::Args, Debug)]
 pub struct InspectArgs {
-    /// Waymo v1 segment files (`.tfrecord`).
+    /// Waymo segments: v1 files (`.tfrecord`), folders of them, or v2 dataset roots
+    /// (`<root>/<component>/<segment>.parquet`).
     #[arg(required = true, value_name = "FILE")]
     pub files: Vec<PathBuf>,
     /// Print one JSON object `{"frames": [...]}` instead of text.
@@ -57,7 +58,7 @@ pub fn run(args: &InspectArgs, settings: &Settings) -> anyhow::Result<usize> {
         std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     }
     let mut summaries = Vec::new();
-    let errors = crate::frames::each_frame(&args.files, options, |file, frame| {
+    let errors = crate::frames::each_frame(&crate::inputs::expand(&args.files)?, options, |file, frame| {
         let summary = FrameSummary::of(&frame)
             .with_context(|| format!("{}: frame {}", file.display(), frame.timestamp_micros))?;
         if !args.json {

@@ -7,7 +7,8 @@ use std::path::PathBuf;
 /// Options of `ringaug synth`.
 #[derive(clap::Args, Debug)]
 pub struct SynthArgs {
-    /// Output folder: `<segment>.tfrecord` and `<segment>.truth/` go here.
+    /// Output folder: `<segment>.tfrecord` (v1) or `<component>/<segment>.parquet` (v2) and
+    /// `<segment>.truth/` go here.
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Number of frames (10 Hz).
@@ -22,6 +23,19 @@ pub struct SynthArgs {
     /// Skip the truth folder.
     #[arg(long)]
     pub no_truth: bool,
+    /// Waymo format: v1 (one TFRecord of `Frame`s) or v2 (Parquet components, converted from the
+    /// same frames by Waymo's compat mapping).
+    #[arg(long, value_enum, default_value_t = Format::V1)]
+    pub format: Format,
+}
+
+/// The Waymo dataset format written.
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Format {
+    /// v1: `<segment>.tfrecord`.
+    V1,
+    /// v2: `<component>/<segment>.parquet`.
+    V2,
 }
 
 /// Run `ringaug synth`.
@@ -53,5 +67,16 @@ pub fn run(args: &SynthArgs) -> anyhow::Result<PathBuf> {
     if let Some(t) = &out.truth_dir {
         eprintln!("truth in {}", t.display());
     }
-    Ok(out.tfrecord)
+    if args.format == Format::V1 {
+        return Ok(out.tfrecord);
+    }
+    let converted = ringaug_decode_v2::convert_tfrecord(&out.tfrecord, &args.out)?;
+    std::fs::remove_file(&out.tfrecord).with_context(|| format!("removing {}", out.tfrecord.display()))?;
+    eprintln!(
+        "converted to v2: {} component files under {} (segment {})",
+        converted.files.len(),
+        args.out.display(),
+        converted.segment
+    );
+    Ok(args.out.clone())
 }

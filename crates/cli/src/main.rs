@@ -2,6 +2,7 @@
 //! map the outcome to an exit code (0 success, 1 some inputs failed, 2 the command failed).
 
 mod cmd_build;
+mod cmd_convert;
 mod cmd_demo;
 mod cmd_eval;
 mod cmd_export;
@@ -10,6 +11,7 @@ mod cmd_inspect;
 mod cmd_sample;
 mod cmd_synth;
 mod frames;
+mod inputs;
 mod settings;
 
 use clap::{Parser, Subcommand};
@@ -31,10 +33,13 @@ struct Cli {
 enum Command {
     /// The main job on the built-in default: generate a synthetic segment and inspect it.
     Demo(cmd_demo::DemoArgs),
-    /// Summarise Waymo v1 segments; optionally draw camera montages and bird's-eye views.
+    /// Summarise Waymo segments (v1 files or v2 roots); optionally draw camera montages and
+    /// bird's-eye views.
     Inspect(cmd_inspect::InspectArgs),
-    /// Write a synthetic Waymo-format segment (TFRecord) and its ground truth.
+    /// Write a synthetic Waymo-format segment (v1 TFRecord or v2 Parquet) and its ground truth.
     Synth(cmd_synth::SynthArgs),
+    /// Write Waymo v1 segments as a v2 dataset root (Parquet components).
+    Convert(cmd_convert::ConvertArgs),
     /// Decompose segments into the scene database and the object database.
     Build(cmd_build::BuildArgs),
     /// Inspect a database.
@@ -74,6 +79,10 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
         Command::Synth(args) => {
             cmd_synth::run(args)?;
             Ok(ExitCode::SUCCESS)
+        }
+        Command::Convert(args) => {
+            let failed = cmd_convert::run(args)?;
+            Ok(if failed == 0 { ExitCode::SUCCESS } else { ExitCode::from(1) })
         }
         Command::Build(args) => {
             let failed = cmd_build::run(args, &settings)?;

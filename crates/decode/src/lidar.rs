@@ -62,13 +62,88 @@ impl LidarCalibration {
     }
 }
 
-/// The raw (still compressed) returns of one LiDAR.
+/// The raw returns of one LiDAR, decoded to points only when asked for.
 #[derive(Clone, Debug, PartialEq)]
 pub struct LidarScan {
     /// Which LiDAR.
     pub name: LaserName,
     /// First and second return; `None` where absent.
-    pub returns: [Option<proto::RangeImage>; 2],
+    pub returns: [Option<ReturnImages>; 2],
+}
+
+/// The images of one return: as v1 stores them (zlib-compressed matrices, kept compressed until
+/// asked for) or as v2 does (plain matrices).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ReturnImages {
+    /// [H, W, 4]: range (m), intensity, elongation, is-in-no-label-zone.
+    pub range_image: Packed<f32>,
+    /// [H, W, 6]: two (camera name, x, y) triples; absent where not given.
+    pub camera_projection: Option<Packed<i32>>,
+    /// [H, W, 6]: roll, pitch, yaw, x, y, z of the vehicle pose when each pixel fired (TOP, on
+    /// the first return only).
+    pub pose: Option<Packed<f32>>,
+}
+
+/// A matrix as stored: zlib of a serialized `Matrix*` message (v1), or already decoded (v2, and
+/// v1's deprecated uncompressed field).
+#[derive(Clone, Debug, PartialEq)]
+pub enum Packed<T> {
+    /// zlib-compressed serialized `MatrixFloat` / `MatrixInt32`.
+    Zlib(Vec<u8>),
+    /// Decoded values with their shape.
+    Plain(Matrix<T>),
+}
+
+impl Packed<f32> {
+    /// The matrix, checked to be [H, W, `channels`].
+    pub fn unpack(&self, channels: usize) -> Result<std::borrow::Cow<'_, Matrix<f32>>, String> {
+        match self {
+            Packed::Zlib(bytes) => decompress_matrix_float(bytes, channels).map(std::borrow::Cow::Owned),
+            Packed::Plain(m) => check_plain(m, channels).map(|()| std::borrow::Cow::Borrowed(m)),
+        }
+    }
+}
+
+impl Packed<i32> {
+    /// The matrix, checked to be [H, W, `channels`].
+    pub fn unpack(&self, channels: usize) -> Result<std::borrow::Cow<'_, Matrix<i32>>, String> {
+        match self {
+            Packed::Zlib(bytes) => decompress_matrix_i32(bytes, channels).map(std::borrow::Cow::Owned),
+            Packed::Plain(m) => check_plain(m, channels).map(|()| std::borrow::Cow::Borrowed(m)),
+        }
+    }
+}
+
+fn check_plain<T>(m: &Matrix<T>, channels: usize) -> Result<(), String> {
+    let dims = &m.dims;
+    if dims.len() != 3 || dims[2] != channels {
+        return Err(format!("expected shape [H, W, {channels}], got {dims:?}"));
+    }
+    if dims.iter().try_fold(1usize, |acc, d| acc.checked_mul(*d)) != Some(m.data.len()) {
+        return Err(format!("shape {dims:?} does not match {} values", m.data.len()));
+    }
+    Ok(())
+}
+
+impl ReturnImages {
+    /// The images of a v1 `RangeImage` message (moved, not copied); `None` when it holds no
+    /// range image. The shape of the deprecated uncompressed form is checked when unpacked.
+    pub fn from_proto(ri: proto::RangeImage) -> Option<Self> {
+        let range_image = match (ri.range_image_compressed, ri.range_image) {
+            (Some(bytes), _) => Packed::Zlib(bytes),
+            (None, Some(m)) => {
+                let dims = m.shape.map(|s| s.dims).unwrap_or_default();
+                let dims = dims.iter().map(|d| usize::try_from(*d).unwrap_or(usize::MAX)).collect();
+                Packed::Plain(Matrix { dims, data: m.data })
+            }
+            (None, None) => return None,
+        };
+        Some(Self {
+            range_image,
+            camera_projection: ri.camera_projection_compressed.map(Packed::Zlib),
+            pose: ri.range_image_pose_compressed.map(Packed::Zlib),
+        })
+    }
 }
 
 /// A decoded row-major matrix with its shape.
@@ -297,7 +372,11 @@ pub(crate) fn scans(lasers: Vec<proto::Laser>) -> Result<BTreeMap<LaserName, Lid
         let raw = laser.name.unwrap_or(0);
         let name = LaserName::from_proto(raw)
             .ok_or_else(|| FrameError::Invalid(format!("laser entry with unknown name {raw}")))?;
-        let scan = LidarScan { name, returns: [laser.ri_return1, laser.ri_return2] };
+        let returns = [
+            laser.ri_return1.and_then(ReturnImages::from_proto),
+            laser.ri_return2.and_then(ReturnImages::from_proto),
+        ];
+        let scan = LidarScan { name, returns };
         if out.insert(name, scan).is_some() {
             return Err(FrameError::Duplicate(format!("laser {name}")));
         }
@@ -322,7 +401,7 @@ fn projection(cp: Option<&Matrix<i32>>, row: usize, col: usize, slot: usize) -> 
 /// Decode one return of one LiDAR into vehicle-frame points, appending to `out`.
 pub fn decode_return(
     calibration: &LidarCalibration,
-    range_image: &proto::RangeImage,
+    range_image: &ReturnImages,
     pose_image: Option<&Matrix<f32>>,
     frame_vehicle_from_global: &Rigid3<Vehicle, Global>,
     return_index: u8,
@@ -335,7 +414,7 @@ pub fn decode_return(
 /// What one return is decoded from.
 struct ReturnSource<'a> {
     calibration: &'a LidarCalibration,
-    range_image: &'a proto::RangeImage,
+    range_image: &'a ReturnImages,
     pose_image: Option<&'a Matrix<f32>>,
     frame_vehicle_from_global: &'a Rigid3<Vehicle, Global>,
     return_index: u8,
@@ -408,19 +487,13 @@ fn decode_return_with<T>(
     let (calibration, range_image, return_index) = (src.calibration, src.range_image, src.return_index);
     let err =
         |message: String| LidarError { laser: calibration.name, return_number: return_index + 1, message };
-    let ri = match (&range_image.range_image_compressed, &range_image.range_image) {
-        (Some(bytes), _) => decompress_matrix_float(bytes, 4).map_err(err)?,
-        (None, Some(m)) => {
-            Matrix { dims: shape_dims(m.shape.as_ref(), m.data.len(), 4).map_err(err)?, data: m.data.clone() }
-        }
-        (None, None) => return Ok(()),
-    };
+    let ri = range_image.range_image.unpack(4).map_err(err)?;
     let (h, w) = (ri.dims[0], ri.dims[1]);
     if h > usize::from(u16::MAX) || w > usize::from(u16::MAX) {
         return Err(err(format!("range image {h}x{w} is too large")));
     }
-    let cp = match &range_image.camera_projection_compressed {
-        Some(bytes) if with_projections => Some(decompress_matrix_i32(bytes, 6).map_err(err)?),
+    let cp = match &range_image.camera_projection {
+        Some(packed) if with_projections => Some(packed.unpack(6).map_err(err)?),
         _ => None,
     };
     if let Some(cp) = &cp
@@ -459,7 +532,7 @@ fn decode_return_with<T>(
                 col,
                 position,
                 range_image: &ri,
-                projections: cp.as_ref(),
+                projections: cp.as_deref(),
                 laser: calibration.name,
                 return_index,
             }));
@@ -497,8 +570,8 @@ fn decode_points<T>(
             return Err(LidarError { laser: *name, return_number: 1, message: "no calibration".into() });
         };
         // The pose image lives on the first return only; the second reuses it.
-        let pose_image = match scan.returns[0].as_ref().and_then(|r| r.range_image_pose_compressed.as_ref()) {
-            Some(bytes) => Some(decompress_matrix_float(bytes, 6).map_err(|message| LidarError {
+        let pose_image = match scan.returns[0].as_ref().and_then(|r| r.pose.as_ref()) {
+            Some(packed) => Some(packed.unpack(6).map_err(|message| LidarError {
                 laser: *name,
                 return_number: 1,
                 message: format!("pose image: {message}"),
@@ -510,7 +583,7 @@ fn decode_points<T>(
                 let src = ReturnSource {
                     calibration,
                     range_image,
-                    pose_image: pose_image.as_ref(),
+                    pose_image: pose_image.as_deref(),
                     frame_vehicle_from_global: &vehicle_from_global,
                     return_index: i as u8,
                 };

@@ -45,6 +45,9 @@ pub enum BuildError {
     /// The configuration is unusable.
     #[error("configuration: {0}")]
     Config(String),
+    /// Reading a segment of another format failed (the message names the file and record).
+    #[error("{0}")]
+    Read(Box<dyn std::error::Error + Send + Sync>),
 }
 
 /// A 3D label as stored in the scene index.
@@ -789,11 +792,63 @@ pub fn build_segment(
     sparse: bool,
     progress: &dyn Progress,
 ) -> Result<SegmentEntry, BuildError> {
+    let mut source = V1Source::open(input)?;
+    build_segment_from(&mut source, db, stages, sparse, progress)
+}
+
+/// Where the frames of one segment come from: a v1 file ([`V1Source`]) or any other reader of
+/// ring frames (the CLI's v2 segments).
+pub trait FrameSource {
+    /// The input's name: in the manifest (`source`, which [`already_built`] compares) and in
+    /// errors.
+    fn path(&self) -> &Path;
+    /// The next frame, `None` after the last.
+    fn next_frame(&mut self) -> Option<Result<RingFrame, BuildError>>;
+    /// How much of the input has been read, 0 to 1 (for progress).
+    fn fraction(&self) -> f64;
+}
+
+/// The frames of a v1 TFRecord.
+pub struct V1Source {
+    path: PathBuf,
+    reader: FrameReader,
+    total_bytes: u64,
+}
+
+impl V1Source {
+    /// Open a v1 segment file.
+    pub fn open(path: &Path) -> Result<Self, BuildError> {
+        let total_bytes = std::fs::metadata(path).map(|m| m.len().max(1)).unwrap_or(1);
+        let reader = FrameReader::open(path, ReaderOptions::default())?;
+        Ok(V1Source { path: path.to_owned(), reader, total_bytes })
+    }
+}
+
+impl FrameSource for V1Source {
+    fn path(&self) -> &Path {
+        &self.path
+    }
+    fn next_frame(&mut self) -> Option<Result<RingFrame, BuildError>> {
+        self.reader.next().map(|r| r.map_err(BuildError::from))
+    }
+    fn fraction(&self) -> f64 {
+        self.reader.offset() as f64 / self.total_bytes as f64
+    }
+}
+
+/// [`build_segment`] from any [`FrameSource`].
+pub fn build_segment_from(
+    reader: &mut dyn FrameSource,
+    db: &Path,
+    stages: &Stages,
+    sparse: bool,
+    progress: &dyn Progress,
+) -> Result<SegmentEntry, BuildError> {
     let cfg = &stages.build;
     cfg.validate().map_err(BuildError::Config)?;
+    let input = reader.path().to_owned();
+    let input = input.as_path();
     let source = input.display().to_string();
-    let total_bytes = std::fs::metadata(input).map(|m| m.len().max(1)).unwrap_or(1);
-    let mut reader = FrameReader::open(input, ReaderOptions::default())?;
     std::fs::create_dir_all(db.join("scenes"))
         .map_err(|source| DbError::Io { path: db.join("scenes"), source })?;
     std::fs::create_dir_all(db.join("objects"))
@@ -820,7 +875,8 @@ pub fn build_segment(
         std::collections::VecDeque::new();
     let params = crate::fill::params_of(cfg);
     loop {
-        let batch: Vec<RingFrame> = reader.by_ref().take(chunk).collect::<Result<_, _>>()?;
+        let batch: Vec<RingFrame> =
+            std::iter::from_fn(|| reader.next_frame()).take(chunk).collect::<Result<_, _>>()?;
         let done = batch.is_empty();
         if !done {
             let name = segment.get_or_insert_with(|| batch[0].segment.clone()).clone();
@@ -912,7 +968,7 @@ pub fn build_segment(
                 cameras,
                 freespace: None,
             });
-            progress.frame(&name, i + 1, reader_fraction(&reader, total_bytes));
+            progress.frame(&name, i + 1, reader.fraction());
         }
         freespace_pngs.extend(freespace_maps_of(&ready, input)?);
         if done {
@@ -998,10 +1054,6 @@ fn freespace_maps_of(
             Ok((*i, png))
         })
         .collect()
-}
-
-fn reader_fraction(reader: &FrameReader, total: u64) -> f64 {
-    reader.offset() as f64 / total as f64
 }
 
 /// Sparse supervision: per track keep only the frame where the object is closest to the ego.

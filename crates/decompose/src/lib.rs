@@ -48,6 +48,9 @@ pub mod rectify;
 #[cfg(test)]
 mod testing;
 
-pub use build::{BuildError, Progress, Stages, already_built, build_segment, process_frame};
+pub use build::{
+    BuildError, FrameSource, Progress, Stages, V1Source, already_built, build_segment, build_segment_from,
+    process_frame,
+};
 pub use config::BuildConfig;
 pub use db::{DbInfo, info};
