@@ -52,8 +52,7 @@ struct V2Source {
 
 impl V2Source {
     fn open(root: &std::path::Path, segment: &str, label: PathBuf) -> Result<Self, BuildError> {
-        let frames = ringaug_decode_v2::Dataset::open(root)
-            .and_then(|d| d.frames(segment))
+        let frames = ringaug_decode_v2::SegmentFrames::open(root, segment)
             .map_err(|e| BuildError::Read(Box::new(e)))?;
         for c in frames.missing() {
             eprintln!("note: {}: no {c} component", label.display());

@@ -81,7 +81,7 @@ fn v2_frames(
     errors: &mut usize,
     f: &mut impl FnMut(&Path, RingFrame) -> anyhow::Result<()>,
 ) -> anyhow::Result<usize> {
-    match ringaug_decode_v2::Dataset::open(root).and_then(|d| d.frames(segment)) {
+    match ringaug_decode_v2::SegmentFrames::open(root, segment) {
         Ok(reader) => drain(reader, label, errors, f),
         Err(e) => {
             eprintln!("error: {e}");

@@ -72,7 +72,7 @@ impl Dataset {
 
     /// Where component `c` of `segment` lives.
     pub fn path(&self, c: Component, segment: &str) -> PathBuf {
-        self.root.join(c.tag()).join(format!("{segment}.parquet"))
+        component_path(&self.root, c, segment)
     }
 
     /// The `vehicle_pose` component of one segment alone: `global_from_vehicle` per frame, in
@@ -99,8 +99,12 @@ impl Dataset {
 
     /// The frames of one segment, in timestamp order.
     pub fn frames(&self, segment: &str) -> Result<SegmentFrames, V2Error> {
-        SegmentFrames::open(self, segment)
+        SegmentFrames::open(&self.root, segment)
     }
+}
+
+fn component_path(root: &Path, c: Component, segment: &str) -> PathBuf {
+    root.join(c.tag()).join(format!("{segment}.parquet"))
 }
 
 fn parquet_stems(dir: &Path) -> Vec<String> {
@@ -148,15 +152,18 @@ struct PerFrame {
 }
 
 impl SegmentFrames {
-    fn open(dataset: &Dataset, segment: &str) -> Result<Self, V2Error> {
-        let present = |c: Component| dataset.path(c, segment).is_file();
-        let open = |c: Component| Table::open(&dataset.path(c, segment), c);
+    /// The frames of `segment` under the v2 root `root` (without listing the root's segments,
+    /// as [`Dataset::open`] does).
+    pub fn open(root: &Path, segment: &str) -> Result<Self, V2Error> {
+        let path = |c: Component| component_path(root, c, segment);
+        let present = |c: Component| path(c).is_file();
+        let open = |c: Component| Table::open(&path(c), c);
         for c in REQUIRED {
             if !present(c) {
                 return Err(V2Error::MissingComponent {
                     segment: segment.to_owned(),
                     component: c,
-                    path: dataset.path(c, segment),
+                    path: path(c),
                 });
             }
         }
@@ -166,7 +173,7 @@ impl SegmentFrames {
                 return Err(V2Error::MissingComponent {
                     segment: segment.to_owned(),
                     component: c,
-                    path: dataset.path(c, segment),
+                    path: path(c),
                 });
             }
         }
