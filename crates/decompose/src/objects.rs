@@ -529,31 +529,120 @@ pub fn rim_vertices(points: usize, triangles: &[[u32; 3]]) -> Vec<u32> {
 }
 
 impl ObjectModel {
-    /// The model on a grid twice as coarse: the points whose source column and row are both
-    /// even, their footprints doubled, meshed anew. What a renderer draws when a source pixel
-    /// covers much less than a target pixel.
+    /// The model on a grid twice as coarse: [`ObjectModel::decimated_by`] 2 / 1.
     pub fn decimated(&self, params: &ModelParams) -> ObjectModel {
-        let keep: Vec<usize> = (0..self.points.len())
-            .filter(|i| self.pixels[*i][1].is_multiple_of(2) && self.pixels[*i][2].is_multiple_of(2))
-            .collect();
-        let pixels: Vec<[u16; 3]> = keep
-            .iter()
-            .map(|i| {
-                let [k, c, r] = self.pixels[*i];
-                [k, c / 2, r / 2]
+        self.decimated_by(2, 1, params)
+    }
+
+    /// The model on a grid `num / den` times as coarse (`num ≥ den ≥ 1`): grid pixel j of the
+    /// coarse grid is source pixel ⌊j · num / den⌋ in both directions (for 3 / 2, columns and
+    /// rows 0, 1, 3, 4, 6, …), the footprints `num / den` times as large, meshed anew. What a
+    /// renderer draws when a source pixel covers much less than a target pixel. Each kept
+    /// point keeps its position; its colour is low-pass filtered over its neighbours
+    /// ([`prefiltered_colours`]), so that the coarse grid does not alias the texture.
+    pub fn decimated_by(&self, num: u16, den: u16, params: &ModelParams) -> ObjectModel {
+        let (num, den) = (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))));
+        // The coarse index of a source column or row, when one of the coarse grid's pixels is
+        // there.
+        let coarse = |x: u16| -> Option<u16> {
+            let j = (u32::from(x) * den).div_ceil(num);
+            (j * num / den == u32::from(x)).then_some(j as u16)
+        };
+        let kept: Vec<(usize, [u16; 3])> = (0..self.points.len())
+            .filter_map(|i| {
+                let [k, c, r] = self.pixels[i];
+                Some((i, [k, coarse(c)?, coarse(r)?]))
             })
             .collect();
-        let footprints_m: Vec<f32> = keep.iter().map(|i| self.footprints_m[*i] * 2.0).collect();
+        let keep: Vec<usize> = kept.iter().map(|(i, _)| *i).collect();
+        let pixels: Vec<[u16; 3]> = kept.iter().map(|(_, p)| *p).collect();
+        let ratio = num as f32 / den as f32;
+        let footprints_m: Vec<f32> = keep.iter().map(|i| self.footprints_m[*i] * ratio).collect();
         let triangles = mesh_from_pixels(&pixels, &footprints_m, params);
         ObjectModel {
             rim: rim_vertices(keep.len(), &triangles),
             points: keep.iter().map(|i| self.points[*i]).collect(),
-            colours: keep.iter().map(|i| self.colours[*i]).collect(),
+            colours: prefiltered_colours(self, &keep, ratio, params.max_depth_step),
             footprints_m,
             pixels,
             triangles,
             rectified_pixels: self.rectified_pixels,
         }
+    }
+}
+
+/// The colours of the points `keep` of `model` filtered for a grid `stride` times as coarse:
+/// per kept point, the mean of its camera's model pixels within `stride` source pixels of it
+/// in column and row, weighted by a tent (1 − |dc| / stride)(1 − |dr| / stride), over the pixels
+/// on the same surface (footprint within `max_step` of the kept point's, relatively).
+fn prefiltered_colours(model: &ObjectModel, keep: &[usize], stride: f32, max_step: f32) -> Vec<[u8; 3]> {
+    let radius = (stride.ceil() as i32 - 1).max(0);
+    if radius == 0 {
+        return keep.iter().map(|i| model.colours[*i]).collect();
+    }
+    let grids = PixelGrids::new(&model.pixels);
+    keep.iter()
+        .map(|&i| {
+            let [k, c, r] = model.pixels[i];
+            let f0 = model.footprints_m[i];
+            let (mut sum, mut weight) = ([0f32; 3], 0f32);
+            for dr in -radius..=radius {
+                for dc in -radius..=radius {
+                    let Some(j) = grids.at(k, i32::from(c) + dc, i32::from(r) + dr) else { continue };
+                    let fj = model.footprints_m[j];
+                    if (fj - f0).abs() > max_step * fj.min(f0) {
+                        continue;
+                    }
+                    let w = (1.0 - dc.abs() as f32 / stride) * (1.0 - dr.abs() as f32 / stride);
+                    for (s, v) in sum.iter_mut().zip(model.colours[j]) {
+                        *s += w * f32::from(v);
+                    }
+                    weight += w;
+                }
+            }
+            // The point itself is always counted (weight ≥ 1).
+            sum.map(|s| (s / weight + 0.5) as u8)
+        })
+        .collect()
+}
+
+/// Per camera, the model's point index at each source pixel of the camera's bounding
+/// rectangle.
+struct PixelGrids {
+    /// (camera, left column, top row, width, height, point index per pixel or `u32::MAX`).
+    grids: Vec<(u16, i32, i32, i32, i32, Vec<u32>)>,
+}
+
+impl PixelGrids {
+    fn new(pixels: &[[u16; 3]]) -> Self {
+        let mut cameras: Vec<u16> = pixels.iter().map(|p| p[0]).collect();
+        cameras.sort_unstable();
+        cameras.dedup();
+        let grids = cameras
+            .into_iter()
+            .map(|k| {
+                let mine = || pixels.iter().filter(move |p| p[0] == k);
+                let (c0, c1) = mine().fold((u16::MAX, 0), |(a, b), p| (a.min(p[1]), b.max(p[1])));
+                let (r0, r1) = mine().fold((u16::MAX, 0), |(a, b), p| (a.min(p[2]), b.max(p[2])));
+                let (w, h) = (i32::from(c1 - c0) + 1, i32::from(r1 - r0) + 1);
+                let mut index = vec![u32::MAX; (w * h) as usize];
+                for (i, p) in pixels.iter().enumerate().filter(|(_, p)| p[0] == k) {
+                    index[(i32::from(p[2] - r0) * w + i32::from(p[1] - c0)) as usize] = i as u32;
+                }
+                (k, i32::from(c0), i32::from(r0), w, h, index)
+            })
+            .collect();
+        Self { grids }
+    }
+
+    fn at(&self, camera: u16, c: i32, r: i32) -> Option<usize> {
+        let (_, c0, r0, w, h, index) = self.grids.iter().find(|g| g.0 == camera)?;
+        let (x, y) = (c - c0, r - r0);
+        if x < 0 || y < 0 || x >= *w || y >= *h {
+            return None;
+        }
+        let i = index[(y * w + x) as usize];
+        (i != u32::MAX).then_some(i as usize)
     }
 }
 
@@ -580,6 +669,50 @@ mod tests {
         let rim = rim_vertices(17, &t);
         assert!(rim.contains(&5), "the hole's own point is in no triangle");
         assert!(rim.contains(&6) && rim.contains(&9) && rim.contains(&10) && rim.contains(&16));
+    }
+
+    /// A 6×6 grid of one camera on one plane (footprint 0.1 m), its colour a ramp along the
+    /// columns (40 per column); column 2 optionally on another surface.
+    fn ramp(step_at_column_2: bool) -> ObjectModel {
+        let mut m = ObjectModel::default();
+        for r in 0..6u16 {
+            for c in 0..6u16 {
+                m.points.push([f32::from(c), f32::from(r), 0.0]);
+                m.colours.push([(c * 40) as u8; 3]);
+                m.footprints_m.push(if step_at_column_2 && c == 2 { 0.2 } else { 0.1 });
+                m.pixels.push([1, c, r]);
+            }
+        }
+        m
+    }
+
+    #[test]
+    fn a_grid_one_and_a_half_times_as_coarse_keeps_two_pixels_of_three_and_filters_colours() {
+        let p = ModelParams::default();
+        let d = ramp(false).decimated_by(3, 2, &p);
+        // Columns and rows 0, 1, 3, 4 (grid pixels 0..4), positions kept, footprints × 1.5.
+        assert_eq!(d.points.len(), 16);
+        let cols: Vec<f32> = d.points.iter().filter(|q| q[1] == 0.0).map(|q| q[0]).collect();
+        assert_eq!(cols, [0.0, 1.0, 3.0, 4.0]);
+        assert!(d.pixels.iter().all(|q| q[0] == 1 && q[1] < 4 && q[2] < 4));
+        assert!(d.footprints_m.iter().all(|f| (f - 0.15).abs() < 1e-6));
+        // A full 4×4 grid meshes into 9 quads.
+        assert_eq!(d.triangles.len(), 18);
+        // The tent (1/3, 1, 1/3) keeps an inner pixel of a linear ramp; at the border only the
+        // inner neighbour counts: (0 · 1 + 40 · 1/3) / (4/3) = 10.
+        let colour_at = |m: &ObjectModel, c: f32, r: f32| {
+            m.colours[m.points.iter().position(|q| *q == [c, r, 0.0]).unwrap()]
+        };
+        assert_eq!(colour_at(&d, 1.0, 1.0), [40; 3]);
+        assert_eq!(colour_at(&d, 0.0, 1.0), [10; 3]);
+        // A pixel on another surface (footprint twice as large) is left out of the filter:
+        // (0 · 1/3 + 40 · 1) / (4/3) = 30.
+        let stepped = ramp(true).decimated_by(3, 2, &p);
+        assert_eq!(colour_at(&stepped, 1.0, 1.0), [30; 3]);
+        // Twice as coarse: columns 0, 2, 4 and the tent (1/2, 1, 1/2).
+        let half = ramp(false).decimated(&p);
+        assert_eq!(half.points.len(), 9);
+        assert_eq!(colour_at(&half, 2.0, 2.0), [80; 3]);
     }
 
     #[test]

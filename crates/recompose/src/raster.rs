@@ -431,9 +431,18 @@ fn median_footprint_px(
 /// model: 1.4 keeps the mesh's magnification within what the distance rule already allows.
 pub const LOD_MAX_FOOTPRINT_PX: f32 = 1.4;
 
-/// Render an object from its levels of detail (`levels[k]` is 2^k times as coarse as
-/// `levels[0]`): the coarsest level whose source pixel still covers at most `max_footprint_px`
-/// target pixels at the box centre, then [`render_object`].
+/// How coarse each level of detail kept per object is, as (numerator, denominator): level k
+/// keeps source pixels ⌊j · n / d⌋ in both directions (level 0 is the model as stored). Steps of
+/// at most 1.5 between levels, not 2, so that the level drawn is never much finer than the
+/// target needs: a mesh's cost grows with the square of its fineness, and with steps of 2 most
+/// of a sample's triangles belonged to near objects drawn at 0.7–0.95 target px per source
+/// pixel.
+pub const LOD_STRIDES: [(u16, u16); 7] = [(1, 1), (3, 2), (2, 1), (3, 1), (4, 1), (6, 1), (8, 1)];
+
+/// Render an object from its levels of detail (`levels[k]` is [`LOD_STRIDES`]`[k]` times as coarse
+/// as `levels[0]`, [`crate::store::levels_of_detail`]): the coarsest level whose source pixel
+/// still covers at most `max_footprint_px` target pixels at the box centre, then
+/// [`render_object`].
 pub fn render_object_lod(
     levels: &[ObjectModel],
     cam: &PinholeCamera,
@@ -443,7 +452,8 @@ pub fn render_object_lod(
 ) -> Option<ObjectImage> {
     let s = median_footprint_px(levels.first()?, cam, camera_from_box);
     let mut k = 0;
-    while k + 1 < levels.len() && s * (1u32 << (k + 1)) as f32 <= max_footprint_px {
+    let stride = |k: usize| f32::from(LOD_STRIDES[k].0) / f32::from(LOD_STRIDES[k].1);
+    while k + 1 < levels.len().min(LOD_STRIDES.len()) && s * stride(k + 1) <= max_footprint_px {
         k += 1;
     }
     render_object(&levels[k], cam, camera_from_box, params)

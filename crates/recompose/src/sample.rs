@@ -510,14 +510,34 @@ fn sees_box(cam: &PinholeCamera, b: &Box3) -> bool {
 fn mask_areas(scene: &Scene) -> Vec<[usize; 5]> {
     let n = scene.movable.len();
     let mut area = vec![[0usize; 5]; n];
+    if n == 0 {
+        return area;
+    }
     for c in &scene.cameras {
-        for &m in &c.mask {
-            if m != 0 && usize::from(m) <= n {
+        for_each_nonzero(&c.mask, |_, m| {
+            if usize::from(m) <= n {
                 area[usize::from(m) - 1][c.name.index()] += 1;
+            }
+        });
+    }
+    area
+}
+
+/// `f(index, value)` for every non-zero value of `ids`, in order. Masks are mostly zero: blocks
+/// of zeros are skipped with one test each.
+#[inline]
+fn for_each_nonzero(ids: &[u16], mut f: impl FnMut(usize, u16)) {
+    const BLOCK: usize = 16;
+    for (b, block) in ids.chunks(BLOCK).enumerate() {
+        if block.iter().fold(0, |acc, v| acc | v) == 0 {
+            continue;
+        }
+        for (i, &v) in block.iter().enumerate() {
+            if v != 0 {
+                f(b * BLOCK + i, v);
             }
         }
     }
-    area
 }
 
 impl Canvas {
@@ -661,14 +681,14 @@ fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &
         let w = cam.cam.width_px as usize;
         let ci = cam.name.index();
         for (y, row) in cam.ids.chunks_exact(w.max(1)).enumerate() {
-            for (x, &id) in row.iter().enumerate() {
-                if id == 0 || usize::from(id) > n {
-                    continue;
+            for_each_nonzero(row, |x, id| {
+                if usize::from(id) > n {
+                    return;
                 }
                 let (x, y) = (x as u32, y as u32);
                 let b = &mut boxes[usize::from(id) - 1][ci];
                 *b = (b.0.min(x), b.1.min(y), b.2.max(x + 1), b.3.max(y + 1), b.4 + 1);
-            }
+            });
         }
     }
     for (k, o) in objects.iter_mut().enumerate() {

@@ -6,6 +6,7 @@
 //! on first use, then shared ([`Database::model`]).
 
 use crate::error::RecomposeError;
+use crate::raster::LOD_STRIDES;
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_decode::{CameraName, ObjectClass};
@@ -49,8 +50,16 @@ pub struct DbSegment {
     pub mesh: ModelParams,
 }
 
-/// Coarser levels of detail kept per object beside the full model (each twice as coarse).
-pub const LOD_LEVELS: usize = 3;
+/// The levels of detail of `full` ([`LOD_STRIDES`]), each decimated from it and meshed by
+/// `mesh`; fewer when a coarser level would hold no point.
+pub fn levels_of_detail(full: ObjectModel, mesh: &ModelParams) -> Vec<ObjectModel> {
+    let coarser: Vec<ObjectModel> = LOD_STRIDES[1..]
+        .iter()
+        .map(|&(n, d)| full.decimated_by(n, d, mesh))
+        .take_while(|m| !m.points.is_empty())
+        .collect();
+    std::iter::once(full).chain(coarser).collect()
+}
 
 /// An opened database.
 pub struct Database {
@@ -309,24 +318,14 @@ impl Database {
         Ok(SceneCamera { name, cam, rgb, depth, mask })
     }
 
-    /// The point model of object `i` and its coarser levels of detail (level k is 2^k times as
-    /// coarse; level 0 is the model as stored), read, checked and meshed on first use, then
+    /// The point model of object `i` and its coarser levels of detail ([`levels_of_detail`]), read, checked and meshed on first use, then
     /// shared.
     pub fn model(&self, i: usize) -> Result<Arc<Vec<ObjectModel>>, RecomposeError> {
         if let Some(m) = self.models[i].get() {
             return Ok(m.clone());
         }
         let full = self.read_model(i)?;
-        let mesh = self.segments[self.objects[i].segment].mesh;
-        let mut levels = vec![full];
-        for _ in 0..LOD_LEVELS {
-            let next = levels[levels.len() - 1].decimated(&mesh);
-            if next.points.is_empty() {
-                break;
-            }
-            levels.push(next);
-        }
-        let m = Arc::new(levels);
+        let m = Arc::new(levels_of_detail(full, &self.segments[self.objects[i].segment].mesh));
         Ok(self.models[i].get_or_init(|| m).clone())
     }
 

@@ -153,14 +153,7 @@ fn mesh_renderer_matches_the_true_render_of_moved_objects() {
         let model = true_model(o, b);
         assert!(!model.triangles.is_empty());
         // The levels of detail recomposition renders from (as the database loader makes them).
-        let mut levels = vec![model.clone()];
-        for _ in 0..ringaug_recompose::store::LOD_LEVELS {
-            let next = levels[levels.len() - 1].decimated(&ModelParams::default());
-            if next.points.is_empty() {
-                break;
-            }
-            levels.push(next);
-        }
+        let levels = ringaug_recompose::store::levels_of_detail(model.clone(), &ModelParams::default());
         // The camera with most of the object, for the seam pose.
         let main = cams.iter().max_by_key(|(_, c)| {
             let r = truth_render(&[], &[placed(o, b)], SEED, c, &pose);
