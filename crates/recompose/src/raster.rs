@@ -493,7 +493,8 @@ pub fn render_object(
         every = (0..verts.len() as u32).collect();
         &every
     };
-    let meshed: Vec<bool> = img.inv_depth.iter().map(|v| *v > 0.0).collect();
+    // Splats write −1/z, so that a pixel the mesh covered (> 0) is told from one a splat
+    // covered (< 0) without a copy; `fill_cracks` turns them positive.
     let f = cam.intrinsics.f_x_px as f32 * SUBPIXEL / 2.0;
     let (w, h) = (img.width as i32, img.height as i32);
     let (max_half, one) = ((params.max_footprint_px * SUBPIXEL / 2.0) as i32, 1i32 << SUBPIXEL_SHIFT);
@@ -518,26 +519,35 @@ pub fn render_object(
         for r in r0..r1 {
             for c in c0..c1 {
                 let k = r as usize * img.width + c as usize;
-                if !meshed[k] && p.iz > img.inv_depth[k] {
-                    img.inv_depth[k] = p.iz;
+                let cur = img.inv_depth[k];
+                if cur <= 0.0 && p.iz > -cur {
+                    img.inv_depth[k] = -p.iz;
                     img.rgb[k] = model.colours[i];
                 }
             }
         }
     }
     fill_cracks(&mut img);
-    (img.pixels() > 0).then_some(img)
+    img.inv_depth.iter().any(|v| *v > 0.0).then_some(img)
 }
 
 /// Fill the cracks a model leaves where its source had gaps (mask holes, dropped outliers): an
 /// empty pixel between covered pixels at most 2 rows above and below, or 1 column left and
 /// right, takes the nearer of the pair's depths and their mean colour. One pass over a copy, so
-/// nothing grows beyond the pairs; the outline of a convex silhouette never moves.
+/// nothing grows beyond the pairs; the outline of a convex silhouette never moves. Pixels may
+/// come in as −1/z (the footprint pass's): every one leaves as +1/z.
 fn fill_cracks(img: &mut ObjectImage) {
     let (w, h) = (img.width, img.height);
     // Only uncovered pixels are written, and a pair is always of covered ones: the pairs read
     // the image as it was.
-    let src: Vec<bool> = img.inv_depth.iter().map(|z| *z > 0.0).collect();
+    let src: Vec<bool> = img
+        .inv_depth
+        .iter_mut()
+        .map(|z| {
+            *z = z.abs();
+            *z > 0.0
+        })
+        .collect();
     for r in 0..h {
         for c in 0..w {
             let k = r * w + c;
