@@ -37,7 +37,7 @@ pub struct ObjectModel {
     pub triangles: Vec<[u32; 3]>,
     /// The points on the mesh's rim, ascending: those on an edge of only one triangle or in no
     /// triangle, and their neighbours. Derived from `triangles` by [`rim_vertices`] where a model
-    /// is read to be drawn (and in [`ObjectModel::decimated`]); empty when not derived (a renderer
+    /// is read to be drawn (and in [`ObjectModel::decimated_by`]); empty when not derived (a renderer
     /// then treats every point as on the rim).
     pub rim: Vec<u32>,
     /// Pixels rectified by eq. 1–2.
@@ -465,29 +465,68 @@ pub fn drop_flying_points(model: &mut ObjectModel, params: &ModelParams) {
 /// meshed by [`grid_triangles`], with the footprints as depths (one camera has one focal length,
 /// so footprint ratios are depth ratios).
 pub fn mesh_from_pixels(pixels: &[[u16; 3]], footprints_m: &[f32], params: &ModelParams) -> Vec<[u32; 3]> {
-    let mut out = Vec::new();
+    pixel_grids(pixels)
+        .iter()
+        .flat_map(|g| {
+            let depth: Vec<f32> =
+                g.index
+                    .iter()
+                    .map(|&i| {
+                        if i == u32::MAX { 0.0 } else { footprints_m.get(i as usize).copied().unwrap_or(0.0) }
+                    })
+                    .collect();
+            grid_triangles(&g.index, &depth, g.width, params)
+        })
+        .collect()
+}
+
+/// One camera's pixels of a model as a grid over their bounding rectangle.
+struct PixelGrid {
+    camera: u16,
+    /// Left column and top row of the rectangle.
+    c0: i32,
+    r0: i32,
+    width: usize,
+    height: usize,
+    /// Row-major over the rectangle: the point index of each pixel, `u32::MAX` where none.
+    index: Vec<u32>,
+}
+
+impl PixelGrid {
+    /// The point at source pixel (c, r), if the model has one there.
+    fn at(&self, c: i32, r: i32) -> Option<usize> {
+        let (x, y) = (usize::try_from(c - self.c0).ok()?, usize::try_from(r - self.r0).ok()?);
+        if x >= self.width || y >= self.height {
+            return None;
+        }
+        let i = self.index[y * self.width + x];
+        (i != u32::MAX).then_some(i as usize)
+    }
+}
+
+/// The grids of a model's pixels, one per camera, in ascending camera order.
+fn pixel_grids(pixels: &[[u16; 3]]) -> Vec<PixelGrid> {
     let mut cameras: Vec<u16> = pixels.iter().map(|p| p[0]).collect();
     cameras.sort_unstable();
     cameras.dedup();
-    for camera in cameras {
-        let ids: Vec<usize> = (0..pixels.len()).filter(|i| pixels[*i][0] == camera).collect();
-        let (mut c0, mut r0, mut c1, mut r1) = (u16::MAX, u16::MAX, 0u16, 0u16);
-        for &i in &ids {
-            let [_, c, r] = pixels[i];
-            (c0, r0, c1, r1) = (c0.min(c), r0.min(r), c1.max(c), r1.max(r));
-        }
-        let (w, h) = (usize::from(c1 - c0) + 1, usize::from(r1 - r0) + 1);
-        let mut index = vec![u32::MAX; w * h];
-        let mut depth = vec![0f32; w * h];
-        for &i in &ids {
-            let [_, c, r] = pixels[i];
-            let k = usize::from(r - r0) * w + usize::from(c - c0);
-            index[k] = i as u32;
-            depth[k] = footprints_m.get(i).copied().unwrap_or(0.0);
-        }
-        out.extend(grid_triangles(&index, &depth, w, params));
-    }
-    out
+    cameras
+        .into_iter()
+        .map(|camera| {
+            let ids: Vec<usize> = (0..pixels.len()).filter(|i| pixels[*i][0] == camera).collect();
+            let (mut c0, mut r0, mut c1, mut r1) = (u16::MAX, u16::MAX, 0u16, 0u16);
+            for &i in &ids {
+                let [_, c, r] = pixels[i];
+                (c0, r0, c1, r1) = (c0.min(c), r0.min(r), c1.max(c), r1.max(r));
+            }
+            let (width, height) = (usize::from(c1 - c0) + 1, usize::from(r1 - r0) + 1);
+            let mut index = vec![u32::MAX; width * height];
+            for &i in &ids {
+                let [_, c, r] = pixels[i];
+                index[usize::from(r - r0) * width + usize::from(c - c0)] = i as u32;
+            }
+            PixelGrid { camera, c0: i32::from(c0), r0: i32::from(r0), width, height, index }
+        })
+        .collect()
 }
 
 /// The points of a mesh of `points` points on its rim, ascending: every point on an edge that
@@ -529,11 +568,6 @@ pub fn rim_vertices(points: usize, triangles: &[[u32; 3]]) -> Vec<u32> {
 }
 
 impl ObjectModel {
-    /// The model on a grid twice as coarse: [`ObjectModel::decimated_by`] 2 / 1.
-    pub fn decimated(&self, params: &ModelParams) -> ObjectModel {
-        self.decimated_by(2, 1, params)
-    }
-
     /// The model on a grid `num / den` times as coarse (`num ≥ den ≥ 1`): grid pixel j of the
     /// coarse grid is source pixel ⌊j · num / den⌋ in both directions (for 3 / 2, columns and
     /// rows 0, 1, 3, 4, 6, …), the footprints `num / den` times as large, meshed anew. What a
@@ -580,15 +614,16 @@ fn prefiltered_colours(model: &ObjectModel, keep: &[usize], stride: f32, max_ste
     if radius == 0 {
         return keep.iter().map(|i| model.colours[*i]).collect();
     }
-    let grids = PixelGrids::new(&model.pixels);
+    let grids = pixel_grids(&model.pixels);
     keep.iter()
         .map(|&i| {
             let [k, c, r] = model.pixels[i];
+            let Some(grid) = grids.iter().find(|g| g.camera == k) else { return model.colours[i] };
             let f0 = model.footprints_m[i];
             let (mut sum, mut weight) = ([0f32; 3], 0f32);
             for dr in -radius..=radius {
                 for dc in -radius..=radius {
-                    let Some(j) = grids.at(k, i32::from(c) + dc, i32::from(r) + dr) else { continue };
+                    let Some(j) = grid.at(i32::from(c) + dc, i32::from(r) + dr) else { continue };
                     let fj = model.footprints_m[j];
                     if (fj - f0).abs() > max_step * fj.min(f0) {
                         continue;
@@ -604,46 +639,6 @@ fn prefiltered_colours(model: &ObjectModel, keep: &[usize], stride: f32, max_ste
             sum.map(|s| (s / weight + 0.5) as u8)
         })
         .collect()
-}
-
-/// Per camera, the model's point index at each source pixel of the camera's bounding
-/// rectangle.
-struct PixelGrids {
-    /// (camera, left column, top row, width, height, point index per pixel or `u32::MAX`).
-    grids: Vec<(u16, i32, i32, i32, i32, Vec<u32>)>,
-}
-
-impl PixelGrids {
-    fn new(pixels: &[[u16; 3]]) -> Self {
-        let mut cameras: Vec<u16> = pixels.iter().map(|p| p[0]).collect();
-        cameras.sort_unstable();
-        cameras.dedup();
-        let grids = cameras
-            .into_iter()
-            .map(|k| {
-                let mine = || pixels.iter().filter(move |p| p[0] == k);
-                let (c0, c1) = mine().fold((u16::MAX, 0), |(a, b), p| (a.min(p[1]), b.max(p[1])));
-                let (r0, r1) = mine().fold((u16::MAX, 0), |(a, b), p| (a.min(p[2]), b.max(p[2])));
-                let (w, h) = (i32::from(c1 - c0) + 1, i32::from(r1 - r0) + 1);
-                let mut index = vec![u32::MAX; (w * h) as usize];
-                for (i, p) in pixels.iter().enumerate().filter(|(_, p)| p[0] == k) {
-                    index[(i32::from(p[2] - r0) * w + i32::from(p[1] - c0)) as usize] = i as u32;
-                }
-                (k, i32::from(c0), i32::from(r0), w, h, index)
-            })
-            .collect();
-        Self { grids }
-    }
-
-    fn at(&self, camera: u16, c: i32, r: i32) -> Option<usize> {
-        let (_, c0, r0, w, h, index) = self.grids.iter().find(|g| g.0 == camera)?;
-        let (x, y) = (c - c0, r - r0);
-        if x < 0 || y < 0 || x >= *w || y >= *h {
-            return None;
-        }
-        let i = index[(y * w + x) as usize];
-        (i != u32::MAX).then_some(i as usize)
-    }
 }
 
 #[cfg(test)]
@@ -710,7 +705,7 @@ mod tests {
         let stepped = ramp(true).decimated_by(3, 2, &p);
         assert_eq!(colour_at(&stepped, 1.0, 1.0), [30; 3]);
         // Twice as coarse: columns 0, 2, 4 and the tent (1/2, 1, 1/2).
-        let half = ramp(false).decimated(&p);
+        let half = ramp(false).decimated_by(2, 1, &p);
         assert_eq!(half.points.len(), 9);
         assert_eq!(colour_at(&half, 2.0, 2.0), [80; 3]);
     }

@@ -318,8 +318,8 @@ impl Database {
         Ok(SceneCamera { name, cam, rgb, depth, mask })
     }
 
-    /// The point model of object `i` and its coarser levels of detail ([`levels_of_detail`]), read, checked and meshed on first use, then
-    /// shared.
+    /// The point model of object `i` and its coarser levels of detail ([`levels_of_detail`]),
+    /// read, checked and meshed on first use, then shared.
     pub fn model(&self, i: usize) -> Result<Arc<Vec<ObjectModel>>, RecomposeError> {
         if let Some(m) = self.models[i].get() {
             return Ok(m.clone());
