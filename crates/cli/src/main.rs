@@ -120,6 +120,13 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
 }
 
 fn main() -> ExitCode {
+    if let Some(missing) = missing_cpu_features() {
+        eprintln!(
+            "error: this build of ringaug targets x86-64-v3, and this CPU lacks {missing}; rebuild \
+             without the `target-cpu` line of .cargo/config.toml (README, design notes)"
+        );
+        return ExitCode::from(2);
+    }
     let cli = Cli::parse();
     match run(&cli) {
         Ok(code) => code,
@@ -128,6 +135,23 @@ fn main() -> ExitCode {
             ExitCode::from(2)
         }
     }
+}
+
+/// The first CPU feature that the build was compiled for and this CPU lacks (`.cargo/config.toml`
+/// builds for x86-64-v3), checked before anything else runs.
+fn missing_cpu_features() -> Option<&'static str> {
+    #[cfg(all(target_arch = "x86_64", target_feature = "avx2"))]
+    {
+        let wanted = [
+            ("avx2", std::arch::is_x86_feature_detected!("avx2")),
+            ("fma", std::arch::is_x86_feature_detected!("fma")),
+            ("bmi2", std::arch::is_x86_feature_detected!("bmi2")),
+        ];
+        if let Some((name, _)) = wanted.iter().find(|(_, has)| !has) {
+            return Some(name);
+        }
+    }
+    None
 }
 
 /// The error and its causes, each once: a cause whose text its parent already holds (typed

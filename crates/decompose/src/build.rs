@@ -717,47 +717,22 @@ fn write_camera(
     let mask = pack
         .put(&png_gray16(w, h, &c.mask.data, PngLevel::Default).map_err(enc)?, "image/png")
         .map_err(db)?;
-    // The union of the objects' rectangles bounds every pixel the empty scene changes.
-    let union = mask_rects(&c.mask)
-        .values()
-        .map(|(r, _)| *r)
-        .reduce(|a, b| (a.0.min(b.0), a.1.min(b.1), a.2.max(b.2), a.3.max(b.3)));
-    let empty = match union {
-        None => None,
-        Some((x0, y0, x1, y1)) => {
-            // Grow by the removal dilation so the patch covers every changed pixel.
-            let g = REMOVAL_DILATION_PX;
-            let (x0, y0) = (x0.saturating_sub(g), y0.saturating_sub(g));
-            let (x1, y1) = ((x1 + g).min(c.mask.width), (y1 + g).min(c.mask.height));
-            let (w, h) = ((x1 - x0) as u32, (y1 - y0) as u32);
-            let crop = image::imageops::crop_imm(&c.empty_image, x0 as u32, y0 as u32, w, h).to_image();
-            let rgb = pack
-                .put(&jpeg_rgb(w, h, crop.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
-                .map_err(db)?;
-            let mut d = Grid::new(w as usize, h as usize);
-            let mut from = Grid::new(w as usize, h as usize);
-            for r in 0..h as usize {
-                for col in 0..w as usize {
-                    d.set(col, r, c.empty_depth.get(x0 + col, y0 + r));
-                    from.set(col, r, c.empty_source.get(x0 + col, y0 + r));
-                }
-            }
-            let depth = pack
-                .put(&depth_png(w, h, &d.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
-                .map_err(db)?;
-            let source = pack
-                .put(&png_gray8(w, h, &from.data, PngLevel::Default).map_err(enc)?, "image/png")
-                .map_err(db)?;
-            Some(EmptyPatch {
-                x: x0 as u32,
-                y: y0 as u32,
-                width: w,
-                height: h,
-                rgb,
-                depth,
-                source: Some(source),
-            })
-        }
+    // The empty scene is stored whole wherever it differs from the raw one, rather than as the
+    // rectangle of changed pixels over the raw image: loading it then decodes one image and one
+    // depth map instead of two of each (the rectangles covered 40% of the bench's frames).
+    let empty = if c.mask.data.iter().all(|&m| m == 0) {
+        None
+    } else {
+        let rgb = pack
+            .put(&jpeg_rgb(w, h, c.empty_image.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
+            .map_err(db)?;
+        let depth = pack
+            .put(&depth_png(w, h, &c.empty_depth.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
+            .map_err(db)?;
+        let source = pack
+            .put(&png_gray8(w, h, &c.empty_source.data, PngLevel::Default).map_err(enc)?, "image/png")
+            .map_err(db)?;
+        Some(EmptyPatch { x: 0, y: 0, width: w, height: h, rgb, depth, source: Some(source) })
     };
     Ok(CameraRecord {
         name: c.name.to_string(),

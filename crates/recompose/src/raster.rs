@@ -247,11 +247,11 @@ const SUBPIXEL_SHIFT: i32 = 4;
 #[inline]
 pub(crate) fn fixed(p: &Vertex) -> [i32; 2] {
     const LIMIT: f32 = 1.0e6;
-    if p.iz > 0.0 && p.u.abs() < LIMIT && p.v.abs() < LIMIT {
-        [round_i(p.u * SUBPIXEL), round_i(p.v * SUBPIXEL)]
-    } else {
-        HIDDEN
-    }
+    // `&`, not `&&`, and both roundings always made: branch-free, so that a loop over the
+    // vertices vectorises (`as` saturates whatever the value).
+    let drawn = (p.iz > 0.0) & (p.u.abs() < LIMIT) & (p.v.abs() < LIMIT);
+    let (u, v) = (round_i(p.u * SUBPIXEL), round_i(p.v * SUBPIXEL));
+    if drawn { [u, v] } else { HIDDEN }
 }
 
 /// The fixed-point position of a vertex that is not drawn (no real vertex is this far out).
@@ -289,13 +289,13 @@ pub(crate) fn raster_triangles(
     max_px: f32,
 ) {
     let ZBuffer { width, height, inv_depth, winner } = zb;
-    raster_triangles_with(inv_depth, *width, *height, verts, fx, triangles, max_px, |k, ti, w, _| {
+    raster_triangles_with(inv_depth, *width, *height, verts, fx, triangles, max_px, |k, ti, _, w, _| {
         winner[k] = (tag_base + ti, w);
     });
 }
 
 /// Every triangle z-buffered into `inv_depth` (1/z, 0 = empty, `width` × `height`), calling
-/// `plot(pixel, triangle index, barycentric weights of its first two vertices, 1/z)` each time
+/// `plot(pixel, triangle index, triangle, barycentric weights of its first two vertices, 1/z)` each time
 /// a triangle wins a pixel (the last call for a pixel is its final winner). `verts` are in the
 /// buffer's pixel-centre coordinates (pixel (c, r) has its centre at (c, r)). Coverage is
 /// decided exactly on 1/16-px fixed-point positions (a pixel centre on an edge belongs to both
@@ -312,7 +312,7 @@ pub(crate) fn raster_triangles_with(
     fx: &[[i32; 2]],
     triangles: &[[u32; 3]],
     max_px: f32,
-    mut plot: impl FnMut(usize, u32, [f32; 2], f32),
+    mut plot: impl FnMut(usize, u32, [u32; 3], [f32; 2], f32),
 ) {
     let (w, h) = (width as i32, height as i32);
     // Boxes of at most 2¹⁴ fixed-point steps keep every edge function within i32.
@@ -365,7 +365,7 @@ pub(crate) fn raster_triangles_with(
                 if scaled > inv_depth[k] * area2 {
                     let iz = scaled * inv_area;
                     inv_depth[k] = iz;
-                    plot(k, ti as u32, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
+                    plot(k, ti as u32, *t, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
                 }
             }
         }
@@ -401,11 +401,24 @@ pub(crate) fn mix_colours(weights: [f32; 3], cols: [[u8; 3]; 3]) -> [u8; 3] {
 /// built), so perspective correction would move a colour by far less than one level.
 fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], fx: &[[i32; 2]], max_px: f32) {
     let ObjectImage { width, height, inv_depth, rgb, .. } = img;
-    raster_triangles_with(inv_depth, *width, *height, verts, fx, &model.triangles, max_px, |k, ti, w, _| {
-        let t = model.triangles[ti as usize];
-        let cols = [model.colours[t[0] as usize], model.colours[t[1] as usize], model.colours[t[2] as usize]];
-        rgb[k] = mix_colours([w[0], w[1], 1.0 - w[0] - w[1]], cols);
-    });
+    // Colours as four lanes of f32, so that a pixel's mix is three vector products.
+    let colours: Vec<[f32; 4]> =
+        model.colours.iter().map(|c| [f32::from(c[0]), f32::from(c[1]), f32::from(c[2]), 0.0]).collect();
+    raster_triangles_with(
+        inv_depth,
+        *width,
+        *height,
+        verts,
+        fx,
+        &model.triangles,
+        max_px,
+        |k, _, t, w, _| {
+            let (a, b, c) = (colours[t[0] as usize], colours[t[1] as usize], colours[t[2] as usize]);
+            let w2 = 1.0 - w[0] - w[1];
+            let v: [f32; 4] = std::array::from_fn(|ch| w[0] * a[ch] + w[1] * b[ch] + w2 * c[ch] + 0.5);
+            rgb[k] = [v[0] as u8, v[1] as u8, v[2] as u8];
+        },
+    );
 }
 
 /// The median source-pixel footprint of the model in the target image (px), at the depth of the
@@ -473,11 +486,13 @@ pub fn render_object(
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
     let (ox, oy) = (img.x0 as f32 + 0.5, img.y0 as f32 + 0.5);
-    for p in verts.iter_mut() {
-        p.u -= ox;
-        p.v -= oy;
-    }
-    let fx: Vec<[i32; 2]> = verts.iter().map(fixed).collect();
+    let fx: Vec<[i32; 2]> = verts
+        .iter_mut()
+        .map(|p| {
+            (p.u, p.v) = (p.u - ox, p.v - oy);
+            fixed(p)
+        })
+        .collect();
     // Far smaller than at its source (a source pixel under half a target pixel at the box
     // centre), the 1-px footprints alone tile the silhouette: the mesh pass is skipped.
     let meshed_pass = median_footprint_px(model, cam, camera_from_box) >= 0.5;

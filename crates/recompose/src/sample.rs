@@ -372,8 +372,8 @@ impl Recomposer {
             // object hidden far beyond τ_o there is rejected without its full render. (With
             // τ_o + margin ≥ 1 the look could only reject on the coarse silhouettes' excess.)
             if tau + PREVIEW_MARGIN < 1.0 {
-                let preview = render(&previews, PREVIEW_FOOTPRINT_PX);
-                if let Err(reason) = self.occlusion(canvas, &preview, PREVIEW_SCALE, tau + PREVIEW_MARGIN)
+                let mut preview = render(&previews, PREVIEW_FOOTPRINT_PX);
+                if let Err(reason) = self.occlusion(canvas, &mut preview, PREVIEW_SCALE, tau + PREVIEW_MARGIN)
                     && reason != "not_visible"
                 {
                     reject(stats, reason);
@@ -381,8 +381,8 @@ impl Recomposer {
                 }
             }
             let cams: Vec<PinholeCamera> = canvas.cameras.iter().map(|c| c.cam).collect();
-            let renders = render(&cams, LOD_MAX_FOOTPRINT_PX);
-            match self.occlusion(canvas, &renders, 1, tau) {
+            let mut renders = render(&cams, LOD_MAX_FOOTPRINT_PX);
+            match self.occlusion(canvas, &mut renders, 1, tau) {
                 Err(reason) => reject(stats, reason),
                 Ok(test) => {
                     let o = &self.db.objects()[plan.object];
@@ -414,45 +414,41 @@ impl Recomposer {
     /// The occlusion filter: own pixels over all cameras, the share hidden by what is already
     /// there, and the pixels it would take from each object present. `renders` are at
     /// 1/`scale` of the canvas resolution: each of their pixels tests the canvas pixel under its
-    /// centre and stands for `scale²` canvas pixels.
+    /// centre and stands for `scale²` canvas pixels. At full resolution, the covered pixels that
+    /// something already there hides are marked in `renders` by a negative 1/z, for
+    /// [`Canvas::accept`].
     fn occlusion(
         &self,
         canvas: &Canvas,
-        renders: &[Option<ObjectImage>],
+        renders: &mut [Option<ObjectImage>],
         scale: usize,
         tau: f64,
     ) -> Result<Occlusion, &'static str> {
         let mut t = Occlusion::default();
         let weight = scale * scale;
         for (cam, r) in canvas.cameras.iter().zip(renders) {
-            let Some(r) = r else {
-                t.hidden_px.push(Vec::new());
-                continue;
-            };
+            let Some(r) = r else { continue };
             let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
-            // At full resolution the canvas pixel of each covered pixel, hidden or not, for
-            // `Canvas::accept`.
-            let mut hidden_px = if scale == 1 { vec![false; r.inv_depth.len()] } else { Vec::new() };
-            for (row, zs) in r.inv_depth.chunks_exact(r.width.max(1)).enumerate() {
-                let y = ((r.y0 + row) * scale + scale / 2).min(h - 1);
-                for (col, &iz) in zs.iter().enumerate() {
-                    if iz <= 0.0 {
+            let (x0, y0) = (r.x0, r.y0);
+            for (row, zs) in r.inv_depth.chunks_exact_mut(r.width.max(1)).enumerate() {
+                let y = ((y0 + row) * scale + scale / 2).min(h - 1);
+                for (col, iz) in zs.iter_mut().enumerate() {
+                    if *iz <= 0.0 {
                         continue;
                     }
-                    let x = ((r.x0 + col) * scale + scale / 2).min(w - 1);
+                    let x = ((x0 + col) * scale + scale / 2).min(w - 1);
                     let i = y * w + x;
                     t.own[cam.name.index()] += weight;
-                    if Canvas::nearer(&canvas.objects, cam, i, 1.0 / iz, &self.cfg) {
+                    if Canvas::nearer(&canvas.objects, cam, i, 1.0 / *iz, &self.cfg) {
                         t.hidden += weight;
                         if scale == 1 {
-                            hidden_px[row * r.width + col] = true;
+                            *iz = -*iz;
                         }
                     } else if cam.ids[i] != 0 {
                         *t.takes.entry(usize::from(cam.ids[i]) - 1).or_default() += weight;
                     }
                 }
             }
-            t.hidden_px.push(hidden_px);
         }
         let own: usize = t.own.iter().sum();
         if own < self.cfg.min_pixels {
@@ -484,9 +480,6 @@ struct Occlusion {
     own: [usize; 5],
     hidden: usize,
     takes: BTreeMap<usize, usize>,
-    /// Per camera, over its render's rectangle: the covered pixels that something already
-    /// there hides (full-resolution tests only).
-    hidden_px: Vec<Vec<bool>>,
 }
 
 /// `cam` at 1/[`PREVIEW_SCALE`] of its resolution (pixel k of the preview spans the canvas
@@ -549,9 +542,12 @@ impl Canvas {
             .into_iter()
             .map(|c| {
                 let mut ids = c.mask;
-                for m in &mut ids {
-                    if usize::from(*m) > n {
-                        *m = 0;
+                // (An empty scene's mask is all zero.)
+                if !scene.empty {
+                    for m in &mut ids {
+                        if usize::from(*m) > n {
+                            *m = 0;
+                        }
                     }
                 }
                 let observed = vec![true; ids.len()];
@@ -600,7 +596,7 @@ impl Canvas {
     }
 
     /// Add an object that passed the filter and draw the pixels of it that the filter found
-    /// unhidden.
+    /// unhidden (1/z > 0; hidden ones it marked negative).
     fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: &Occlusion) {
         self.objects.push(object);
         let id = u16::try_from(self.objects.len()).unwrap_or(u16::MAX);
@@ -609,42 +605,45 @@ impl Canvas {
         for (&j, &n) in &test.takes {
             self.taken[j] += n;
         }
-        for ((cam, r), hidden) in self.cameras.iter_mut().zip(renders).zip(&test.hidden_px) {
+        for (cam, r) in self.cameras.iter_mut().zip(renders) {
             let Some(r) = r else { continue };
-            let w = cam.cam.width_px as usize;
-            let rw = r.width;
-            for (row, zs) in r.inv_depth.chunks_exact(rw.max(1)).enumerate() {
-                let y = r.y0 + row;
-                for (col, &iz) in zs.iter().enumerate() {
-                    let k = row * rw + col;
-                    if iz <= 0.0 || hidden[k] {
+            let (w, rw) = (cam.cam.width_px as usize, r.width);
+            let row_of = |row: usize| &r.inv_depth[row * rw..(row + 1) * rw];
+            for row in 0..r.height {
+                let zs = row_of(row);
+                // The rows above and below; outside the rectangle counts as uncovered.
+                let (up, down) =
+                    ((row > 0).then(|| row_of(row - 1)), (row + 1 < r.height).then(|| row_of(row + 1)));
+                let colours = &r.rgb[row * rw..(row + 1) * rw];
+                let at = (r.y0 + row) * w + r.x0;
+                let depth = &mut cam.depth[at..at + rw];
+                let ids = &mut cam.ids[at..at + rw];
+                let rgb = &mut cam.rgb[at * 3..(at + rw) * 3];
+                for col in 0..rw {
+                    let iz = zs[col];
+                    if iz <= 0.0 {
                         continue;
                     }
-                    let i = y * w + r.x0 + col;
-                    let rgb = r.rgb[k];
                     // Silhouette pixels (a covered pixel with an uncovered 4-neighbour, outside
                     // the rectangle counting as uncovered) are half covered on average: blended
                     // with what lies behind, as a camera integrates them, instead of a cut-out
-                    // edge.
-                    let iz_at = |j: usize| r.inv_depth[j];
+                    // edge. (A hidden neighbour is covered.)
                     let edge = col == 0
-                        || row == 0
                         || col + 1 == rw
-                        || row + 1 == r.height
-                        || iz_at(k - 1) <= 0.0
-                        || iz_at(k + 1) <= 0.0
-                        || iz_at(k - rw) <= 0.0
-                        || iz_at(k + rw) <= 0.0;
-                    let px = &mut cam.rgb[i * 3..i * 3 + 3];
+                        || zs[col - 1] == 0.0
+                        || zs[col + 1] == 0.0
+                        || up.is_none_or(|u| u[col] == 0.0)
+                        || down.is_none_or(|d| d[col] == 0.0);
+                    let px = &mut rgb[col * 3..col * 3 + 3];
                     if edge {
-                        for (p, o) in px.iter_mut().zip(rgb) {
+                        for (p, o) in px.iter_mut().zip(colours[col]) {
                             *p = (u16::from(*p) + u16::from(o)).div_ceil(2) as u8;
                         }
                     } else {
-                        px.copy_from_slice(&rgb);
+                        px.copy_from_slice(&colours[col]);
                     }
-                    cam.depth[i] = 1.0 / iz;
-                    cam.ids[i] = id;
+                    depth[col] = 1.0 / iz;
+                    ids[col] = id;
                 }
             }
         }
@@ -681,14 +680,22 @@ fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &
         let w = cam.cam.width_px as usize;
         let ci = cam.name.index();
         for (y, row) in cam.ids.chunks_exact(w.max(1)).enumerate() {
-            for_each_nonzero(row, |x, id| {
+            // An object's pixels come in runs along a row: one update a run.
+            let mut run: Option<(u16, usize, usize)> = None;
+            let mut close = |run: Option<(u16, usize, usize)>| {
+                let Some((id, x0, x1)) = run else { return };
                 if usize::from(id) > n {
                     return;
                 }
-                let (x, y) = (x as u32, y as u32);
+                let (x0, x1, y) = (x0 as u32, x1 as u32, y as u32);
                 let b = &mut boxes[usize::from(id) - 1][ci];
-                *b = (b.0.min(x), b.1.min(y), b.2.max(x + 1), b.3.max(y + 1), b.4 + 1);
+                *b = (b.0.min(x0), b.1.min(y), b.2.max(x1), b.3.max(y + 1), b.4 + (x1 - x0) as usize);
+            };
+            for_each_nonzero(row, |x, id| match run {
+                Some((r, _, ref mut x1)) if r == id && *x1 == x => *x1 = x + 1,
+                _ => close(run.replace((id, x, x + 1))),
             });
+            close(run);
         }
     }
     for (k, o) in objects.iter_mut().enumerate() {

@@ -289,15 +289,26 @@ impl Database {
             .ok_or_else(|| corrupt("name", format!("unknown camera {:?}", c.name)))?;
         let cam = pinhole_of(c).map_err(|m| corrupt("calibration", m))?;
         let (w, h) = (c.width as usize, c.height as usize);
-        let mut rgb = decode_rgb(&read_blob(pack, &c.rgb)?, w, h).map_err(|m| corrupt("image", m))?;
-        let mut depth = decode_depth(&read_blob(pack, &c.depth)?, w, h).map_err(|m| corrupt("depth", m))?;
         // An empty scene has no objects: its mask is not read.
         let mask = if empty {
             vec![0u16; w * h]
         } else {
             decode_u16(&read_blob(pack, &c.mask)?, w, h).map_err(|m| corrupt("mask", m))?
         };
-        if empty && let Some(p) = &c.empty {
+        let patch = c.empty.as_ref().filter(|_| empty);
+        if let Some(p) = patch
+            && (p.x, p.y, p.width as usize, p.height as usize) == (0, 0, w, h)
+        {
+            // The whole empty scene (what `ringaug build` writes): the raw image is not read.
+            let rgb = decode_rgb(&read_blob(pack, &p.rgb)?, w, h).map_err(|m| corrupt("empty image", m))?;
+            let depth =
+                decode_depth(&read_blob(pack, &p.depth)?, w, h).map_err(|m| corrupt("empty depth", m))?;
+            return Ok(SceneCamera { name, cam, rgb, depth, mask });
+        }
+        let mut rgb = decode_rgb(&read_blob(pack, &c.rgb)?, w, h).map_err(|m| corrupt("image", m))?;
+        let mut depth = decode_depth(&read_blob(pack, &c.depth)?, w, h).map_err(|m| corrupt("depth", m))?;
+        // A rectangle of the empty scene over the raw one (databases built before 2026-12-22).
+        if let Some(p) = patch {
             let (pw, ph) = (p.width as usize, p.height as usize);
             if p.x as usize + pw > w || p.y as usize + ph > h {
                 return Err(corrupt(
@@ -445,6 +456,24 @@ fn decode_u16(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u16>, String> {
     Ok(g.into_raw())
 }
 
+/// A depth PNG (16-bit grey, m × 256) as metres, decoded row by row straight into f32 (no
+/// intermediate u16 image).
 fn decode_depth(bytes: &[u8], w: usize, h: usize) -> Result<Vec<f32>, String> {
-    Ok(decode_u16(bytes, w, h)?.into_iter().map(|v| f32::from(v) / 256.0).collect())
+    let e = |e: png::DecodingError| e.to_string();
+    let mut reader = png::Decoder::new(std::io::Cursor::new(bytes)).read_info().map_err(e)?;
+    let info = reader.info();
+    if (info.color_type, info.bit_depth) != (png::ColorType::Grayscale, png::BitDepth::Sixteen) {
+        return Err(format!("expected a 16-bit grey PNG, got {:?} {:?}", info.color_type, info.bit_depth));
+    }
+    if (info.width as usize, info.height as usize) != (w, h) {
+        return Err(format!("{}x{} instead of {w}x{h}", info.width, info.height));
+    }
+    let mut out = Vec::with_capacity(w * h);
+    while let Some(row) = reader.next_row().map_err(e)? {
+        out.extend(row.data().chunks_exact(2).map(|b| f32::from(u16::from_be_bytes([b[0], b[1]])) / 256.0));
+    }
+    if out.len() != w * h {
+        return Err(format!("{} depth values instead of {}", out.len(), w * h));
+    }
+    Ok(out)
 }
