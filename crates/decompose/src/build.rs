@@ -63,7 +63,9 @@ pub struct LabelRecord {
     pub num_lidar_points_in_box: Option<i32>,
 }
 
-/// The object-free patch of one camera: the bounding rectangle of its object masks.
+/// The object-free scene of one camera over a rectangle holding every changed pixel: since
+/// 2026-12-22 the whole image (databases built before hold the bounding rectangle of the object
+/// masks, grown by the removal dilation).
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct EmptyPatch {
     /// Left column.

@@ -4,7 +4,7 @@
 //! ```text
 //! DB/db.json                      manifest: finished segments (written last, atomically)
 //! DB/scenes/<segment>.pack        blobs: JPEG images, 16-bit PNG depth (m × 256), PNG masks,
-//!                                 PNG freespace maps, cropped empty-scene patches (JPEG + PNG)
+//!                                 PNG freespace maps, empty scenes (JPEG + PNG, whole frames)
 //! DB/scenes/<segment>.json        index: per frame pose, ground plane, labels, per camera the
 //!                                 working pinhole and the blobs (offset, length, CRC32C, type)
 //! DB/objects/<segment>.pack       blobs: .npy point models (float32 N×3, box frame), colours

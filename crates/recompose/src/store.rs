@@ -2,8 +2,8 @@
 //!
 //! [`Database::open`] reads the manifest and every segment's JSON indexes once and checks that
 //! the packs exist; scenes are read per sample ([`Database::load_scene`]: JPEG, 16-bit PNG depth
-//! and masks, the empty-scene patches pasted over the raw scene), and object models once each,
-//! on first use, then shared ([`Database::model`]).
+//! and masks; an empty scene's own image and depth, or an older database's patch pasted over the
+//! raw scene), and object models once each, on first use, then shared ([`Database::model`]).
 
 use crate::error::RecomposeError;
 use crate::raster::LOD_STRIDES;

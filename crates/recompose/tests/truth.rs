@@ -426,3 +426,72 @@ fn bad_databases_and_keys_give_clear_errors() {
     let e = Recomposer::new(Database::open(&src).unwrap(), bad).err().unwrap().to_string();
     assert!(e.contains("recompose.d_r"), "{e}");
 }
+
+/// A database built before 2026-12-22 stores an empty scene as the rectangle of changed pixels
+/// over the raw scene; such a patch is still pasted at its place.
+#[test]
+fn an_older_databases_empty_patch_is_pasted_over_the_raw_scene() {
+    use ringaug_decode::encode::{PngLevel, depth_png, jpeg_rgb};
+    let src = database();
+    let dir = tempfile::tempdir().unwrap();
+    let old = dir.path().join("patched");
+    copy_db(&src, &old);
+    let db = Database::open(&old).unwrap();
+    // The first camera with an empty scene, whole as this release writes it.
+    let (frame, cam) = (0..db.frames().len())
+        .find_map(|f| {
+            db.frame_record(f).unwrap().1.cameras.iter().position(|c| c.empty.is_some()).map(|c| (f, c))
+        })
+        .unwrap();
+    let (whole, raw) = (db.load_scene(frame, true).unwrap(), db.load_scene(frame, false).unwrap());
+    let (seg, rec) = db.frame_record(frame).unwrap();
+    let (seg, frame_index) = (seg.name.clone(), rec.index);
+    let (w, h) = (rec.cameras[cam].width as usize, rec.cameras[cam].height as usize);
+    // A rectangle of it (not aligned to JPEG blocks), appended to the pack as an older build did.
+    let (x0, y0, pw, ph) = (w / 4 + 3, h / 3 + 5, w / 2, h / 3);
+    let e = &whole.cameras[cam];
+    let rows = |r: usize| (y0 + r) * w + x0;
+    let rgb: Vec<u8> = (0..ph).flat_map(|r| e.rgb[rows(r) * 3..(rows(r) + pw) * 3].to_vec()).collect();
+    let depth: Vec<f32> = (0..ph).flat_map(|r| e.depth[rows(r)..rows(r) + pw].to_vec()).collect();
+    let pack = old.join("scenes").join(format!("{seg}.pack"));
+    let bytes = std::fs::read(&pack).unwrap();
+    let mut writer = ringaug_decompose::db::PackWriter::create(&pack).unwrap();
+    // The old pack first, so that its blobs keep their offsets.
+    writer.put(&bytes, "application/octet-stream").unwrap();
+    let rgb_blob = writer.put(&jpeg_rgb(pw as u32, ph as u32, &rgb, 100).unwrap(), "image/jpeg").unwrap();
+    let depth_png = depth_png(pw as u32, ph as u32, &depth, PngLevel::FastDecode).unwrap();
+    let depth_blob = writer.put(&depth_png, "image/png").unwrap();
+    writer.finish().unwrap();
+    let index = old.join("scenes").join(format!("{seg}.json"));
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(&index).unwrap()).unwrap();
+    let fr = v["frames"].as_array_mut().unwrap().iter_mut().find(|f| f["index"] == frame_index).unwrap();
+    fr["cameras"][cam]["empty"] = serde_json::json!({
+        "x": x0, "y": y0, "width": pw, "height": ph,
+        "rgb": rgb_blob, "depth": depth_blob, "source": null,
+    });
+    std::fs::write(&index, serde_json::to_vec(&v).unwrap()).unwrap();
+    let patched = Database::open(&old).unwrap().load_scene(frame, true).unwrap();
+    let (p, r) = (&patched.cameras[cam], &raw.cameras[cam]);
+    let mut diff = 0u64;
+    for y in 0..h {
+        for x in 0..w {
+            let i = y * w + x;
+            if (x0..x0 + pw).contains(&x) && (y0..y0 + ph).contains(&y) {
+                // Inside: the empty scene's depth to the bit (the PNG is lossless), its colours
+                // through a second JPEG.
+                assert_eq!(p.depth[i].to_bits(), e.depth[i].to_bits(), "({x}, {y})");
+                diff += (0..3).map(|k| u64::from(p.rgb[i * 3 + k].abs_diff(e.rgb[i * 3 + k]))).sum::<u64>();
+            } else {
+                // Outside: the raw scene, to the byte.
+                assert_eq!(p.depth[i].to_bits(), r.depth[i].to_bits(), "({x}, {y})");
+                assert_eq!(p.rgb[i * 3..i * 3 + 3], r.rgb[i * 3..i * 3 + 3], "({x}, {y})");
+            }
+        }
+    }
+    let mean = diff as f64 / (3 * pw * ph) as f64;
+    assert!(mean < 1.5, "mean colour difference {mean} inside the patch");
+    // The other cameras keep their whole empty scenes.
+    for (k, (a, b)) in patched.cameras.iter().zip(&whole.cameras).enumerate().filter(|(k, _)| *k != cam) {
+        assert!(a.rgb == b.rgb && a.depth == b.depth, "camera {k}");
+    }
+}
