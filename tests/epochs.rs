@@ -379,3 +379,125 @@ fn a_full_disk_is_a_clear_error_keeps_what_was_written_and_the_run_resumes() {
     want.remove("epochs.lock");
     same_tree(&want, &resumed, "resumed after a full disk");
 }
+
+/// Sparse supervision: a `--sparse` database annotates each track once, in the frame where its
+/// box centre is nearest the vehicle origin (the rule recomputed here from the segment's own
+/// labels). `ringaug export` of it writes those labels only (each track at most once over the
+/// segment, always at its nearest frame), its `sparse_keep` models are those annotations, and a
+/// segment kept fully annotated keeps every label.
+#[test]
+fn a_sparse_database_annotates_each_track_once_at_its_nearest_frame() {
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join("seg");
+    ok(&ringaug(&[
+        "synth",
+        "--out",
+        s(&seg),
+        "--frames",
+        "6",
+        "--seed",
+        "3",
+        "--scale",
+        "0.3",
+        "--no-truth",
+    ]));
+    let build = |name: &str, percent: f64| {
+        let config = dir.path().join(format!("{name}.toml"));
+        std::fs::write(
+            &config,
+            format!("[build]\nworking_width_px = 320\nsparse_full_percent = {percent}\n"),
+        )
+        .unwrap();
+        let db = dir.path().join(name);
+        ok(&ringaug(&["--config", s(&config), "build", "--sparse", "--input", s(&seg), "--out", s(&db)]));
+        let out = dir.path().join(format!("{name}_export"));
+        ok(&ringaug(&["export", "--db", s(&db), "--out", s(&out), "--split", "train", "--size", "128x320"]));
+        (db, out)
+    };
+    let json =
+        |p: &Path| -> serde_json::Value { serde_json::from_slice(&std::fs::read(p).unwrap()).unwrap() };
+    let (db, out) = build("sparse", 0.0);
+    let (full_db, full_out) = build("kept", 100.0);
+    let name = std::fs::read_dir(db.join("scenes"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "json"))
+        .unwrap();
+    let scenes = json(&name);
+    // The rule, from the segment's labels: per track the nearest frame (BEV distance of the box
+    // centre), among its frames as a movable label with LiDAR points.
+    let mut nearest: BTreeMap<String, (f64, usize)> = BTreeMap::new();
+    let mut frame_of_token: BTreeMap<String, usize> = BTreeMap::new();
+    let segment = scenes["segment"].as_str().unwrap().to_string();
+    for f in scenes["frames"].as_array().unwrap() {
+        let i = f["index"].as_u64().unwrap() as usize;
+        frame_of_token.insert(format!("{segment}_{}", f["timestamp_micros"]), i);
+        for l in f["labels"].as_array().unwrap() {
+            let class = l["class"].as_str().unwrap();
+            let points = l["num_lidar_points_in_box"].as_i64().unwrap_or(1);
+            if !["vehicle", "pedestrian", "cyclist"].contains(&class) || points < 1 {
+                continue;
+            }
+            let b = l["box_waymo"].as_array().unwrap();
+            let d = b[0].as_f64().unwrap().hypot(b[1].as_f64().unwrap());
+            let e = nearest.entry(l["id"].as_str().unwrap().to_string()).or_insert((d, i));
+            if d < e.0 {
+                *e = (d, i);
+            }
+        }
+    }
+    // Every label of the sparse export is a track's nearest frame, each track at most once.
+    let label_at = |frame: usize, centre: &[f64]| -> String {
+        let f = &scenes["frames"][frame];
+        let l = f["labels"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|l| {
+                let b = l["box_waymo"].as_array().unwrap();
+                (0..3).all(|k| (b[k].as_f64().unwrap() - centre[k]).abs() < 1e-4)
+            })
+            .expect("an exported box is one of the frame's labels");
+        l["id"].as_str().unwrap().to_string()
+    };
+    let count = |out: &Path| -> (usize, BTreeMap<String, Vec<usize>>) {
+        let gt = json(&out.join("gt_nuscenes.json"));
+        let mut tracks: BTreeMap<String, Vec<usize>> = BTreeMap::new();
+        let mut n = 0;
+        for (token, boxes) in gt["results"].as_object().unwrap() {
+            let frame = frame_of_token[token];
+            for b in boxes.as_array().unwrap() {
+                let c: Vec<f64> =
+                    b["translation"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
+                tracks.entry(label_at(frame, &c)).or_default().push(frame);
+                n += 1;
+            }
+        }
+        (n, tracks)
+    };
+    let (n_sparse, tracks) = count(&out);
+    let (n_full, full_tracks) = count(&full_out);
+    assert!(n_sparse > 0 && n_sparse < n_full, "sparse {n_sparse} labels vs {n_full} when fully annotated");
+    for (id, frames) in &tracks {
+        assert_eq!(
+            frames,
+            &vec![nearest[id].1],
+            "track {id}: exported at frames {frames:?}, nearest at {}",
+            nearest[id].1
+        );
+    }
+    // The fully annotated build keeps tracks over several frames.
+    assert!(full_tracks.values().any(|f| f.len() > 1));
+    // Its models: sparse_keep exactly where the track is annotated; all kept when fully annotated.
+    for (db, all) in [(&db, false), (&full_db, true)] {
+        let objects = json(&db.join("objects").join(name.file_name().unwrap()));
+        let list = objects["objects"].as_array().unwrap();
+        assert!(!list.is_empty());
+        for o in list {
+            let id = o["track_id"].as_str().unwrap();
+            let keep = o["sparse_keep"].as_bool().unwrap();
+            let want = all || nearest.get(id).is_some_and(|(_, f)| *f as u64 == o["frame"].as_u64().unwrap());
+            assert_eq!(keep, want, "object {id} of frame {}", o["frame"]);
+        }
+    }
+}

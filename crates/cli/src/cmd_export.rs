@@ -70,7 +70,7 @@ pub struct EpochsArgs {
     #[arg(long, value_name = "I/N", default_value = "0/1")]
     pub shard: String,
     /// Supervision stage: full (every label), pretrain (empty scenes, sparse_keep objects),
-    /// finetune (raw scenes of fully annotated segments, empty scenes of all, all objects).
+    /// finetune (raw scenes of fully annotated segments, empty scenes of all, the annotated objects).
     #[arg(long, value_enum, default_value_t = StageArg::Full)]
     pub stage: StageArg,
     /// Only assemble the info files of a folder whose shards have all finished.

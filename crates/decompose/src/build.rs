@@ -969,7 +969,7 @@ pub fn build_segment_from(
     }
     let full = fully_annotated(&name, cfg.sparse_full_percent);
     if sparse && !full {
-        mark_sparse(&mut objects);
+        mark_sparse(&mut objects, &frames);
     }
     let mut bytes = sp.finish()? + op.finish()?;
     bytes += write_json(
@@ -1033,18 +1033,35 @@ fn freespace_maps_of(
         .collect()
 }
 
-/// Sparse supervision: per track keep only the frame where the object is closest to the ego.
-pub fn mark_sparse(objects: &mut [ObjectRecord]) {
+/// Sparse supervision's annotations: per track, the frame where its box centre is closest to the
+/// ego (BEV distance from the vehicle origin; the earliest such frame on a tie), among the frames
+/// where it is a movable label with LiDAR points (or an unknown count). A sparsely annotated
+/// segment is labelled there only; returned as track id → frame index.
+pub fn sparse_label_frames(frames: &[FrameRecord]) -> BTreeMap<String, usize> {
     let mut best: BTreeMap<String, (f64, usize)> = BTreeMap::new();
-    for (i, o) in objects.iter().enumerate() {
-        let d = o.figures.depth_m;
-        let e = best.entry(o.track_id.clone()).or_insert((d, i));
-        if d < e.0 {
-            *e = (d, i);
+    for f in frames {
+        for l in &f.labels {
+            let movable = ObjectClass::parse(&l.class).is_some_and(ringaug_freespace::is_movable);
+            if !movable || l.num_lidar_points_in_box.is_some_and(|n| n < 1) {
+                continue;
+            }
+            let d = l.box_waymo[0].hypot(l.box_waymo[1]);
+            let e = best.entry(l.id.clone()).or_insert((d, f.index));
+            if d < e.0 || (d == e.0 && f.index < e.1) {
+                *e = (d, f.index);
+            }
         }
     }
-    for (i, o) in objects.iter_mut().enumerate() {
-        o.sparse_keep = best.get(&o.track_id).is_some_and(|(_, j)| *j == i);
+    best.into_iter().map(|(id, (_, frame))| (id, frame)).collect()
+}
+
+/// Sparse supervision: keep (`sparse_keep`) only the models of the sparse annotations
+/// ([`sparse_label_frames`]): a track whose annotated frame gave no model (it failed the quality
+/// filters) has none, since no other frame of it is annotated.
+pub fn mark_sparse(objects: &mut [ObjectRecord], frames: &[FrameRecord]) {
+    let annotated = sparse_label_frames(frames);
+    for o in objects.iter_mut() {
+        o.sparse_keep = annotated.get(&o.track_id) == Some(&o.frame);
     }
 }
 

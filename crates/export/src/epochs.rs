@@ -37,7 +37,9 @@ pub enum Stage {
     Full,
     /// Sparse pre-training: empty scenes only, `sparse_keep` objects only.
     Pretrain,
-    /// Fine-tuning: raw scenes of the fully annotated segments, empty scenes of all, all objects.
+    /// Fine-tuning: raw scenes of the fully annotated segments, empty scenes of all, the
+    /// annotated objects (the sparse annotations and every object of the fully annotated
+    /// segments: the paper's DB_obj = DB_obj^sparse ∪ DB_obj^raw).
     Finetune,
 }
 
@@ -59,7 +61,9 @@ impl Stage {
             }
             Self::Finetune => {
                 cfg.raw_scenes = RawScenes::FullyAnnotated;
-                cfg.sparse_only = false;
+                // The other objects of a sparsely annotated segment carry no annotation: a
+                // sparse set does not have them to insert.
+                cfg.sparse_only = true;
             }
         }
         Ok(())

@@ -101,11 +101,18 @@ fn export_frame(
     // LiDAR points (or an unknown count) whose centre lies in some view's horizontal field of
     // view, as `ringaug eval --rig rig.json` decides it. A perfect detector of the instances
     // then scores exactly 1.
-    let points: Vec<Option<i64>> = record
-        .labels
+    // (The scene's labels are the record's movable ones, only its annotations in a sparsely
+    // annotated segment: found by track id.)
+    let points: Vec<Option<i64>> = scene
+        .movable
         .iter()
-        .filter(|l| ObjectClass::parse(&l.class).is_some_and(is_movable))
-        .map(|l| l.num_lidar_points_in_box.map(i64::from))
+        .map(|(_, _, id)| {
+            record
+                .labels
+                .iter()
+                .find(|l| &l.id == id && ObjectClass::parse(&l.class).is_some_and(is_movable))
+                .and_then(|l| l.num_lidar_points_in_box.map(i64::from))
+        })
         .collect();
     let labels: Vec<(ObjectClass, Box3, bool)> =
         scene.movable.iter().map(|(c, b, _)| (*c, *b, false)).collect();

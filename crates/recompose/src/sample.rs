@@ -326,6 +326,7 @@ impl Recomposer {
             }
             let m = self.cfg.collision_margin_m;
             if scene.movable.iter().any(|(_, o, _)| collides(&b, o, m))
+                || scene.unlabelled.iter().any(|o| collides(&b, o, m))
                 || plans.iter().any(|p| collides(&b, &p.box3, m))
             {
                 reject(stats, "collision");

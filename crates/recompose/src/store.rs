@@ -17,6 +17,7 @@ use ringaug_decompose::db::{Blob, Manifest, parse_npy, read_blob, read_json};
 use ringaug_decompose::objects::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
 use ringaug_freespace::{FreespaceMap, GroundPlane};
 use ringaug_geometry::{Box3, PinholeCamera, PinholeIntrinsics, Rigid3};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
@@ -46,6 +47,9 @@ pub struct DbSegment {
     pub scenes: SceneIndex,
     /// Whether the segment keeps all its annotations (sparse supervision).
     pub fully_annotated: bool,
+    /// A sparsely annotated segment's annotations (track id → the one frame it is labelled in,
+    /// `ringaug_decompose::build::sparse_label_frames`); `None` when every label is one.
+    pub sparse_labels: Option<BTreeMap<String, usize>>,
     /// How its object meshes are rebuilt.
     pub mesh: ModelParams,
 }
@@ -102,8 +106,13 @@ pub struct Scene {
     pub ground: GroundPlane,
     /// Freespace map, if the frame has LiDAR.
     pub freespace: Option<FreespaceMap>,
-    /// The movable labels (mask id k = `movable[k − 1]`); empty in an empty scene.
+    /// The movable labels (mask id k = `movable[k − 1]`); empty in an empty scene. In a sparsely
+    /// annotated segment only its annotations ([`DbSegment::sparse_labels`]).
     pub movable: Vec<(ObjectClass, Box3, String)>,
+    /// The movable objects of a sparsely annotated raw scene that carry no annotation: their
+    /// pixels stay in the images as unlabelled content (mask 0), their boxes still keep
+    /// insertions away.
+    pub unlabelled: Vec<Box3>,
 }
 
 fn parse_class(s: &str) -> ObjectClass {
@@ -176,10 +185,13 @@ impl Database {
             }
             let mesh =
                 ModelParams { max_depth_step: index.mesh_max_depth_step as f32, ..ModelParams::default() };
+            let sparse_labels = (!index.fully_annotated)
+                .then(|| ringaug_decompose::build::sparse_label_frames(&scenes.frames));
             segments.push(DbSegment {
                 name: entry.segment.clone(),
                 scenes,
                 fully_annotated: index.fully_annotated,
+                sparse_labels,
                 mesh,
             });
         }
@@ -266,8 +278,22 @@ impl Database {
                 )
             }
         };
-        let movable = if empty { Vec::new() } else { movable_labels(&rec.labels) };
-        Ok(Scene { segment: seg.name.clone(), frame: rec.index, empty, cameras, ground, freespace, movable })
+        let mut cameras = cameras;
+        let (movable, unlabelled) = if empty {
+            (Vec::new(), Vec::new())
+        } else {
+            annotated_only(movable_labels(&rec.labels), seg.sparse_labels.as_ref(), rec.index, &mut cameras)
+        };
+        Ok(Scene {
+            segment: seg.name.clone(),
+            frame: rec.index,
+            empty,
+            cameras,
+            ground,
+            freespace,
+            movable,
+            unlabelled,
+        })
     }
 
     fn load_camera(
@@ -426,6 +452,43 @@ impl Database {
             rectified_pixels: o.record.figures.rectified_pixels,
         })
     }
+}
+
+/// The labels of `movable` that are annotations of `frame` under `sparse` (all when `None`), and
+/// the boxes of the others; the masks renumbered to match (an unannotated object's pixels → 0).
+fn annotated_only(
+    movable: Vec<(ObjectClass, Box3, String)>,
+    sparse: Option<&BTreeMap<String, usize>>,
+    frame: usize,
+    cameras: &mut [SceneCamera],
+) -> (Vec<(ObjectClass, Box3, String)>, Vec<Box3>) {
+    let Some(sparse) = sparse else { return (movable, Vec::new()) };
+    let keep: Vec<bool> = movable.iter().map(|(_, _, id)| sparse.get(id) == Some(&frame)).collect();
+    if keep.iter().all(|k| *k) {
+        return (movable, Vec::new());
+    }
+    // Old mask id k (1-based) → new id, 0 for a dropped label; ids beyond the labels stay as
+    // they are (the canvas clears them).
+    let mut renumber = Vec::with_capacity(keep.len() + 1);
+    renumber.push(0u16);
+    let mut next = 0u16;
+    for k in &keep {
+        renumber.push(if *k {
+            next += 1;
+            next
+        } else {
+            0
+        });
+    }
+    for c in cameras.iter_mut() {
+        for m in c.mask.iter_mut().filter(|m| **m != 0) {
+            if let Some(&r) = renumber.get(usize::from(*m)) {
+                *m = r;
+            }
+        }
+    }
+    let (kept, dropped): (Vec<_>, Vec<_>) = movable.into_iter().zip(keep).partition(|(_, k)| *k);
+    (kept.into_iter().map(|(l, _)| l).collect(), dropped.into_iter().map(|((_, b, _), _)| b).collect())
 }
 
 /// The movable labels of a frame, in stored order (mask id k = entry k − 1).
