@@ -88,6 +88,18 @@ def export_set(folder: Path, split: str, filter_empty_gt: bool = False) -> InfoS
 # GlobalRotScaleTransImage, with their default ranges for a 1/2-resolution input.
 
 
+def scale_crop(img: np.ndarray, new_wh: tuple[int, int], crop_xy: tuple[int, int],
+               out_hw: tuple[int, int]) -> np.ndarray:
+    """Resize one view to new_wh and keep the out_hw window at crop_xy (black where it runs past
+    the resized image). The callers move the intrinsics."""
+    (nw, nh), (x0, y0), (oh, ow) = new_wh, crop_xy, out_hw
+    im = np.asarray(Image.fromarray(img).resize((nw, nh), Image.BILINEAR))
+    out = np.zeros((oh, ow, 3), np.uint8)
+    crop = im[y0:y0 + oh, x0:x0 + ow]
+    out[: crop.shape[0], : crop.shape[1]] = crop
+    return out
+
+
 def resize_crop(img: np.ndarray, k: np.ndarray, ratio: float, out_hw: tuple[int, int],
                 rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
     """Scale one view by `ratio`, then crop (or pad at the right/bottom) to out_hw at a random
@@ -95,12 +107,9 @@ def resize_crop(img: np.ndarray, k: np.ndarray, ratio: float, out_hw: tuple[int,
     h, w = img.shape[:2]
     oh, ow = out_hw
     nh, nw = max(1, round(h * ratio)), max(1, round(w * ratio))
-    im = np.asarray(Image.fromarray(img).resize((nw, nh), Image.BILINEAR))
     x0 = int(rng.integers(0, nw - ow + 1)) if nw > ow else 0
     y0 = int(rng.integers(0, nh - oh + 1)) if nh > oh else 0
-    out = np.zeros((oh, ow, 3), np.uint8)
-    crop = im[y0:y0 + oh, x0:x0 + ow]
-    out[: crop.shape[0], : crop.shape[1]] = crop
+    out = scale_crop(img, (nw, nh), (x0, y0), out_hw)
     k2 = k.copy()
     k2[0, 0] *= nw / w
     k2[0, 2] = k[0, 2] * nw / w - x0
@@ -149,11 +158,8 @@ def fit_view(img: np.ndarray, k: np.ndarray, out_hw: tuple[int, int]) -> tuple[n
         return img, k
     sc = ow / w
     nh = max(1, round(h * sc))
-    im = np.asarray(Image.fromarray(img).resize((ow, nh), Image.BILINEAR))
     y0 = min(max(0, round(sc * k[1, 2] - oh / 2)), max(0, nh - oh))
-    out = np.zeros((oh, ow, 3), np.uint8)
-    crop = im[y0:y0 + oh]
-    out[: crop.shape[0]] = crop
+    out = scale_crop(img, (ow, nh), (0, y0), out_hw)
     k2 = k.copy()
     k2[0, 0] *= sc
     k2[0, 2] *= sc

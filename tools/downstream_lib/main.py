@@ -13,7 +13,6 @@ import argparse
 import json
 import math
 import shutil
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -22,10 +21,9 @@ from typing import Any
 import numpy as np
 
 from . import presets as P
-from .data import epochs_sets, export_set
+from .data import Stream, epochs_sets, export_set
 from .train import (evaluate, load_checkpoint, mean_box_predictions, oracle_predictions, predict_set,
                     run, train, write_json)
-from .data import Stream
 
 
 def log(msg: str) -> None:

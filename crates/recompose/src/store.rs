@@ -258,7 +258,7 @@ impl Database {
             item,
             message,
         };
-        let cameras = rec
+        let mut cameras = rec
             .cameras
             .par_iter()
             .map(|c| self.load_camera(&pack, &seg.name, rec.index, c, empty))
@@ -278,7 +278,6 @@ impl Database {
                 )
             }
         };
-        let mut cameras = cameras;
         let (movable, unlabelled) = if empty {
             (Vec::new(), Vec::new())
         } else {
