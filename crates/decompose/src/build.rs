@@ -285,7 +285,7 @@ pub struct Stages {
 
 /// Object masks are grown by this much before removal, so that fringe pixels the mask missed
 /// do not bleed object colours into the inpainted hole.
-const REMOVAL_DILATION_PX: usize = 4;
+pub const REMOVAL_DILATION_PX: usize = 4;
 
 /// Mask edges are re-decided by colour within this band (px at the working resolution).
 const MASK_EDGE_BAND_PX: usize = 2;

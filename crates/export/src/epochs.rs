@@ -407,7 +407,8 @@ pub fn write_sample(
 
 /// Which labels of a frame become its instances.
 pub(crate) enum Keep<'a> {
-    /// Those that some written view shows: a pixel of theirs, or their centre inside the view.
+    /// Those that some written view shows: a pixel of theirs (ids are only on observed pixels),
+    /// or their centre inside the view on a pixel some camera observed.
     Shown,
     /// Those flagged.
     Flagged(&'a [bool]),
@@ -447,10 +448,7 @@ pub(crate) fn lay_out_frame(
     for (k, (class, b, inserted)) in labels.iter().enumerate() {
         let kept = match keep {
             Keep::Shown => {
-                px[k + 1] > 0
-                    || layouts
-                        .iter()
-                        .any(|l| l.camera.project(b.center).is_some_and(|p| l.camera.contains(p)))
+                px[k + 1] > 0 || sources.iter().zip(&layouts).any(|(s, l)| centre_observed(s, l, b))
             }
             Keep::Flagged(f) => f.get(k).copied().unwrap_or(false),
         };
@@ -465,6 +463,21 @@ pub(crate) fn lay_out_frame(
     }
     let views = sources.iter().zip(&layouts).map(|(s, l)| lay_out_view(s, l, &renumber)).collect();
     LaidFrame { views, instances, label_of_instance }
+}
+
+/// Whether the centre of `b` lies inside the written view `l` of `s` on an observed pixel.
+fn centre_observed(s: &ViewSource<'_>, l: &ViewLayout, b: &Box3) -> bool {
+    let (w, h) = (s.cam.width_px as usize, s.cam.height_px as usize);
+    let inside = l.camera.project(b.center).is_some_and(|p| l.camera.contains(p));
+    inside
+        && s.cam.project(b.center).is_some_and(|p| {
+            let (c, r) = (p.u.floor(), p.v.floor());
+            c >= 0.0
+                && r >= 0.0
+                && (c as usize) < w
+                && (r as usize) < h
+                && s.observed[r as usize * w + c as usize]
+        })
 }
 
 /// Lay out a recomposed sample as `ringaug epochs` writes it (the instances: the labels some

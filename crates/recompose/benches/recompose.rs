@@ -4,7 +4,7 @@
 //! patches) in the same run.
 //!
 //! Run: `cargo bench -p ringaug-recompose --bench recompose`. The database is built on the spot
-//! from a 4-frame synthetic segment (`ringaug synth` defaults: cameras at half size, rectified to
+//! from a 5-frame synthetic segment (`ringaug synth` defaults: cameras at half size, rectified to
 //! 800 px like real frames). The narrow synthetic street cannot hold 30 objects under the
 //! default rules, so the bench samples with the footprint test on the box centre only, up to 40
 //! positions per object and τ_o = 1 (nothing rejected as hidden): every one of the 30 objects is
@@ -15,9 +15,10 @@
 use divan::{Bencher, black_box};
 use ringaug_decompose::build::NoProgress;
 use ringaug_decompose::{Stages, build_segment};
+use ringaug_recompose::store::StaticView;
 use ringaug_recompose::{
-    Database, FootprintCheck, RecomposeConfig, Recomposer, RewarpParams, RgbdView, RigConfig, RigMotion,
-    SampleKey, rewarp_ring,
+    Database, FootprintCheck, Neighbours, RecomposeConfig, Recomposer, RewarpParams, RgbdView, RigConfig,
+    RigMotion, SampleKey, rewarp_ring_with,
 };
 use ringaug_synth::{SynthConfig, generate_segment};
 use std::sync::OnceLock;
@@ -29,6 +30,9 @@ fn main() {
 struct Fixture {
     _dir: tempfile::TempDir,
     recomposer: Recomposer,
+    /// The default settings with every rig motion on (p_on = 1) and no bound (one re-render a
+    /// sample): with the neighbouring frames (the default) and without.
+    moved: [Recomposer; 2],
     /// The default settings (10–50 objects, τ_o drawn from {0.1, 0.3, 0.5, 0.7}), no rig motion.
     defaults: Recomposer,
     pool: rayon::ThreadPool,
@@ -39,7 +43,7 @@ fn fixture() -> &'static Fixture {
     F.get_or_init(|| {
         let dir = tempfile::tempdir().unwrap();
         let cfg =
-            SynthConfig { frames: 4, seed: 3, scale: 0.5, write_truth: false, ..SynthConfig::default() };
+            SynthConfig { frames: 5, seed: 3, scale: 0.5, write_truth: false, ..SynthConfig::default() };
         let out = generate_segment(dir.path(), &cfg).unwrap();
         let db = dir.path().join("db");
         build_segment(&out.tfrecord, &db, &Stages::default(), false, &NoProgress).unwrap();
@@ -59,6 +63,14 @@ fn fixture() -> &'static Fixture {
             RecomposeConfig { rig: RigConfig::off(), ..RecomposeConfig::default() },
         )
         .unwrap();
+        let moved = [1, 0].map(|neighbour_frames| {
+            let rig = RigConfig { p_on: 1.0, max_unobserved: 1.0, neighbour_frames, ..RigConfig::default() };
+            Recomposer::new(
+                Database::open(&db).unwrap(),
+                RecomposeConfig { rig, ..RecomposeConfig::default() },
+            )
+            .unwrap()
+        });
         let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
         let s = pool.install(|| recomposer.sample(SampleKey::new(0, 0, 1)).unwrap());
         eprintln!(
@@ -72,7 +84,7 @@ fn fixture() -> &'static Fixture {
                 .sum()
         });
         eprintln!("default settings: {placed} objects placed over {} keys", DEFAULT_KEYS.len());
-        Fixture { _dir: dir, recomposer, defaults, pool }
+        Fixture { _dir: dir, recomposer, moved, defaults, pool }
     })
 }
 
@@ -107,6 +119,29 @@ fn default_settings_16_samples(b: Bencher) {
                 black_box(f.defaults.sample(SampleKey::new(0, k.0, k.1)).unwrap());
             }
         })
+    });
+}
+
+/// A sample of the middle frame under the default settings with every rig motion on (pitch,
+/// roll and forward shift drawn in full), re-rendered once: with the neighbouring frames as
+/// sources (frames 0 and 4, loaded for the sample) and from the sample's own cameras only.
+#[divan::bench(sample_count = 10, args = ["neighbours", "own cameras"])]
+fn sample_moved_rig(b: Bencher, sources: &str) {
+    let f = fixture();
+    let r = &f.moved[usize::from(sources != "neighbours")];
+    b.bench(|| f.pool.install(|| black_box(r.sample(SampleKey::new(0, 0, RIG_FRAME)).unwrap())));
+}
+
+/// The frame the rig benches move (its neighbours at the default stride: frames 0 and 4).
+const RIG_FRAME: u64 = 2;
+
+/// Loading one neighbouring frame's static scene for the re-render (decoding, cutting out its
+/// movable objects, posing its cameras).
+#[divan::bench(sample_count = 20)]
+fn load_static_views(b: Bencher) {
+    let f = fixture();
+    b.bench(|| {
+        f.pool.install(|| black_box(f.recomposer.database().static_views(0, RIG_FRAME as usize, 2).unwrap()))
     });
 }
 
@@ -187,17 +222,35 @@ fn stored_views(scene: &ringaug_recompose::Scene) -> Vec<RgbdView<'_>> {
 
 /// Rig perturbation alone: the five cameras of the stored raw scene re-rendered from a rig
 /// pitched 1°, rolled −1° and moved 1 m forward, from all five (mesh, points, ground plane,
-/// propagation).
-#[divan::bench(sample_count = 10)]
-fn rewarp_ring_sample(b: Bencher) {
+/// propagation); and the same with the static scenes of frames 0 and 4 (loaded beforehand) into
+/// the holes.
+#[divan::bench(sample_count = 10, args = ["own cameras", "neighbours"])]
+fn rewarp_ring_sample(b: Bencher, sources: &str) {
     let f = fixture();
-    let scene = f.recomposer.database().load_scene(1, false).unwrap();
+    let db = f.recomposer.database();
+    let frame = RIG_FRAME as usize;
+    let scene = db.load_scene(frame, false).unwrap();
     let views = stored_views(&scene);
     let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
     let params = RewarpParams::default();
+    let decimation = RigConfig::default().neighbour_decimation;
+    let statics: Vec<StaticView> = if sources == "neighbours" {
+        [0, 4].iter().flat_map(|j| db.static_views(*j, frame, decimation).unwrap()).collect()
+    } else {
+        Vec::new()
+    };
+    let frames: Vec<RgbdView> = statics.iter().map(StaticView::view).collect();
+    let boxes: Vec<ringaug_geometry::Box3> = scene.movable.iter().map(|(_, b, _)| *b).collect();
+    let neighbours = Neighbours { views: &frames, objects: &boxes, decimation };
     let pixels: usize = scene.cameras.iter().map(|c| c.depth.len()).sum();
-    eprintln!("rewarp: {pixels} pixels per ring sample");
-    b.bench(|| f.pool.install(|| black_box(rewarp_ring(&views, &motion, &scene.ground, &params).unwrap())));
+    let out = rewarp_ring_with(&views, &neighbours, &motion, &scene.ground, &params).unwrap();
+    let unobserved: usize = out.iter().map(|o| o.observed.iter().filter(|v| !**v).count()).sum();
+    eprintln!("rewarp ({sources}): {pixels} pixels per ring sample, {unobserved} unobserved");
+    b.bench(|| {
+        f.pool.install(|| {
+            black_box(rewarp_ring_with(&views, &neighbours, &motion, &scene.ground, &params).unwrap())
+        })
+    });
 }
 
 /// The same re-render on the GPU path (`--features gpu`), one ring per submission, and four
@@ -219,7 +272,12 @@ fn rewarp_ring_gpu(b: Bencher, rings: usize) {
     let views = stored_views(&scene);
     let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
     let jobs: Vec<ringaug_recompose::gpu::RingJob> = (0..rings)
-        .map(|_| ringaug_recompose::gpu::RingJob { views: &views, motion: &motion, ground: &scene.ground })
+        .map(|_| ringaug_recompose::gpu::RingJob {
+            views: &views,
+            neighbours: Default::default(),
+            motion: &motion,
+            ground: &scene.ground,
+        })
         .collect();
     let params = RewarpParams::default();
     b.bench(|| f.pool.install(|| black_box(gpu.rewarp_rings(&jobs, &params).unwrap())));

@@ -17,8 +17,8 @@
 //! arithmetic; the test `gpu_matches_cpu` states the tolerance.
 
 use crate::rewarp::{
-    OWN_CAMERA_MARGIN, RewarpError, RewarpParams, Rewarped, RgbdView, check_views, depth_of, finish_target,
-    probes, reaches,
+    Neighbours, OWN_CAMERA_MARGIN, RewarpError, RewarpParams, Rewarped, RgbdView, Sources, check_views,
+    depth_of, finish_target, probes, reaches,
 };
 use crate::rig::RigMotion;
 use bytemuck::{Pod, Zeroable};
@@ -52,6 +52,9 @@ pub enum GpuError {
 pub struct RingJob<'a> {
     /// The five (or any number of) cameras' RGB-D.
     pub views: &'a [RgbdView<'a>],
+    /// The static scenes of neighbouring frames ([`crate::rewarp::rewarp_ring_with`]); they are
+    /// rendered into the holes on the CPU.
+    pub neighbours: Neighbours<'a>,
     /// The rig motion.
     pub motion: &'a RigMotion,
     /// The frame's ground plane.
@@ -130,7 +133,20 @@ impl GpuRewarp {
         ground: &GroundPlane,
         p: &RewarpParams,
     ) -> Result<Vec<Rewarped>, GpuError> {
-        let mut out = self.rewarp_rings(&[RingJob { views, motion, ground }], p)?;
+        self.rewarp_ring_with(views, &Neighbours::default(), motion, ground, p)
+    }
+
+    /// [`crate::rewarp::rewarp_ring_with`] on the GPU: the sample's cameras there, the
+    /// neighbouring frames into the holes on the CPU.
+    pub fn rewarp_ring_with(
+        &self,
+        views: &[RgbdView],
+        neighbours: &Neighbours,
+        motion: &RigMotion,
+        ground: &GroundPlane,
+        p: &RewarpParams,
+    ) -> Result<Vec<Rewarped>, GpuError> {
+        let mut out = self.rewarp_rings(&[RingJob { views, neighbours: *neighbours, motion, ground }], p)?;
         Ok(out.pop().unwrap_or_default())
     }
 
@@ -139,6 +155,7 @@ impl GpuRewarp {
     pub fn rewarp_rings(&self, jobs: &[RingJob], p: &RewarpParams) -> Result<Vec<Vec<Rewarped>>, GpuError> {
         for job in jobs {
             check_views(job.views)?;
+            check_views(job.neighbours.views)?;
         }
         // Errors (a device out of memory for a large batch, say) come back here, not through
         // wgpu's default handler, which panics.
@@ -172,9 +189,10 @@ impl GpuRewarp {
                 .enumerate()
                 .map(|(j, t)| Ok((j, t.target, t.read()?)))
                 .collect::<Result<_, GpuError>>()?;
+            let neighbours = job.neighbours.sources(p);
             out.push(
                 ring.into_par_iter()
-                    .map(|(j, target, passes)| resolve(job, j, &target, &passes, p))
+                    .map(|(j, target, passes)| resolve(job, &neighbours, j, &target, &passes, p))
                     .collect(),
             );
         }
@@ -409,7 +427,14 @@ fn params(
 }
 
 /// The passes merged as the CPU path merges them, then stages 3 and 4.
-fn resolve(job: &RingJob, own: usize, target: &PinholeCamera, passes: &Passes, p: &RewarpParams) -> Rewarped {
+fn resolve(
+    job: &RingJob,
+    neighbours: &Sources,
+    own: usize,
+    target: &PinholeCamera,
+    passes: &Passes,
+    p: &RewarpParams,
+) -> Rewarped {
     let n = passes[0].len();
     let (mut out, mut z) = Rewarped::blank(n);
     let iz = |q: &[u32; 4]| if q[3] != 0 { f32::from_bits(q[2]) } else { 0.0 };
@@ -441,7 +466,7 @@ fn resolve(job: &RingJob, own: usize, target: &PinholeCamera, passes: &Passes, p
         out.observed[i] = true;
         z[i] = depth_of(f32::from_bits(q[2]), p);
     }
-    finish_target(out, z, job.views, own, target, job.ground, p)
+    finish_target(out, z, job.views, neighbours, own, target, job.ground, p)
 }
 
 fn pipelines(device: &wgpu::Device) -> (wgpu::BindGroupLayout, wgpu::RenderPipeline, wgpu::RenderPipeline) {

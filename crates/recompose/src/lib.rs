@@ -55,7 +55,7 @@ pub mod store;
 pub use config::{ClassBalance, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};
 pub use error::RecomposeError;
 pub use key::{SampleKey, Stream};
-pub use rewarp::{RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring};
+pub use rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_with};
 pub use rig::{RigConfig, RigMotion};
 pub use sample::{CameraView, Recomposer, Sample, SampleCamera, SampleObject, Source, Stats};
 pub use store::{Database, DbObject, Scene, SceneCamera};

@@ -1,5 +1,6 @@
 //! Rig perturbation, the pixels: every camera of the moved rig re-rendered from the RGB-D of all
-//! five cameras (DESIGN 9, `rewarp-study.md` §7 method C3 and "our fill").
+//! five cameras of the sample, then of the static scenes of neighbouring frames (DESIGN 9,
+//! `rewarp-study.md` §7 method C3 and "our fill").
 //!
 //! Per target camera, in stages:
 //! 1. **Mesh**: each source camera that can reach the target is a grid mesh of its pixels (two
@@ -10,26 +11,34 @@
 //!    every depth test.
 //! 2. **Points**: every source pixel as a 1-px point, z-buffered among points, into the pixels
 //!    the mesh left empty (the sub-pixel gaps along depth edges).
+//!
+//!    (2b.) **Neighbouring frames**: stages 1 and 2 again from the cameras of other frames of
+//!    the segment (posed into this frame by the poses, their movable objects cut out), into the
+//!    holes the sample's own cameras left only: the sample's frame wins wherever it saw a
+//!    surface. They give colour and depth, never an object id.
 //! 3. **Ground plane**: a hole whose ray meets the frame's ground plane (fixed in the nominal
 //!    vehicle frame, so it moves with the rig relative to the cameras) within
 //!    `plane_max_range_m` takes the colour of a source pixel that sees that road point (its depth
 //!    agrees within `plane_depth_tolerance`), the target's own camera first.
 //! 4. **Propagation**: until no hole is left, a hole with filled 8-neighbours takes the mean of
-//!    those within `fill_depth_band` of the farthest (background-biased), in fronts.
+//!    those within `fill_depth_band` of the farthest (background-biased), in fronts. What it
+//!    makes up carries no object id.
 //!
 //! Stages 1–3 are what some source pixel explains: the `observed` mask. The paper's recipe (1-px
 //! splat with no z-buffer from the camera's own image, one 5×5 max-pool fill, a 3×3 Gaussian
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, fixed, mix_colours, perspective_weights, project, raster_triangles, round_i,
+    NO_TRIANGLE, Vertex, ZBuffer, fixed, hull_pixel_rect, mix_colours, perspective_weights, project,
+    raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
 use rayon::prelude::*;
 use ringaug_decompose::objects::full_grid_triangles;
 use ringaug_freespace::GroundPlane;
-use ringaug_geometry::{DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
+use ringaug_geometry::{Box3, BoxFrame, DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use serde::Serialize;
+use std::sync::OnceLock;
 
 /// Re-render settings (the study's values).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,7 +81,8 @@ pub struct RgbdView<'a> {
     pub cam: &'a PinholeCamera,
     /// sRGB8, row-major.
     pub rgb: &'a [u8],
-    /// Depth along the optical axis (m), 0 where unknown.
+    /// Depth along the optical axis (m), 0 where unknown, negative where the pixel must not be
+    /// used (a neighbouring frame's movable objects).
     pub depth: &'a [f32],
     /// Object ids per pixel (0 = none).
     pub ids: &'a [u16],
@@ -85,6 +95,8 @@ pub struct RewarpStats {
     pub meshed: usize,
     /// Covered by the point pass.
     pub points: usize,
+    /// Covered by the neighbouring frames' static scenes (mesh and points).
+    pub neighbours: usize,
     /// Filled from the ground plane.
     pub plane: usize,
     /// Filled by propagation.
@@ -100,7 +112,8 @@ pub struct Rewarped {
     pub rgb: Vec<u8>,
     /// Depth along the optical axis (m), 0 where unknown (sky, far) or unfilled.
     pub depth: Vec<f32>,
-    /// Object ids (of the source pixel that explains the pixel; 0 where filled).
+    /// Object ids (of the sample's source pixel that explains the pixel; 0 where a neighbouring
+    /// frame, the ground plane or the propagation gave it).
     pub ids: Vec<u16>,
     /// Pixels some source pixel explains (stages 1–3); the rest was filled.
     pub observed: Vec<bool>,
@@ -168,19 +181,24 @@ struct SourceMesh {
     /// ordered by their first vertex's column.
     triangles: Vec<[u32; 3]>,
     row_start: Vec<usize>,
-    /// A coarse grid of its points, for the reach test.
-    probes: Vec<[f32; 3]>,
 }
 
 /// Source pixels (every `PROBE_STEP` px and the last row and column) projected to decide whether
 /// a source can reach a target at all.
 const PROBE_STEP: usize = 16;
 
-/// Pixel (c, r) of `view` as a point of its camera frame (pixels without depth at `far_m`),
-/// through the pixel rays `xs` (per column) and `ys` (per row) of [`rays`].
+/// Pixel (c, r) of `view` as a point of its camera frame (pixels without depth at `far_m`,
+/// pixels that are no source, negative depth, NaN), through the pixel rays `xs` (per column)
+/// and `ys` (per row) of [`rays`].
 fn point_at(view: &RgbdView, xs: &[f32], ys: &[f32], c: usize, r: usize, p: &RewarpParams) -> [f32; 3] {
     let d = view.depth[r * xs.len() + c];
-    let z = if d > 0.0 { d } else { p.far_m };
+    let z = if d > 0.0 {
+        d
+    } else if d < 0.0 {
+        f32::NAN
+    } else {
+        p.far_m
+    };
     [xs[c] * z, ys[r] * z, z]
 }
 
@@ -218,14 +236,14 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     let points = view_points(view, p);
     let inv: Vec<f32> = points.iter().map(|q| 1.0 / q[2]).collect();
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
-    // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo.
+    // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo. A vertex
+    // that is no source pixel (NaN) cuts every triangle it is part of.
     let triangles = full_grid_triangles(&inv, w, |z| {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
-        hi - lo <= step || hi - lo <= ratio * lo
+        !z.iter().any(|v| v.is_nan()) && (hi - lo <= step || hi - lo <= ratio * lo)
     });
-    let probes = probes(view, p);
     let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
-    SourceMesh { width: w, points, triangles, row_start, probes }
+    SourceMesh { width: w, points, triangles, row_start }
 }
 
 /// Whether any of a source's `probes` lands in `target` (grown by a probe step).
@@ -234,16 +252,90 @@ pub(crate) fn reaches(
     target: &PinholeCamera,
     target_from_source: &Rigid3<OpenCvCamera, OpenCvCamera>,
 ) -> bool {
+    let whole = Rect { x0: 0, y0: 0, x1: target.width_px as usize, y1: target.height_px as usize };
+    reaches_rect(probes, target, target_from_source, whole)
+}
+
+/// Whether any of a source's `probes` lands in `rect` of `target` (grown by a probe step).
+fn reaches_rect(
+    probes: &[[f32; 3]],
+    target: &PinholeCamera,
+    target_from_source: &Rigid3<OpenCvCamera, OpenCvCamera>,
+    rect: Rect,
+) -> bool {
     let grow = PROBE_STEP as f64;
+    let (x0, y0) = (rect.x0 as f64 - grow, rect.y0 as f64 - grow);
+    let (x1, y1) = (rect.x1 as f64 + grow, rect.y1 as f64 + grow);
     probes.iter().any(|q| {
         let p = *target_from_source * Point3::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]));
-        target.project_camera_point(p).is_some_and(|px| {
-            px.u > -grow
-                && px.v > -grow
-                && px.u < f64::from(target.width_px) + grow
-                && px.v < f64::from(target.height_px) + grow
-        })
+        target.project_camera_point(p).is_some_and(|px| px.u > x0 && px.v > y0 && px.u < x1 && px.v < y1)
     })
+}
+
+/// The static scenes of neighbouring frames as further sources of a re-render.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Neighbours<'a> {
+    /// Their cameras, posed in the sample's (nominal) vehicle frame, nearest first; pixels that
+    /// must not be used (their movable objects) at negative depth.
+    pub views: &'a [RgbdView<'a>],
+    /// The sample's objects (boxes in its nominal vehicle frame, originals and inserted): a
+    /// neighbour's static surface, or the ground plane, never shows through one of them.
+    pub objects: &'a [Box3],
+    /// The views keep every n-th pixel of every n-th row of the working resolution (0 or 1: all):
+    /// their meshes' cut thresholds, which are per pixel step, grow with it.
+    pub decimation: usize,
+}
+
+impl Neighbours<'_> {
+    /// Their sources, the cut thresholds scaled to their pixel step.
+    pub(crate) fn sources(&self, p: &RewarpParams) -> Sources<'_> {
+        let k = self.decimation.max(1) as f32;
+        let scaled = RewarpParams {
+            max_inv_depth_step: p.max_inv_depth_step * k,
+            max_depth_ratio: p.max_depth_ratio * k,
+            ..*p
+        };
+        Sources::new(self.views, &scaled).behind(self.objects)
+    }
+}
+
+/// The views a re-render takes its pixels from, each with its probes and its mesh (built on
+/// first use: a neighbouring frame's camera that reaches no hole is never meshed).
+pub struct Sources<'a> {
+    views: &'a [RgbdView<'a>],
+    probes: Vec<Vec<[f32; 3]>>,
+    meshes: Vec<OnceLock<SourceMesh>>,
+    p: RewarpParams,
+    /// Boxes (nominal vehicle frame) that no pixel of these sources, nor the ground plane, may
+    /// show through.
+    objects: &'a [Box3],
+}
+
+impl<'a> Sources<'a> {
+    /// `views` as sources; nothing is meshed yet.
+    pub(crate) fn new(views: &'a [RgbdView<'a>], p: &RewarpParams) -> Self {
+        let probes = views.par_iter().map(|v| probes(v, p)).collect();
+        let meshes = views.iter().map(|_| OnceLock::new()).collect();
+        Self { views, probes, meshes, p: *p, objects: &[] }
+    }
+
+    /// The same sources, kept from showing through `objects`.
+    pub(crate) fn behind(self, objects: &'a [Box3]) -> Self {
+        Self { objects, ..self }
+    }
+
+    /// `views` as sources, every mesh built now (in parallel).
+    fn meshed(views: &'a [RgbdView<'a>], p: &RewarpParams) -> Self {
+        let s = Self::new(views, p);
+        s.meshes.par_iter().zip(views).for_each(|(m, v)| {
+            m.get_or_init(|| source_mesh(v, p));
+        });
+        s
+    }
+
+    fn mesh(&self, s: usize) -> &SourceMesh {
+        self.meshes[s].get_or_init(|| source_mesh(&self.views[s], &self.p))
+    }
 }
 
 /// Every camera of `views` re-rendered from the rig moved by `motion`, from all of `views`.
@@ -253,11 +345,26 @@ pub fn rewarp_ring(
     ground: &GroundPlane,
     p: &RewarpParams,
 ) -> Result<Vec<Rewarped>, RewarpError> {
+    rewarp_ring_with(views, &Neighbours::default(), motion, ground, p)
+}
+
+/// [`rewarp_ring`] with the static scenes of neighbouring frames as further sources: they fill
+/// only what `views` leave as holes, never through one of the sample's objects, and carry no
+/// object ids.
+pub fn rewarp_ring_with(
+    views: &[RgbdView],
+    neighbours: &Neighbours,
+    motion: &RigMotion,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+) -> Result<Vec<Rewarped>, RewarpError> {
     check_views(views)?;
-    let meshes: Vec<SourceMesh> = views.par_iter().map(|v| source_mesh(v, p)).collect();
+    check_views(neighbours.views)?;
+    let own = Sources::meshed(views, p);
+    let others = neighbours.sources(p);
     Ok((0..views.len())
         .into_par_iter()
-        .map(|j| render_target(views, &meshes, j, &motion.moved_camera(views[j].cam), ground, p))
+        .map(|j| render_target(&own, &others, j, &motion.moved_camera(views[j].cam), ground, p))
         .collect())
 }
 
@@ -268,36 +375,60 @@ enum Explained {
     Hole,
 }
 
-fn render_target(
-    views: &[RgbdView],
-    meshes: &[SourceMesh],
-    own: usize,
+/// A rectangle of target pixels, [x0, x1) × [y0, y1).
+#[derive(Clone, Copy, Debug)]
+struct Rect {
+    x0: usize,
+    y0: usize,
+    x1: usize,
+    y1: usize,
+}
+
+impl Rect {
+    fn contains(&self, c: usize, r: usize) -> bool {
+        c >= self.x0 && c < self.x1 && r >= self.y0 && r < self.y1
+    }
+}
+
+/// The mesh and point passes of some sources into one target: the z-buffer of the meshes, the
+/// nearest point per pixel the meshes left empty, and each source's projected vertices.
+struct Pass {
+    zb: ZBuffer,
+    /// Per pixel: 1/z and the tag (source, vertex) of the nearest point.
+    point: Vec<(f32, u32)>,
+    verts: Vec<Option<Reaching>>,
+}
+
+/// Stages 1 and 2 of `src` into `target`, for the pixels of `rect`. With `own`, that source
+/// keeps a pixel unless another is nearer by more than `OWN_CAMERA_MARGIN` (where both see a
+/// surface, the own camera sees it head-on and the neighbour obliquely).
+fn raster_pass(
+    src: &Sources,
+    own: Option<usize>,
     target: &PinholeCamera,
-    ground: &GroundPlane,
+    rect: Rect,
     p: &RewarpParams,
-) -> Rewarped {
+) -> Pass {
     let (w, h) = (target.width_px as usize, target.height_px as usize);
     let n = w * h;
-    let mut verts: Vec<Option<Reaching>> = vec![None; views.len()];
-    // 1. The meshes of every source that reaches the target: the target's own camera, then the
-    //    others, which take a pixel from it only when nearer by more than `OWN_CAMERA_MARGIN`
-    //    (where both see a surface, the own camera sees it head-on and the neighbour obliquely).
+    let mut verts: Vec<Option<Reaching>> = vec![None; src.views.len()];
     let mut own_zb = ZBuffer::new(w, h);
     let mut zb = ZBuffer::new(w, h);
-    for (s, (view, mesh)) in views.iter().zip(meshes).enumerate() {
+    for (s, view) in src.views.iter().enumerate() {
         let target_from_source = target.camera_from_vehicle().then_from(&view.cam.vehicle_from_camera);
-        if !reaches(&mesh.probes, target, &target_from_source) {
+        if !reaches_rect(&src.probes[s], target, &target_from_source, rect) {
             continue;
         }
+        let mesh = src.mesh(s);
         let mut v = project(&mesh.points, target, &target_from_source, 0.1, 1.0, p.far_m);
         for q in v.iter_mut() {
             q.u -= 0.5;
             q.v -= 0.5;
         }
-        let into = if s == own { &mut own_zb } else { &mut zb };
-        // Only the quads that can touch the target: a triangle no larger than max_triangle_px
-        // that reaches the image has every vertex within that distance of it.
-        let cols = reaching_columns(&v, mesh.width, w, h, p.max_triangle_px);
+        let into = if Some(s) == own { &mut own_zb } else { &mut zb };
+        // Only the quads that can touch the rectangle: a triangle no larger than max_triangle_px
+        // that reaches it has every vertex within that distance of it.
+        let cols = reaching_columns(&v, mesh.width, rect, p.max_triangle_px);
         let fx: Vec<[i32; 2]> = v.iter().map(fixed).collect();
         for r in 0..cols.len().saturating_sub(1) {
             let (c0, c1) = (cols[r].0.min(cols[r + 1].0), cols[r].1.max(cols[r + 1].1));
@@ -315,23 +446,25 @@ fn render_target(
         }
         verts[s] = Some((v, cols));
     }
-    for i in 0..n {
-        if own_zb.winner[i].0 != NO_TRIANGLE
-            && zb.inv_depth[i] <= own_zb.inv_depth[i] * (1.0 + OWN_CAMERA_MARGIN)
-        {
-            zb.inv_depth[i] = own_zb.inv_depth[i];
-            zb.winner[i] = own_zb.winner[i];
+    if own.is_some() {
+        for i in 0..n {
+            if own_zb.winner[i].0 != NO_TRIANGLE
+                && zb.inv_depth[i] <= own_zb.inv_depth[i] * (1.0 + OWN_CAMERA_MARGIN)
+            {
+                zb.inv_depth[i] = own_zb.inv_depth[i];
+                zb.winner[i] = own_zb.winner[i];
+            }
         }
     }
     drop(own_zb);
     // 2. 1-px points into what the meshes left empty.
-    // Per pixel: 1/z and the tag (source, vertex) of the nearest point.
     let mut point = vec![(0f32, NO_TRIANGLE); n];
-    let own_tag = (own as u32) << SOURCE_SHIFT;
-    for s in std::iter::once(own).chain((0..views.len()).filter(|s| *s != own)) {
+    let own_tag = own.map(|o| (o as u32) << SOURCE_SHIFT);
+    let order = own.into_iter().chain((0..src.views.len()).filter(|s| Some(*s) != own));
+    for s in order {
         let Some((v, cols)) = &verts[s] else { continue };
         let base = (s as u32) << SOURCE_SHIFT;
-        let sw = meshes[s].width;
+        let sw = src.mesh(s).width;
         let reaching = cols.iter().enumerate().flat_map(|(r, &(c0, c1))| r * sw + c0..r * sw + c1);
         for k in reaching {
             let q = &v[k];
@@ -340,7 +473,7 @@ fn render_target(
                 continue;
             }
             let (c, r) = (round_i(q.u) as usize, round_i(q.v) as usize);
-            if c >= w || r >= h {
+            if c >= w || r >= h || !rect.contains(c, r) {
                 continue;
             }
             let i = r * w + c;
@@ -348,42 +481,48 @@ fn render_target(
                 continue;
             }
             let (iz, tag) = point[i];
-            let from_own = tag != NO_TRIANGLE && tag & !TRIANGLE_MASK == own_tag;
-            let margin = if from_own && s != own { 1.0 + OWN_CAMERA_MARGIN } else { 1.0 };
+            let from_own = tag != NO_TRIANGLE && Some(tag & !TRIANGLE_MASK) == own_tag;
+            let margin = if from_own && Some(s) != own { 1.0 + OWN_CAMERA_MARGIN } else { 1.0 };
             if q.iz > iz * margin {
                 point[i] = (q.iz, base | k as u32);
             }
         }
     }
-    let explained = |i: usize| -> Explained {
-        let (tag, wts) = zb.winner[i];
+    Pass { zb, point, verts }
+}
+
+impl Pass {
+    fn explained(&self, src: &Sources, i: usize) -> Explained {
+        let (tag, wts) = self.zb.winner[i];
         if tag != NO_TRIANGLE {
             let (s, ti) = ((tag >> SOURCE_SHIFT) as usize, (tag & TRIANGLE_MASK) as usize);
-            let (Some((v, _)), t) = (&verts[s], meshes[s].triangles[ti]) else { return Explained::Hole };
+            let Some((v, _)) = &self.verts[s] else { return Explained::Hole };
+            let t = src.mesh(s).triangles[ti];
             let vz = [v[t[0] as usize].iz, v[t[1] as usize].iz, v[t[2] as usize].iz];
             return Explained::Mesh {
                 source: s,
                 triangle: t,
-                weights: perspective_weights(wts, vz, zb.inv_depth[i]),
+                weights: perspective_weights(wts, vz, self.zb.inv_depth[i]),
             };
         }
-        match point[i] {
+        match self.point[i] {
             (iz, tag) if iz > 0.0 => Explained::Point {
                 source: (tag >> SOURCE_SHIFT) as usize,
                 vertex: (tag & TRIANGLE_MASK) as usize,
             },
             _ => Explained::Hole,
         }
-    };
-    let (mut out, mut z) = Rewarped::blank(n);
-    let rgb_at = |s: usize, k: usize| -> [u8; 3] {
-        let c = &views[s].rgb[k * 3..k * 3 + 3];
-        [c[0], c[1], c[2]]
-    };
-    for i in 0..n {
-        let (rgb, id, iz) = match explained(i) {
+    }
+
+    /// Pixel `i`'s colour, object id and 1/z, and whether a mesh explains it; `None` for a hole.
+    fn resolve(&self, src: &Sources, i: usize) -> Option<([u8; 3], u16, f32, bool)> {
+        let views = src.views;
+        let rgb_at = |s: usize, k: usize| -> [u8; 3] {
+            let c = &views[s].rgb[k * 3..k * 3 + 3];
+            [c[0], c[1], c[2]]
+        };
+        match self.explained(src, i) {
             Explained::Mesh { source, triangle, weights } => {
-                out.stats.meshed += 1;
                 let cols = triangle.map(|k| rgb_at(source, k as usize));
                 let nearest = if weights[0] >= weights[1] && weights[0] >= weights[2] {
                     0
@@ -392,20 +531,44 @@ fn render_target(
                 } else {
                     2
                 };
-                (mix_colours(weights, cols), views[source].ids[triangle[nearest] as usize], zb.inv_depth[i])
+                let id = views[source].ids[triangle[nearest] as usize];
+                Some((mix_colours(weights, cols), id, self.zb.inv_depth[i], true))
             }
             Explained::Point { source, vertex } => {
-                out.stats.points += 1;
-                (rgb_at(source, vertex), views[source].ids[vertex], point[i].0)
+                Some((rgb_at(source, vertex), views[source].ids[vertex], self.point[i].0, false))
             }
-            Explained::Hole => continue,
-        };
+            Explained::Hole => None,
+        }
+    }
+}
+
+fn render_target(
+    own_views: &Sources,
+    neighbours: &Sources,
+    own: usize,
+    target: &PinholeCamera,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+) -> Rewarped {
+    let (w, h) = (target.width_px as usize, target.height_px as usize);
+    let n = w * h;
+    let whole = Rect { x0: 0, y0: 0, x1: w, y1: h };
+    let pass = raster_pass(own_views, Some(own), target, whole, p);
+    let (mut out, mut z) = Rewarped::blank(n);
+    for (i, zi) in z.iter_mut().enumerate() {
+        let Some((rgb, id, iz, meshed)) = pass.resolve(own_views, i) else { continue };
+        if meshed {
+            out.stats.meshed += 1;
+        } else {
+            out.stats.points += 1;
+        }
         out.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
         out.ids[i] = id;
         out.observed[i] = true;
-        z[i] = depth_of(iz, p);
+        *zi = depth_of(iz, p);
     }
-    finish_target(out, z, views, own, target, ground, p)
+    drop(pass);
+    finish_target(out, z, own_views.views, neighbours, own, target, ground, p)
 }
 
 impl Rewarped {
@@ -428,27 +591,155 @@ pub(crate) fn depth_of(iz: f32, p: &RewarpParams) -> f32 {
     if iz < 2.0 / p.far_m { f32::INFINITY } else { 1.0 / iz }
 }
 
-/// Stages 3 and 4 of a target whose mesh and point passes are in `out` (colour, ids, observed,
-/// their pixel counts) and `z` (depth: +∞ far, 0 hole), then the depth written out.
+/// The stages after a target's own mesh and point passes, whose results are in `out` (colour,
+/// ids, observed, their pixel counts) and `z` (depth: +∞ far, 0 hole): the neighbouring frames'
+/// static scenes into the holes, the ground plane, the propagation; then the depth written out.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn finish_target(
     mut out: Rewarped,
     mut z: Vec<f32>,
     views: &[RgbdView],
+    neighbours: &Sources,
     own: usize,
     target: &PinholeCamera,
     ground: &GroundPlane,
     p: &RewarpParams,
 ) -> Rewarped {
     let (w, h) = (target.width_px as usize, target.height_px as usize);
-    // 3. Holes that see the road.
-    out.stats.plane = plane_fill(&mut out, &mut z, views, own, target, ground, p);
-    // 4. Whatever is left.
-    out.stats.propagated = propagate(&mut out.rgb, &mut z, &mut out.ids, w, h, p.fill_depth_band);
+    let objects = ObjectRays::new(neighbours.objects, target);
+    // 2b. What the sample's own frame left as holes, from the neighbouring frames.
+    out.stats.neighbours = neighbour_fill(&mut out, &mut z, neighbours, &objects, target, p);
+    // 3. Holes that see the road (the sample's own cameras first, then the neighbours').
+    out.stats.plane = plane_fill(&mut out, &mut z, views, neighbours.views, &objects, own, target, ground, p);
+    // 4. Whatever is left: made up, so it carries no object id.
+    out.stats.propagated = propagate(&mut out.rgb, &mut z, w, h, p.fill_depth_band);
     out.stats.unfilled = z.iter().filter(|v| **v == 0.0).count();
     for (d, v) in out.depth.iter_mut().zip(&z) {
         *d = if v.is_finite() { *v } else { 0.0 };
     }
     out
+}
+
+/// The bounding rectangle of the holes (`z` = 0) of a `w`-wide target, if any.
+fn hole_rect(z: &[f32], w: usize) -> Option<Rect> {
+    let mut r: Option<Rect> = None;
+    for (i, _) in z.iter().enumerate().filter(|(_, v)| **v == 0.0) {
+        let (c, y) = (i % w, i / w);
+        let b = r.get_or_insert(Rect { x0: c, y0: y, x1: c + 1, y1: y + 1 });
+        (b.x0, b.x1, b.y1) = (b.x0.min(c), b.x1.max(c + 1), y + 1);
+    }
+    r
+}
+
+/// Stage 2b: the neighbouring frames' mesh and point passes, over the holes' rectangle, into the
+/// holes only (no object id: a neighbour's pixels are its static scene). Returns how many pixels
+/// it filled.
+fn neighbour_fill(
+    out: &mut Rewarped,
+    z: &mut [f32],
+    neighbours: &Sources,
+    objects: &ObjectRays,
+    target: &PinholeCamera,
+    p: &RewarpParams,
+) -> usize {
+    let w = target.width_px as usize;
+    if neighbours.views.is_empty() {
+        return 0;
+    }
+    let Some(rect) = hole_rect(z, w) else { return 0 };
+    let pass = raster_pass(neighbours, None, target, rect, p);
+    let mut filled = 0;
+    for r in rect.y0..rect.y1 {
+        let row = r * w..(r + 1) * w;
+        for (c, zi) in z[row].iter_mut().enumerate().take(rect.x1).skip(rect.x0) {
+            let i = r * w + c;
+            if *zi != 0.0 {
+                continue;
+            }
+            let Some((rgb, _, iz, _)) = pass.resolve(neighbours, i) else { continue };
+            let depth = depth_of(iz, p);
+            if depth >= objects.entry_depth(c, r) {
+                continue;
+            }
+            out.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
+            out.observed[i] = true;
+            *zi = depth;
+            filled += 1;
+        }
+    }
+    filled
+}
+
+/// The sample's objects as seen from one target: per box, the pixel rectangle of its hull and
+/// the target camera in the box's frame, to find where a pixel's ray enters it.
+pub(crate) struct ObjectRays {
+    boxes: Vec<(Rect, Rigid3<BoxFrame, OpenCvCamera>, [f64; 3])>,
+    rays: (Vec<f32>, Vec<f32>),
+}
+
+/// The sample's boxes are grown by this much on every side before they block a source (m).
+const OBJECT_MARGIN_M: f64 = 0.1;
+
+impl ObjectRays {
+    fn new(objects: &[Box3], target: &PinholeCamera) -> Self {
+        let (w, h) = (target.width_px as usize, target.height_px as usize);
+        let camera_from_vehicle = target.camera_from_vehicle();
+        let boxes = objects
+            .iter()
+            .filter_map(|b| {
+                let g = Box3 {
+                    length: b.length + 2.0 * OBJECT_MARGIN_M,
+                    width: b.width + 2.0 * OBJECT_MARGIN_M,
+                    height: b.height + 2.0 * OBJECT_MARGIN_M,
+                    ..*b
+                };
+                let corners = g.corners().map(|p| (camera_from_vehicle * p).coords.to_array());
+                let [u0, v0, u1, v1] = hull_pixel_rect(&corners, 0.01, target)?;
+                let clamp = |v: f64, n: usize| v.floor().clamp(0.0, n as f64) as usize;
+                let rect = Rect {
+                    x0: clamp(u0, w),
+                    y0: clamp(v0, h),
+                    x1: clamp(u1 + 1.0, w),
+                    y1: clamp(v1 + 1.0, h),
+                };
+                let box_from_camera = g.frame_from_box().inverse().then_from(&target.vehicle_from_camera);
+                let half = [g.length / 2.0, g.width / 2.0, g.height / 2.0];
+                (rect.x0 < rect.x1 && rect.y0 < rect.y1).then_some((rect, box_from_camera, half))
+            })
+            .collect();
+        Self { boxes, rays: rays(target) }
+    }
+
+    /// The depth (along the optical axis) at which the ray of pixel (c, r) enters the nearest of
+    /// the boxes (0 when the camera is inside one); +∞ when it meets none.
+    pub(crate) fn entry_depth(&self, c: usize, r: usize) -> f32 {
+        let mut nearest = f32::INFINITY;
+        for (rect, box_from_camera, half) in &self.boxes {
+            if !rect.contains(c, r) {
+                continue;
+            }
+            let d = DVec3::new(f64::from(self.rays.0[c]), f64::from(self.rays.1[r]), 1.0);
+            let o = box_from_camera.translation();
+            let d = box_from_camera.rotation() * d;
+            let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+            for k in 0..3 {
+                let (ok, dk) = (o[k], d[k]);
+                if dk.abs() < 1e-12 {
+                    if ok.abs() > half[k] {
+                        t0 = f64::INFINITY;
+                    }
+                    continue;
+                }
+                let (a, b) = ((-half[k] - ok) / dk, (half[k] - ok) / dk);
+                t0 = t0.max(a.min(b));
+                t1 = t1.min(a.max(b));
+            }
+            if t0 <= t1 && t1 > 0.0 {
+                nearest = nearest.min(t0.max(0.0) as f32);
+            }
+        }
+        nearest
+    }
 }
 
 /// Another camera's surface replaces the target's own camera's only when nearer by more than
@@ -460,10 +751,11 @@ pub(crate) const OWN_CAMERA_MARGIN: f32 = 0.02;
 type Reaching = (Vec<Vertex>, Vec<(usize, usize)>);
 
 /// Per source row (of a `width`-wide source), the columns [c0, c1) between the first and the last
-/// vertex that lands within `grow` px of the `w`×`h` target; (0, 0) where none does.
-fn reaching_columns(v: &[Vertex], width: usize, w: usize, h: usize, grow: f32) -> Vec<(usize, usize)> {
-    let (x1, y1) = (w as f32 + grow, h as f32 + grow);
-    let near = |q: &Vertex| q.iz > 0.0 && q.u > -grow && q.v > -grow && q.u < x1 && q.v < y1;
+/// vertex that lands within `grow` px of `rect` of the target; (0, 0) where none does.
+fn reaching_columns(v: &[Vertex], width: usize, rect: Rect, grow: f32) -> Vec<(usize, usize)> {
+    let (x0, y0) = (rect.x0 as f32 - grow, rect.y0 as f32 - grow);
+    let (x1, y1) = (rect.x1 as f32 + grow, rect.y1 as f32 + grow);
+    let near = |q: &Vertex| q.iz > 0.0 && q.u > x0 && q.v > y0 && q.u < x1 && q.v < y1;
     v.chunks(width)
         .map(|row| match row.iter().position(near) {
             Some(c0) => (c0, width - row.iter().rev().position(near).unwrap_or(0)),
@@ -478,10 +770,13 @@ const TRIANGLE_MASK: u32 = (1 << SOURCE_SHIFT) - 1;
 
 /// Stage 3: re-sample holes that see the ground plane from a source that sees the same road
 /// point. Returns how many pixels it filled.
+#[allow(clippy::too_many_arguments)]
 fn plane_fill(
     out: &mut Rewarped,
     z: &mut [f32],
     views: &[RgbdView],
+    neighbours: &[RgbdView],
+    objects: &ObjectRays,
     own: usize,
     target: &PinholeCamera,
     ground: &GroundPlane,
@@ -491,10 +786,13 @@ fn plane_fill(
     let origin = target.vehicle_from_camera.translation();
     let rot = target.vehicle_from_camera.rotation();
     let normal = ground.normal();
-    // The target's own camera first; each source's camera_from_vehicle once.
+    // The target's own camera first, the neighbouring frames' last; each source's
+    // camera_from_vehicle once.
     let sources: Vec<(&RgbdView, Rigid3<OpenCvCamera, Vehicle>)> = std::iter::once(own)
         .chain((0..views.len()).filter(|s| *s != own))
-        .map(|s| (&views[s], views[s].cam.camera_from_vehicle()))
+        .map(|s| &views[s])
+        .chain(neighbours)
+        .map(|v| (v, v.cam.camera_from_vehicle()))
         .collect();
     let mut filled = 0;
     for (i, zi) in z.iter_mut().enumerate() {
@@ -509,7 +807,7 @@ fn plane_fill(
             continue;
         }
         let g = origin + d * t;
-        if g.x.hypot(g.y) > p.plane_max_range_m {
+        if g.x.hypot(g.y) > p.plane_max_range_m || t as f32 >= objects.entry_depth(i % w, i / w) {
             continue;
         }
         let Some(rgb) = sources.iter().find_map(|(view, cfv)| sample_road(view, cfv, g, p)) else { continue };
@@ -559,7 +857,7 @@ const NEIGHBOURS: [(i64, i64); 8] = [(-1, -1), (0, -1), (1, -1), (-1, 0), (1, 0)
 
 /// Stage 4: background-biased propagation in fronts until no hole is left (or none can be
 /// reached). `z`: +∞ far, 0 hole. Returns how many pixels it filled.
-fn propagate(rgb: &mut [u8], z: &mut [f32], ids: &mut [u16], w: usize, h: usize, band: f32) -> usize {
+fn propagate(rgb: &mut [u8], z: &mut [f32], w: usize, h: usize, band: f32) -> usize {
     let neighbours = |i: usize| {
         let (c, r) = ((i % w) as i64, (i / w) as i64);
         NEIGHBOURS.iter().filter_map(move |(dc, dr)| {
@@ -578,7 +876,7 @@ fn propagate(rgb: &mut [u8], z: &mut [f32], ids: &mut [u16], w: usize, h: usize,
     let mut filled = 0;
     while !front.is_empty() {
         // Every value of one front is computed from the image before the front.
-        let updates: Vec<(usize, [u8; 3], f32, u16)> = front
+        let updates: Vec<(usize, [u8; 3], f32)> = front
             .iter()
             .filter_map(|&i| {
                 let far = neighbours(i).map(|j| z[j]).fold(0f32, f32::max);
@@ -594,16 +892,14 @@ fn propagate(rgb: &mut [u8], z: &mut [f32], ids: &mut [u16], w: usize, h: usize,
                     count += 1;
                     depth += if z[j].is_finite() { z[j] } else { 0.0 };
                 }
-                let id = chosen().max_by(|a, b| z[*a].total_cmp(&z[*b])).map_or(0, |j| ids[j]);
                 let depth = if far.is_finite() { depth / count as f32 } else { f32::INFINITY };
-                Some((i, std::array::from_fn(|ch| ((sum[ch] + count / 2) / count) as u8), depth, id))
+                Some((i, std::array::from_fn(|ch| ((sum[ch] + count / 2) / count) as u8), depth))
             })
             .collect();
         let mut next = Vec::new();
-        for &(i, c, d, id) in &updates {
+        for &(i, c, d) in &updates {
             rgb[i * 3..i * 3 + 3].copy_from_slice(&c);
             z[i] = d;
-            ids[i] = id;
             filled += 1;
         }
         for &(i, ..) in &updates {

@@ -33,6 +33,20 @@ pub struct RigConfig {
     pub lateral_max_m: f64,
     /// Vertical shift ~ U(−max, max) (m); 0 = off.
     pub vertical_max_m: f64,
+    /// Frames before and after the sample's whose static scenes fill what the sample's own
+    /// cameras did not see (0 = none).
+    pub neighbour_frames: usize,
+    /// Frames between the sample's and its neighbours (1 = adjacent).
+    pub neighbour_stride: usize,
+    /// The neighbours' cameras are sources at 1/this of the working resolution per axis (every
+    /// n-th pixel of every n-th row; 1 = all pixels).
+    pub neighbour_decimation: usize,
+    /// Largest share of any camera's pixels the re-render may make up (fill); a motion beyond it
+    /// is drawn again.
+    pub max_unobserved: f64,
+    /// Motions drawn at most per sample; when none meets `max_unobserved` the sample keeps the
+    /// nominal rig.
+    pub max_draws: usize,
 }
 
 impl Default for RigConfig {
@@ -46,6 +60,11 @@ impl Default for RigConfig {
             yaw_max_deg: 0.0,
             lateral_max_m: 0.0,
             vertical_max_m: 0.0,
+            neighbour_frames: 1,
+            neighbour_stride: 2,
+            neighbour_decimation: 2,
+            max_unobserved: 0.10,
+            max_draws: 4,
         }
     }
 }
@@ -77,6 +96,21 @@ impl RigConfig {
                 return Err((k, "must be in [0, 5] m"));
             }
         }
+        if self.neighbour_frames > 8 {
+            return Err(("rig.neighbour_frames", "must be in [0, 8]"));
+        }
+        if !(1..=4).contains(&self.neighbour_decimation) {
+            return Err(("rig.neighbour_decimation", "must be in [1, 4]"));
+        }
+        if !(1..=20).contains(&self.neighbour_stride) {
+            return Err(("rig.neighbour_stride", "must be in [1, 20]"));
+        }
+        if !(self.max_unobserved > 0.0 && self.max_unobserved <= 1.0) {
+            return Err(("rig.max_unobserved", "must be in (0, 1]"));
+        }
+        if !(1..=16).contains(&self.max_draws) {
+            return Err(("rig.max_draws", "must be in [1, 16]"));
+        }
         Ok(())
     }
 }
@@ -99,26 +133,36 @@ pub struct RigMotion {
 }
 
 impl RigMotion {
-    /// The motion of sample `key`: each component U(−max, max), on with probability `p_on`,
-    /// from the key's rig stream (always six draws and six gates, in a fixed order).
+    /// The motion of sample `key`: the first of [`RigMotion::draws`].
     pub fn draw(key: &SampleKey, cfg: &RigConfig) -> Self {
-        if !cfg.enabled {
-            return Self::default();
-        }
-        let mut rng = key.rng(Stream::Rig);
-        let mut one = |max: f64| {
-            let on = rng.random_bool(cfg.p_on);
-            let v = if max > 0.0 { rng.random_range(-max..=max) } else { 0.0 };
-            if on { v } else { 0.0 }
-        };
-        Self {
-            pitch_deg: one(cfg.pitch_max_deg),
-            roll_deg: one(cfg.roll_max_deg),
-            forward_m: one(cfg.forward_max_m),
-            yaw_deg: one(cfg.yaw_max_deg),
-            lateral_m: one(cfg.lateral_max_m),
-            vertical_m: one(cfg.vertical_max_m),
-        }
+        Self::draws(key, cfg).next().unwrap_or_default()
+    }
+
+    /// The motions of sample `key`, in the order they are tried: each component U(−max, max),
+    /// on with probability `p_on`, from the key's rig stream (always six draws and six gates per
+    /// motion, in a fixed order). Without rig perturbation, the identity once.
+    pub fn draws(key: &SampleKey, cfg: &RigConfig) -> impl Iterator<Item = Self> {
+        let mut rng = cfg.enabled.then(|| key.rng(Stream::Rig));
+        let cfg = cfg.clone();
+        let mut first = true;
+        std::iter::from_fn(move || {
+            let Some(rng) = rng.as_mut() else {
+                return std::mem::take(&mut first).then(Self::default);
+            };
+            let mut one = |max: f64| {
+                let on = rng.random_bool(cfg.p_on);
+                let v = if max > 0.0 { rng.random_range(-max..=max) } else { 0.0 };
+                if on { v } else { 0.0 }
+            };
+            Some(Self {
+                pitch_deg: one(cfg.pitch_max_deg),
+                roll_deg: one(cfg.roll_max_deg),
+                forward_m: one(cfg.forward_max_m),
+                yaw_deg: one(cfg.yaw_max_deg),
+                lateral_m: one(cfg.lateral_max_m),
+                vertical_m: one(cfg.vertical_max_m),
+            })
+        })
     }
 
     /// Whether the rig does not move.

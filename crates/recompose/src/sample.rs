@@ -11,9 +11,9 @@ use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box
 use crate::raster::{
     LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, hull_pixel_rect, overlaps_image, render_object_lod,
 };
-use crate::rewarp::{RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring};
+use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_with};
 use crate::rig::RigMotion;
-use crate::store::{Database, Scene};
+use crate::store::{Database, Scene, StaticView};
 use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
 use ringaug_decode::{CameraName, ObjectClass};
@@ -78,7 +78,7 @@ pub struct SampleCamera {
     /// 1 + the object's index in [`Sample::objects`], 0 where none.
     pub ids: Vec<u16>,
     /// Pixels some source pixel explains: all of them without rig perturbation; after it, the
-    /// pixels the re-render did not have to fill (train with the rest masked out of the loss).
+    /// pixels the re-render did not have to make up (its propagation fill).
     pub observed: Vec<bool>,
     /// What each stage of the re-render gave (all zero without rig perturbation).
     pub rewarp: RewarpStats,
@@ -99,6 +99,14 @@ pub struct Stats {
     pub occlusion_threshold: f64,
     /// Rejections by reason.
     pub rejected: BTreeMap<String, usize>,
+    /// Rig motions drawn ([`RigConfig::max_draws`](crate::RigConfig) at most); the last one
+    /// drawn is the sample's unless `rig_nominal`.
+    pub rig_draws: usize,
+    /// No motion drawn met `max_unobserved`: the sample keeps the nominal rig.
+    pub rig_nominal: bool,
+    /// Largest share of unobserved pixels over the cameras of the kept motion (0 for the nominal
+    /// rig).
+    pub rig_unobserved: f64,
 }
 
 /// A recomposed ring sample.
@@ -255,26 +263,104 @@ impl Recomposer {
         let mut canvas = Canvas::new(scene, area);
         self.insert(&mut canvas, plans, &mut stats)?;
         let Canvas { mut cameras, mut objects, area, .. } = canvas;
-        let rig = RigMotion::draw(&key, &self.cfg.rig);
-        if !rig.is_identity() {
-            perturb(&mut cameras, &mut objects, &rig, |views| self.rewarp_ring(views, &rig, &ground))?;
-        }
+        let rig = self.move_rig(&key, index, &ground, &mut cameras, &mut objects, &mut stats)?;
         finish_labels(&cameras, &mut objects, &area);
         Ok(Sample { key, segment, frame, empty, rig, cameras, objects, stats, freespace })
+    }
+
+    /// Stage C: the rig motion. Motions are drawn from the key until one leaves at most
+    /// `max_unobserved` of every camera unobserved (each one re-rendered in full), at most
+    /// `max_draws` of them; then the cameras are the re-render and the labels move into the moved
+    /// rig's frame. When none meets the bound the sample keeps the nominal rig.
+    fn move_rig(
+        &self,
+        key: &SampleKey,
+        index: usize,
+        ground: &GroundPlane,
+        cameras: &mut [SampleCamera],
+        objects: &mut [SampleObject],
+        stats: &mut Stats,
+    ) -> Result<RigMotion, RecomposeError> {
+        let cfg = &self.cfg.rig;
+        let mut statics: Option<Vec<(f64, StaticView)>> = None;
+        for motion in RigMotion::draws(key, cfg).take(cfg.max_draws) {
+            stats.rig_draws += 1;
+            if motion.is_identity() {
+                return Ok(motion);
+            }
+            let statics = match &mut statics {
+                Some(s) => s,
+                None => statics.insert(self.neighbour_statics(index)?),
+            };
+            // Nearest to the moved rig first.
+            let origin = motion.vehicle_from_moved().translation();
+            for s in statics.iter_mut() {
+                s.0 = (s.1.cam.vehicle_from_camera.translation() - origin).length();
+            }
+            statics.sort_by(|a, b| a.0.total_cmp(&b.0));
+            let neighbours: Vec<RgbdView> = statics.iter().map(|(_, v)| v.view()).collect();
+            let views: Vec<RgbdView> = cameras
+                .iter()
+                .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids })
+                .collect();
+            let boxes: Vec<Box3> = objects.iter().map(|o| o.box3).collect();
+            let frames =
+                Neighbours { views: &neighbours, objects: &boxes, decimation: cfg.neighbour_decimation };
+            let warped = self.rewarp_ring(&views, &frames, &motion, ground)?;
+            let worst = warped.iter().map(unobserved_share).fold(0.0, f64::max);
+            if worst <= cfg.max_unobserved {
+                stats.rig_unobserved = worst;
+                for (c, w) in cameras.iter_mut().zip(warped) {
+                    (c.rgb, c.depth, c.ids, c.observed, c.rewarp) =
+                        (w.rgb, w.depth, w.ids, w.observed, w.stats);
+                }
+                // The detector takes the moved rig's frame for its vehicle frame.
+                for o in objects.iter_mut() {
+                    o.box3 = motion.move_box(&o.box3).cast_frame();
+                }
+                return Ok(motion);
+            }
+        }
+        stats.rig_nominal = true;
+        Ok(RigMotion::default())
+    }
+
+    /// The static scenes of the frames `neighbour_stride`, 2·`neighbour_stride`, … up to
+    /// `neighbour_frames` strides before and after database frame `index` in its segment, each
+    /// camera with its distance key (set per motion).
+    fn neighbour_statics(&self, index: usize) -> Result<Vec<(f64, StaticView)>, RecomposeError> {
+        let cfg = &self.cfg.rig;
+        let frames = self.db.frames();
+        let Some(&(seg, at)) = frames.get(index) else { return Ok(Vec::new()) };
+        let mut out = Vec::new();
+        for k in 1..=cfg.neighbour_frames {
+            let step = k * cfg.neighbour_stride;
+            for f in [at.checked_sub(step), Some(at + step)].into_iter().flatten() {
+                // Frames of a segment are consecutive in the database's list.
+                let Some(j) = (index + f).checked_sub(at).filter(|j| frames.get(*j) == Some(&(seg, f)))
+                else {
+                    continue;
+                };
+                let views = self.db.static_views(j, index, cfg.neighbour_decimation)?;
+                out.extend(views.into_iter().map(|v| (0.0, v)));
+            }
+        }
+        Ok(out)
     }
 
     /// The ring re-rendered from the rig moved by `rig`, on the attached GPU or the CPU.
     fn rewarp_ring(
         &self,
         views: &[RgbdView],
+        neighbours: &Neighbours,
         rig: &RigMotion,
         ground: &GroundPlane,
     ) -> Result<Vec<Rewarped>, RecomposeError> {
         #[cfg(feature = "gpu")]
         if let Some(gpu) = &self.gpu {
-            return Ok(gpu.rewarp_ring(views, rig, ground, &self.rewarp)?);
+            return Ok(gpu.rewarp_ring_with(views, neighbours, rig, ground, &self.rewarp)?);
         }
-        Ok(rewarp_ring(views, rig, ground, &self.rewarp)?)
+        Ok(rewarp_ring_with(views, neighbours, rig, ground, &self.rewarp)?)
     }
 
     /// The scene's own objects that count towards a sample's object total: those within
@@ -651,25 +737,9 @@ impl Canvas {
     }
 }
 
-/// The rig moved by `rig`: every camera re-rendered from all five, the labels moved into the
-/// moved rig's frame.
-fn perturb(
-    cameras: &mut [SampleCamera],
-    objects: &mut [SampleObject],
-    rig: &RigMotion,
-    render: impl FnOnce(&[RgbdView]) -> Result<Vec<Rewarped>, RecomposeError>,
-) -> Result<(), RecomposeError> {
-    let views: Vec<RgbdView> =
-        cameras.iter().map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids }).collect();
-    let warped = render(&views)?;
-    for (c, w) in cameras.iter_mut().zip(warped) {
-        (c.rgb, c.depth, c.ids, c.observed, c.rewarp) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
-    }
-    // The detector takes the moved rig's frame for its vehicle frame.
-    for o in objects {
-        o.box3 = rig.move_box(&o.box3).cast_frame();
-    }
-    Ok(())
+/// The share of a re-rendered camera's pixels that no source explains.
+fn unobserved_share(w: &Rewarped) -> f64 {
+    w.observed.iter().filter(|o| !**o).count() as f64 / w.observed.len().max(1) as f64
 }
 
 /// Per object and camera: the final pixels, their 2D box and visible fractions.

@@ -6,20 +6,107 @@
 //! raw scene), and object models once each, on first use, then shared ([`Database::model`]).
 
 use crate::error::RecomposeError;
-use crate::raster::LOD_STRIDES;
+use crate::raster::{LOD_STRIDES, hull_pixel_rect};
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_decode::{CameraName, ObjectClass};
+use ringaug_decompose::build::REMOVAL_DILATION_PX;
 use ringaug_decompose::build::{
     CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, SceneIndex,
 };
 use ringaug_decompose::db::{Blob, Manifest, parse_npy, read_blob, read_json};
+use ringaug_decompose::grid::{Grid, dilate_mask};
 use ringaug_decompose::objects::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
 use ringaug_freespace::{FreespaceMap, GroundPlane};
-use ringaug_geometry::{Box3, PinholeCamera, PinholeIntrinsics, Rigid3};
+use ringaug_geometry::{Box3, Global, PinholeCamera, PinholeIntrinsics, Pixel, Rigid3, Vehicle};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
+
+/// A neighbouring frame's camera as a source of the rig re-render ([`Database::static_views`]).
+#[derive(Clone, Debug)]
+pub struct StaticView {
+    /// The camera, posed in the vehicle frame of the frame it serves.
+    pub cam: PinholeCamera,
+    /// sRGB8, row-major.
+    pub rgb: Vec<u8>,
+    /// Depth along the optical axis (m): 0 unknown, −1 a movable object's pixel (no source).
+    pub depth: Vec<f32>,
+    /// All zero: a static scene has no objects.
+    pub ids: Vec<u16>,
+}
+
+impl StaticView {
+    /// As a re-render source.
+    pub fn view(&self) -> crate::rewarp::RgbdView<'_> {
+        crate::rewarp::RgbdView { cam: &self.cam, rgb: &self.rgb, depth: &self.depth, ids: &self.ids }
+    }
+}
+
+/// Every `div`-th pixel of every `div`-th row of `cam` (pixel (c, r) is the source's pixel
+/// (div·c, div·r), whose centre the decimated camera's intrinsics keep).
+fn decimated(cam: &SceneCamera, div: usize) -> StaticView {
+    let div = div.max(1);
+    let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
+    let (dw, dh) = (w.div_ceil(div), h.div_ceil(div));
+    let mut rgb = Vec::with_capacity(dw * dh * 3);
+    let mut depth = Vec::with_capacity(dw * dh);
+    for r in (0..h).step_by(div) {
+        for c in (0..w).step_by(div) {
+            let i = r * w + c;
+            rgb.extend_from_slice(&cam.rgb[i * 3..i * 3 + 3]);
+            depth.push(cam.depth[i]);
+        }
+    }
+    // Source pixel centre div·c + ½ maps to c + ½: scale 1/div, offset ½ − ½/div.
+    let s = 1.0 / div as f64;
+    let shift = -(0.5 - 0.5 * s);
+    let pinhole = cam.cam.resized_cropped(s, shift, shift, dw as u32, dh as u32);
+    StaticView { cam: pinhole, rgb, depth, ids: vec![0; dw * dh] }
+}
+
+/// A neighbouring frame's pixel whose point lies within this distance of a movable object's box
+/// is no source of the re-render (m): the masks miss a rim of some objects.
+pub const STATIC_BOX_MARGIN_M: f64 = 0.3;
+
+/// Mark every pixel of `cam` that shows a movable object as no source (depth −1): its mask
+/// grown as the empty scenes grow it, and every point inside one of `boxes`.
+fn cut_movers(cam: &mut SceneCamera, boxes: &[Box3]) {
+    let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
+    let mask = Grid { width: w, height: h, data: cam.mask.iter().map(|m| u8::from(*m != 0)).collect() };
+    let mut cut = dilate_mask(&mask, REMOVAL_DILATION_PX).data;
+    let camera_from_vehicle = cam.cam.camera_from_vehicle();
+    for b in boxes {
+        // Only the pixels of the box's projected hull can show a point inside it.
+        let corners = b.corners().map(|p| (camera_from_vehicle * p).coords.to_array());
+        let Some([u0, v0, u1, v1]) = hull_pixel_rect(&corners, 0.1, &cam.cam) else { continue };
+        let clamp = |v: f64, n: usize| v.floor().clamp(0.0, n as f64) as usize;
+        let (x0, x1) = (clamp(u0, w), clamp(u1 + 1.0, w));
+        let (y0, y1) = (clamp(v0, h), clamp(v1 + 1.0, h));
+        let box_from_camera = b.frame_from_box().inverse().then_from(&cam.cam.vehicle_from_camera);
+        for y in y0..y1 {
+            for x in x0..x1 {
+                let i = y * w + x;
+                let d = f64::from(cam.depth[i]);
+                if cut[i] != 0 || d <= 0.0 {
+                    continue;
+                }
+                let q = box_from_camera * cam.cam.unproject(Pixel::new(x as f64 + 0.5, y as f64 + 0.5), d);
+                if q.x().abs() <= b.length / 2.0
+                    && q.y().abs() <= b.width / 2.0
+                    && q.z().abs() <= b.height / 2.0
+                {
+                    cut[i] = 1;
+                }
+            }
+        }
+    }
+    for (d, c) in cam.depth.iter_mut().zip(&cut) {
+        if *c != 0 {
+            *d = -1.0;
+        }
+    }
+}
 
 /// One object of the object database, with what placement needs precomputed.
 #[derive(Clone, Debug)]
@@ -242,6 +329,22 @@ impl Database {
         Some((seg, &seg.scenes.frames[f]))
     }
 
+    /// The scene pack of `seg`, and the error naming it and one of its items.
+    fn scene_pack<'a>(
+        &self,
+        seg: &'a DbSegment,
+    ) -> (PathBuf, impl Fn(String, String) -> RecomposeError + use<'a>) {
+        let pack = self.pack("scenes", &seg.name);
+        let path = pack.clone();
+        let corrupt = move |item: String, message: String| RecomposeError::Corrupt {
+            path: path.clone(),
+            segment: seg.name.clone(),
+            item,
+            message,
+        };
+        (pack, corrupt)
+    }
+
     fn pack(&self, kind: &str, segment: &str) -> PathBuf {
         self.root.join(kind).join(format!("{segment}.pack"))
     }
@@ -251,13 +354,7 @@ impl Database {
         let Some((seg, rec)) = self.frame_record(index) else {
             return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
         };
-        let pack = self.pack("scenes", &seg.name);
-        let corrupt = |item: String, message: String| RecomposeError::Corrupt {
-            path: pack.clone(),
-            segment: seg.name.clone(),
-            item,
-            message,
-        };
+        let (pack, corrupt) = self.scene_pack(seg);
         let mut cameras = rec
             .cameras
             .par_iter()
@@ -352,6 +449,57 @@ impl Database {
             }
         }
         Ok(SceneCamera { name, cam, rgb, depth, mask })
+    }
+
+    /// The static scene of frame `index` as re-render sources for frame `into` of the same
+    /// segment: its raw cameras posed in `into`'s vehicle frame, every pixel of its movable
+    /// objects (their masks grown as `ringaug build` grows them for the empty scenes, and any
+    /// point inside a box grown by [`STATIC_BOX_MARGIN_M`]) at depth −1, "no source"; every
+    /// `div`-th pixel of every `div`-th row (1: the working resolution).
+    pub fn static_views(
+        &self,
+        index: usize,
+        into: usize,
+        div: usize,
+    ) -> Result<Vec<StaticView>, RecomposeError> {
+        let (Some((seg, rec)), Some((into_seg, into_rec))) =
+            (self.frame_record(index), self.frame_record(into))
+        else {
+            let bad = if self.frame_record(index).is_none() { index } else { into };
+            return Err(RecomposeError::IndexOutOfRange { index: bad as u64, frames: self.frames.len() });
+        };
+        let (pack, corrupt) = self.scene_pack(seg);
+        if seg.name != into_seg.name {
+            return Err(corrupt(
+                format!("frame {}", rec.index),
+                format!("is no neighbour of a frame of segment {}", into_seg.name),
+            ));
+        }
+        let pose = |r: &FrameRecord| {
+            let m: Vec<f64> = r.global_from_vehicle.iter().flatten().copied().collect();
+            Rigid3::<Global, Vehicle>::try_from_row_major(&m)
+                .map_err(|e| corrupt(format!("frame {} pose", r.index), e.to_string()))
+        };
+        let into_from_this = pose(into_rec)?.inverse().then_from(&pose(rec)?);
+        let boxes: Vec<Box3> = movable_labels(&rec.labels)
+            .into_iter()
+            .map(|(_, b, _)| Box3 {
+                length: b.length + 2.0 * STATIC_BOX_MARGIN_M,
+                width: b.width + 2.0 * STATIC_BOX_MARGIN_M,
+                height: b.height + 2.0 * STATIC_BOX_MARGIN_M,
+                ..b
+            })
+            .collect();
+        rec.cameras
+            .par_iter()
+            .map(|c| {
+                let mut cam = self.load_camera(&pack, &seg.name, rec.index, c, false)?;
+                cut_movers(&mut cam, &boxes);
+                let mut view = decimated(&cam, div);
+                view.cam.vehicle_from_camera = into_from_this.then_from(&cam.cam.vehicle_from_camera);
+                Ok(view)
+            })
+            .collect()
     }
 
     /// The point model of object `i` and its coarser levels of detail ([`levels_of_detail`]),

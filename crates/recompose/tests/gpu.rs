@@ -1,5 +1,6 @@
 //! The GPU path of the rig re-render against the CPU path, its reference: the same stored raw
-//! scene re-rendered from moved rigs by both. Run with `--features gpu`; without an adapter the
+//! scene re-rendered from moved rigs by both, with the static scenes of its neighbouring frames
+//! (the default sources) into the holes. Run with `--features gpu`; without an adapter the
 //! test says so and passes, unless `RINGAUG_REQUIRE_GPU=1` (CI, with Mesa's lavapipe) makes a
 //! missing adapter a failure.
 #![cfg(feature = "gpu")]
@@ -7,9 +8,12 @@
 
 mod common;
 
-use common::fixture::database;
+use common::fixture::long_database;
 use ringaug_recompose::gpu::{GpuRewarp, RingJob};
-use ringaug_recompose::{Database, RewarpParams, Rewarped, RgbdView, RigMotion, rewarp_ring};
+use ringaug_recompose::store::StaticView;
+use ringaug_recompose::{
+    Database, Neighbours, RewarpParams, Rewarped, RgbdView, RigConfig, RigMotion, rewarp_ring_with,
+};
 
 fn device() -> Option<GpuRewarp> {
     match GpuRewarp::new() {
@@ -49,13 +53,21 @@ fn compare(cpu: &Rewarped, gpu: &Rewarped) -> [usize; 6] {
 fn gpu_matches_cpu() {
     let Some(gpu) = device() else { return };
     println!("adapter: {}", gpu.adapter());
-    let db = Database::open(&database()).unwrap();
-    let scene = db.load_scene(1, false).unwrap();
+    let db = Database::open(&long_database()).unwrap();
+    let (index, rig) = (10, RigConfig::default());
+    let scene = db.load_scene(index, false).unwrap();
     let views: Vec<RgbdView> = scene
         .cameras
         .iter()
         .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
         .collect();
+    let statics: Vec<StaticView> = [index - 2, index + 2]
+        .iter()
+        .flat_map(|j| db.static_views(*j, index, rig.neighbour_decimation).unwrap())
+        .collect();
+    let frames: Vec<RgbdView> = statics.iter().map(StaticView::view).collect();
+    let boxes: Vec<ringaug_geometry::Box3> = scene.movable.iter().map(|(_, b, _)| *b).collect();
+    let neighbours = Neighbours { views: &frames, objects: &boxes, decimation: rig.neighbour_decimation };
     let params = RewarpParams::default();
     let motions = [
         ("p+1 r-1 f+1", RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() }),
@@ -63,8 +75,10 @@ fn gpu_matches_cpu() {
         ("roll -2", RigMotion { roll_deg: -2.0, ..RigMotion::default() }),
         ("fwd -2", RigMotion { forward_m: -2.0, ..RigMotion::default() }),
     ];
-    let jobs: Vec<RingJob> =
-        motions.iter().map(|(_, m)| RingJob { views: &views, motion: m, ground: &scene.ground }).collect();
+    let jobs: Vec<RingJob> = motions
+        .iter()
+        .map(|(_, m)| RingJob { views: &views, neighbours, motion: m, ground: &scene.ground })
+        .collect();
     // All four rings in one submission.
     let batched = gpu.rewarp_rings(&jobs, &params).unwrap();
     let (mut worst_colour, mut worst_depth, mut worst_observed) = (0f64, 0f64, 0f64);
@@ -73,7 +87,7 @@ fn gpu_matches_cpu() {
         "per camera: colour off by > 2/255 · depth off by > 1% (of pixels with depth on both) · observed differs · id differs"
     );
     for ((name, motion), ring) in motions.iter().zip(&batched) {
-        let cpu = rewarp_ring(&views, motion, &scene.ground, &params).unwrap();
+        let cpu = rewarp_ring_with(&views, &neighbours, motion, &scene.ground, &params).unwrap();
         let mut line = format!("  {name:12}");
         for (c, g) in cpu.iter().zip(ring) {
             let r = compare(c, g);
@@ -114,6 +128,6 @@ fn gpu_matches_cpu() {
     assert!(worst_depth <= 0.005, "depth: {worst_depth}");
     assert!(worst_observed <= 0.005, "observed: {worst_observed}");
     // One ring alone gives what the batch gave for it.
-    let single = gpu.rewarp_ring(&views, &motions[0].1, &scene.ground, &params).unwrap();
+    let single = gpu.rewarp_ring_with(&views, &neighbours, &motions[0].1, &scene.ground, &params).unwrap();
     assert_eq!(single, batched[0]);
 }

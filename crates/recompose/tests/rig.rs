@@ -5,18 +5,28 @@
 
 mod common;
 
-use common::fixture::{database, pose, world_of};
+use common::fixture::{database, long_database, pose, world_of};
 use common::*;
 use rayon::prelude::*;
 use ringaug_decompose::masks::{in_hull, projected_hull};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, PinholeCamera, Pixel, Rigid3, Vehicle, World as WorldFrame};
 use ringaug_recompose::rewarp::rewarp_camera_reference;
-use ringaug_recompose::{Database, RewarpParams, Rewarped, RgbdView, RigMotion, rewarp_ring};
+use ringaug_recompose::store::StaticView;
+use ringaug_recompose::{
+    Database, Neighbours, RewarpParams, Rewarped, RgbdView, RigConfig, RigMotion, rewarp_ring,
+    rewarp_ring_with,
+};
 use ringaug_synth::RenderOutput;
 
-/// The scene of the test: database frame `INDEX` (a raw scene) and its world.
+/// The scene of the first test: database frame `INDEX` (a raw scene) of the shared fixture and
+/// its world (its segment of three frames has no neighbours at the default stride).
 const INDEX: usize = 1;
+/// The scene of the second: frame `LONG_INDEX` of the long database (mid-segment) ...
+const LONG_INDEX: usize = 10;
+/// ... and its neighbouring frames with the default settings (one before, one after, a stride
+/// of 2), as offsets in the segment.
+const LONG_NEIGHBOURS: [isize; 2] = [-2, 2];
 
 struct Truth {
     cams: Vec<PinholeCamera>,
@@ -27,10 +37,16 @@ struct Truth {
     /// The true ground plane in the vehicle frame.
     ground: GroundPlane,
     nominal: Vec<RenderOutput>,
+    /// The neighbouring frames' true static scenes (no movable object): cameras posed in this
+    /// frame's vehicle frame, and their renders.
+    neighbours: Vec<(PinholeCamera, RenderOutput)>,
+    /// The same static scene seen from this frame's own pose (what a parked ego's other frames
+    /// show).
+    parked: Vec<(PinholeCamera, RenderOutput)>,
 }
 
 impl Truth {
-    fn new(segment: &str, frame: usize) -> Self {
+    fn new(segment: &str, frame: usize, offsets: &[isize]) -> Self {
         let world = world_of(segment);
         let (t, world_from_vehicle) = pose(&world, frame);
         let cams: Vec<PinholeCamera> = working_cameras().into_iter().map(|(_, c)| c).collect();
@@ -48,7 +64,41 @@ impl Truth {
             world_from_vehicle.translation().z,
         )
         .unwrap();
-        Self { cams, statics: world.statics, objects, seed: world.seed, world_from_vehicle, ground, nominal }
+        let vehicle_from_world = world_from_vehicle.inverse();
+        let statics_from = |pose: Rigid3<WorldFrame, Vehicle>| -> Vec<(PinholeCamera, RenderOutput)> {
+            let posed: Vec<PinholeCamera> = cams
+                .iter()
+                .map(|c| PinholeCamera {
+                    vehicle_from_camera: vehicle_from_world
+                        .then_from(&pose)
+                        .then_from(&c.vehicle_from_camera),
+                    ..*c
+                })
+                .collect();
+            posed
+                .into_par_iter()
+                .map(|c| {
+                    let r = truth_render_aa(&world.statics, &[], world.seed, &c, &world_from_vehicle);
+                    (c, r)
+                })
+                .collect()
+        };
+        let neighbours = offsets
+            .iter()
+            .flat_map(|j| statics_from(pose(&world, frame.checked_add_signed(*j).unwrap()).1))
+            .collect();
+        let parked = statics_from(world_from_vehicle);
+        Self {
+            cams,
+            statics: world.statics,
+            objects,
+            seed: world.seed,
+            world_from_vehicle,
+            ground,
+            nominal,
+            neighbours,
+            parked,
+        }
     }
 
     fn moved(&self, m: &RigMotion) -> Vec<RenderOutput> {
@@ -119,50 +169,72 @@ enum Seen {
     Own,
     /// Only another camera (content that crosses a seam).
     Neighbour,
-    /// No camera: truly unobserved.
+    /// No camera of the frame, but a neighbouring frame's static scene.
+    OtherFrame,
+    /// No camera of the frame nor of its neighbours: truly unobserved.
     Nobody,
+}
+
+/// Whether camera `c` (its render `r`) sees the vehicle-frame point `p`: it samples the surface
+/// within a pixel of the projection at a depth within 3% (the nearest pixel alone misjudges
+/// silhouettes by a sub-pixel offset).
+fn sees(c: &PinholeCamera, r: &RenderOutput, p: ringaug_geometry::Point3<Vehicle>) -> bool {
+    let q = c.camera_from_vehicle() * p;
+    c.project_camera_point(q).filter(|_| q.z() > 0.1).is_some_and(|s| {
+        let (x, y) = (s.u.floor() as i64, s.v.floor() as i64);
+        (-1..=1).any(|dy| {
+            (-1..=1).any(|dx| {
+                let (x, y) = (x + dx, y + dy);
+                if !(x >= 0 && y >= 0 && x < i64::from(c.width_px) && y < i64::from(c.height_px)) {
+                    return false;
+                }
+                let z = f64::from(r.depth[y as usize * c.width_px as usize + x as usize]);
+                z > 0.0 && (z - q.z()).abs() <= 0.03 * q.z()
+            })
+        })
+    })
+}
+
+/// The true surface point of pixel `i` of `target` (its true render `moved`), if not sky.
+fn surface_point(
+    target: &PinholeCamera,
+    moved: &RenderOutput,
+    i: usize,
+) -> Option<ringaug_geometry::Point3<Vehicle>> {
+    let w = target.width_px as usize;
+    let d = f64::from(moved.depth[i]);
+    let px = Pixel::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
+    (d > 0.0).then(|| target.vehicle_from_camera * target.unproject(px, d))
 }
 
 /// Per target pixel of camera `own`: who sees its true surface point. Sky pixels (no true depth)
 /// are `None`: every figure leaves them out.
 fn covisible(truth: &Truth, own: usize, target: &PinholeCamera, moved: &RenderOutput) -> Vec<Option<Seen>> {
-    let w = target.width_px as usize;
     (0..moved.depth.len())
         .map(|i| {
-            let d = f64::from(moved.depth[i]);
-            if d <= 0.0 {
-                return None;
-            }
-            let px = Pixel::new((i % w) as f64 + 0.5, (i / w) as f64 + 0.5);
-            let p = target.vehicle_from_camera * target.unproject(px, d);
-            let sees = |(c, r): (&PinholeCamera, &RenderOutput)| {
-                let q = c.camera_from_vehicle() * p;
-                // Seen when the source samples the surface within a pixel of the projection
-                // (the nearest pixel alone misjudges silhouettes by a sub-pixel offset).
-                c.project_camera_point(q).filter(|_| q.z() > 0.1).is_some_and(|s| {
-                    let (x, y) = (s.u.floor() as i64, s.v.floor() as i64);
-                    (-1..=1).any(|dy| {
-                        (-1..=1).any(|dx| {
-                            let (x, y) = (x + dx, y + dy);
-                            if !(x >= 0 && y >= 0 && x < i64::from(c.width_px) && y < i64::from(c.height_px))
-                            {
-                                return false;
-                            }
-                            let z = f64::from(r.depth[y as usize * c.width_px as usize + x as usize]);
-                            z > 0.0 && (z - q.z()).abs() <= 0.03 * q.z()
-                        })
-                    })
-                })
-            };
-            Some(if sees((&truth.cams[own], &truth.nominal[own])) {
+            let p = surface_point(target, moved, i)?;
+            let frame = truth.cams.iter().zip(&truth.nominal);
+            Some(if sees(&truth.cams[own], &truth.nominal[own], p) {
                 Seen::Own
-            } else if truth.cams.iter().zip(&truth.nominal).any(sees) {
+            } else if frame.clone().any(|(c, r)| sees(c, r, p)) {
                 Seen::Neighbour
+            } else if truth.neighbours.iter().any(|(c, r)| sees(c, r, p)) {
+                Seen::OtherFrame
             } else {
                 Seen::Nobody
             })
         })
         .collect()
+}
+
+/// Of the pixels of camera `own` that no camera of the frame sees, how many a parked ego's other
+/// frames (the static scene from the frame's own pose) see.
+fn parked_gain(truth: &Truth, target: &PinholeCamera, moved: &RenderOutput, covis: &[Option<Seen>]) -> usize {
+    (0..covis.len())
+        .filter(|i| matches!(covis[*i], Some(Seen::OtherFrame | Seen::Nobody)))
+        .filter_map(|i| surface_point(target, moved, i))
+        .filter(|p| truth.parked.iter().any(|(c, r)| sees(c, r, *p)))
+        .count()
 }
 
 fn rgb(img: &[u8], i: usize) -> [u8; 3] {
@@ -219,16 +291,24 @@ fn seam_borders(k: usize) -> (bool, bool) {
     }
 }
 
-fn figure(k: usize, out: &Rewarped, moved: &RenderOutput, covis: &[Option<Seen>]) -> CameraFigure {
+fn figure(
+    k: usize,
+    out: &Rewarped,
+    moved: &RenderOutput,
+    covis: &[Option<Seen>],
+    frames: bool,
+) -> CameraFigure {
     let n = covis.len();
     let px = |keep: &dyn Fn(Seen) -> bool| -> Vec<usize> {
         (0..n).filter(|i| covis[*i].is_some_and(keep)).collect()
     };
     let covis_px = px(&|s| s == Seen::Own);
     let neighbour_px = px(&|s| s == Seen::Neighbour);
-    let seen_px = px(&|s| s != Seen::Nobody);
+    // With the neighbouring frames as sources, what they see counts as seen.
+    let unseen = |s: Seen| s == Seen::Nobody || (!frames && s == Seen::OtherFrame);
+    let seen_px = px(&|s| !unseen(s));
     let all_px = px(&|_| true);
-    let unobserved = px(&|s| s == Seen::Nobody);
+    let unobserved = px(&|s| unseen(s));
     let marked = unobserved.iter().filter(|i| !out.observed[**i]).count();
     let w = moved.width as usize;
     let (left, right) = seam_borders(k);
@@ -312,9 +392,38 @@ fn label_enclosure(
 
 #[test]
 fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
-    let db = Database::open(&database()).unwrap();
-    let scene = db.load_scene(INDEX, false).unwrap();
-    let truth = Truth::new(&scene.segment, scene.frame);
+    let f = scene_figures(&database(), INDEX, &[]);
+    f.assert_own_cameras();
+}
+
+#[test]
+fn the_neighbouring_frames_fill_what_the_moved_rig_uncovers() {
+    let f = scene_figures(&long_database(), LONG_INDEX, &LONG_NEIGHBOURS);
+    f.assert_frames();
+}
+
+/// Every motion of the test re-rendered, each figure printed; what the assertions need.
+fn scene_figures(db: &std::path::Path, index: usize, offsets: &[isize]) -> SceneFigures {
+    let db = Database::open(db).unwrap();
+    let scene = db.load_scene(index, false).unwrap();
+    let truth = Truth::new(&scene.segment, scene.frame, offsets);
+    let true_frames: Vec<RgbdView> = truth
+        .neighbours
+        .iter()
+        .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.instance })
+        .collect();
+    let statics: Vec<StaticView> = offsets
+        .iter()
+        .flat_map(|j| {
+            db.static_views(
+                index.checked_add_signed(*j).unwrap(),
+                index,
+                RigConfig::default().neighbour_decimation,
+            )
+            .unwrap()
+        })
+        .collect();
+    let built_frames: Vec<RgbdView> = statics.iter().map(StaticView::view).collect();
     let params = RewarpParams::default();
     let views = truth.views();
     let stored: Vec<RgbdView> = scene
@@ -340,6 +449,15 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
     let mut seams = Vec::new();
     let (mut label_inside, mut label_total, mut label_worst, mut label_skipped) =
         (0usize, 0usize, 1.0f64, 0usize);
+    // Shifts and combined motions, with the neighbouring frames: all-pixel PSNR with the built
+    // depth per (camera, motion); rotations' co-visible PSNR with them; truly unobserved pixels
+    // per camera without and with the frames, and with a parked ego's frames.
+    let (mut shift_all_built, mut rotation_covis_frames) = (Vec::new(), Vec::new());
+    let mut unseen_table: Vec<[[usize; 5]; 4]> = Vec::new();
+    let mut shift_all_built_own = Vec::new();
+    let (mut unobserved_frames, mut marked_frames) = (0usize, 0f64);
+    let (mut bbox_inside, mut bbox_total, mut bbox_filled) = (0usize, 0usize, 0usize);
+    let (mut bbox_inside_observed, mut bbox_observed) = (0usize, 0usize);
     let vehicle_from_world = truth.world_from_vehicle.inverse();
     let boxes: Vec<(u16, Box3)> =
         truth.objects.iter().map(|o| (o.instance, o.box3.transformed(&vehicle_from_world))).collect();
@@ -347,6 +465,28 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
         let moved = truth.moved(m);
         let ours = rewarp_ring(&views, m, &truth.ground, &params).unwrap();
         let built = rewarp_ring(&stored, m, &scene.ground, &params).unwrap();
+        let true_boxes: Vec<Box3> = boxes.iter().map(|(_, b)| *b).collect();
+        let scene_boxes: Vec<Box3> = scene.movable.iter().map(|(_, b, _)| *b).collect();
+        let ours_frames = rewarp_ring_with(
+            &views,
+            &Neighbours { views: &true_frames, objects: &true_boxes, decimation: 1 },
+            m,
+            &truth.ground,
+            &params,
+        )
+        .unwrap();
+        let built_frames_out = rewarp_ring_with(
+            &stored,
+            &Neighbours {
+                views: &built_frames,
+                objects: &scene_boxes,
+                decimation: RigConfig::default().neighbour_decimation,
+            },
+            m,
+            &scene.ground,
+            &params,
+        )
+        .unwrap();
         let paper: Vec<Rewarped> = views.par_iter().map(|v| reference(v, m, params.far_m)).collect();
         let covis: Vec<Vec<Option<Seen>>> = (0..truth.cams.len())
             .into_par_iter()
@@ -357,11 +497,19 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
                 .zip(&moved)
                 .zip(&covis)
                 .enumerate()
-                .map(|(k, ((o, t), c))| figure(k, o, t, c))
+                .map(|(k, ((o, t), c))| figure(k, o, t, c, false))
+                .collect()
+        };
+        let of_frames = |outs: &[Rewarped]| -> Vec<CameraFigure> {
+            outs.iter()
+                .zip(&moved)
+                .zip(&covis)
+                .enumerate()
+                .map(|(k, ((o, t), c))| figure(k, o, t, c, true))
                 .collect()
         };
         let (f_ours, f_built, f_paper) = (of(&ours), of(&built), of(&paper));
-        println!("{label}");
+        let (f_ours_frames, f_built_frames) = (of_frames(&ours_frames), of_frames(&built_frames_out));
         println!("{}", line("  ours covis (true depth)", &f_ours, |f| f.psnr_covis));
         println!("{}", line("  ours only a neighbour saw", &f_ours, |f| f.psnr_neighbour));
         println!("{}", line("  ours some camera saw", &f_ours, |f| f.psnr_seen));
@@ -376,6 +524,57 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
         println!("{}", line("  paper black %", &f_paper, |f| 100.0 * f.black));
         println!("{}", line("  ours holes after fill %", &f_ours, |f| 100.0 * f.holes));
         println!("{}", line("  unobserved marked %", &f_ours, |f| 100.0 * f.unobserved_marked));
+        println!("{}", line("  + frames covis (true depth)", &f_ours_frames, |f| f.psnr_covis));
+        println!("{}", line("  + frames all (true depth)", &f_ours_frames, |f| f.psnr_all));
+        println!("{}", line("  + frames covis (built depth)", &f_built_frames, |f| f.psnr_covis));
+        println!("{}", line("  + frames all (built depth)", &f_built_frames, |f| f.psnr_all));
+        println!(
+            "{}",
+            line("  + frames unobserved marked %", &f_ours_frames, |f| 100.0 * f.unobserved_marked)
+        );
+        let count = |keep: &dyn Fn(Seen) -> bool| -> [usize; 5] {
+            std::array::from_fn(|k| covis[k].iter().filter(|c| c.is_some_and(keep)).count())
+        };
+        let non_sky = count(&|_| true);
+        let unseen_own = count(&|c| matches!(c, Seen::OtherFrame | Seen::Nobody));
+        let unseen_frames = count(&|c| c == Seen::Nobody);
+        let parked: [usize; 5] = std::array::from_fn(|k| {
+            unseen_own[k] - parked_gain(&truth, &m.moved_camera(&truth.cams[k]), &moved[k], &covis[k])
+        });
+        let pct = |v: [usize; 5]| -> String {
+            (0..5)
+                .map(|k| format!("{:6.2}", 100.0 * v[k] as f64 / non_sky[k].max(1) as f64))
+                .collect::<Vec<_>>()
+                .join(" ")
+        };
+        println!("  truly unobserved % of non-sky: own frame {}", pct(unseen_own));
+        println!("                     + neighbouring frames {}", pct(unseen_frames));
+        println!("                  + a parked ego's frames {}", pct(parked));
+        unseen_table.push([non_sky, unseen_own, unseen_frames, parked]);
+        // 2D boxes from the ids of the re-render with the frames (observed pixels only) against
+        // the objects' true pixels in the moved render.
+        for (k, (o, t)) in ours_frames.iter().zip(&moved).enumerate() {
+            let w = truth.cams[k].width_px as usize;
+            for (instance, _) in &boxes {
+                let mine: Vec<usize> = (0..o.ids.len()).filter(|i| o.ids[*i] == *instance).collect();
+                let true_px: Vec<usize> =
+                    (0..t.instance.len()).filter(|i| t.instance[*i] == *instance).collect();
+                if true_px.is_empty() {
+                    continue;
+                }
+                bbox_filled += mine.iter().filter(|i| !o.observed[**i]).count();
+                let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
+                for i in &mine {
+                    (x0, y0, x1, y1) = (x0.min(i % w), y0.min(i / w), x1.max(i % w + 1), y1.max(i / w + 1));
+                }
+                let inside = |i: usize| (x0..x1).contains(&(i % w)) && (y0..y1).contains(&(i / w));
+                bbox_total += true_px.len();
+                bbox_inside += true_px.iter().filter(|i| inside(**i)).count();
+                let observed: Vec<usize> = true_px.iter().copied().filter(|i| o.observed[*i]).collect();
+                bbox_observed += observed.len();
+                bbox_inside_observed += observed.iter().filter(|i| inside(**i)).count();
+            }
+        }
         // The moved labels against the objects' true pixels from the moved rig, through the
         // nominal calibrations (what the detector is given).
         let l = label_enclosure(&truth.cams, &moved, &boxes, m);
@@ -400,6 +599,16 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
                 "  all cameras: seam bands {seam:.2} dB, interior {interior:.2} dB, pixels only a neighbour saw {neighbour:.2} dB"
             );
             seams.push((seam, interior, neighbour));
+        }
+        for ((b, o), own) in f_built_frames.iter().zip(&f_ours_frames).zip(&f_built) {
+            if *rotation {
+                rotation_covis_frames.push(o.psnr_covis);
+            } else {
+                shift_all_built.push(b.psnr_all);
+                shift_all_built_own.push(own.psnr_all);
+            }
+            unobserved_frames += o.unobserved;
+            marked_frames += o.unobserved_marked * o.unobserved as f64;
         }
         for (o, p) in f_ours.iter().zip(&f_paper) {
             if *rotation {
@@ -428,11 +637,6 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
         mean_gain(0),
         mean_gain(1)
     );
-    assert!(
-        rotation_covis.iter().all(|p| *p >= 30.0),
-        "a rotation below 30 dB co-visible: {rotation_covis:?}"
-    );
-    assert!(shift_holes.iter().all(|h| *h <= 0.005), "holes after the fill: {shift_holes:?}");
     let label_share = label_inside as f64 / label_total.max(1) as f64;
     let nominal = label_enclosure(&truth.cams, &truth.nominal, &boxes, &RigMotion::default());
     println!(
@@ -445,18 +649,122 @@ fn rotations_and_shifts_match_the_true_render_from_the_moved_rig() {
         100.0 * label_share,
         100.0 * label_worst
     );
-    assert!(label_share >= 0.99, "moved labels enclose {label_share} of the true pixels");
-    for (seam, interior, neighbour) in &seams {
-        assert!(
-            seam >= interior,
-            "after a roll the seam bands ({seam} dB) are worse than the interior ({interior} dB)"
-        );
-        assert!(*neighbour >= 30.0, "content only a neighbour saw comes out at {neighbour} dB");
-    }
-    assert!(marked_share >= 0.95, "observed mask marks {marked_share} of the unobserved pixels");
-    assert_eq!(
-        all_not_better, 0,
-        "the paper's recipe is not worse on all pixels everywhere: {ours_vs_paper:?}"
+    let marked_frames_share = marked_frames / unobserved_frames.max(1) as f64;
+    println!(
+        "with the neighbouring frames: truly unobserved non-sky pixels {unobserved_frames}, marked unobserved {:.1} %",
+        100.0 * marked_frames_share
     );
-    assert!(mean_gain(0) > 1.0, "co-visible gain over the paper only {} dB", mean_gain(0));
+    println!(
+        "shifts and combined motions, all pixels, built depth: own cameras {}; with the frames {}",
+        summary(&shift_all_built_own),
+        summary(&shift_all_built)
+    );
+    println!("rotations with the frames: co-visible PSNR {}", summary(&rotation_covis_frames));
+    let bbox_share = bbox_inside_observed as f64 / bbox_observed.max(1) as f64;
+    println!(
+        "2D boxes of the observed ids (with the frames): {:.2} % of the {bbox_total} true object pixels inside ({:.2} % of the {bbox_observed} on observed pixels); {bbox_filled} id pixels on made-up pixels",
+        100.0 * bbox_inside as f64 / bbox_total.max(1) as f64,
+        100.0 * bbox_share
+    );
+    // Pixels no camera saw that the re-render claims (the mesh of a near surface seen edge-on).
+    let false_observed = [
+        (unobserved as f64 * (1.0 - marked_share)).round() as usize,
+        (unobserved_frames as f64 * (1.0 - marked_frames_share)).round() as usize,
+    ];
+    println!(
+        "truly unobserved pixels the re-render marks observed: own cameras {}, with the frames {}",
+        false_observed[0], false_observed[1]
+    );
+    let total = |k: usize| -> usize { unseen_table.iter().map(|r| r[k].iter().sum::<usize>()).sum() };
+    let unseen = [total(1), total(2), total(3)];
+    println!(
+        "truly unobserved over all motions and cameras: own frame {}, with the neighbouring frames {}, with a parked ego's frames {} (of {} non-sky pixels)",
+        unseen[0],
+        unseen[1],
+        unseen[2],
+        total(0)
+    );
+    SceneFigures {
+        rotation_covis,
+        rotation_covis_frames,
+        shift_holes,
+        shift_all_built,
+        shift_all_built_own,
+        label_share,
+        seams,
+        marked_share,
+        all_not_better,
+        covis_gain: mean_gain(0),
+        bbox_share,
+        bbox_filled,
+        unseen,
+        false_observed,
+    }
+}
+
+/// What the assertions of the two tests read.
+struct SceneFigures {
+    rotation_covis: Vec<f64>,
+    rotation_covis_frames: Vec<f64>,
+    shift_holes: Vec<f64>,
+    shift_all_built: Vec<f64>,
+    shift_all_built_own: Vec<f64>,
+    label_share: f64,
+    seams: Vec<(f64, f64, f64)>,
+    marked_share: f64,
+    all_not_better: usize,
+    covis_gain: f64,
+    bbox_share: f64,
+    bbox_filled: usize,
+    /// Truly unobserved non-sky pixels: own frame, with the neighbouring frames, with a parked
+    /// ego's.
+    unseen: [usize; 3],
+    /// Truly unobserved pixels marked observed: own cameras, with the frames.
+    false_observed: [usize; 2],
+}
+
+impl SceneFigures {
+    /// The re-render from the sample's own cameras.
+    fn assert_own_cameras(&self) {
+        let r = &self.rotation_covis;
+        assert!(r.iter().all(|p| *p >= 30.0), "a rotation below 30 dB co-visible: {r:?}");
+        let h = &self.shift_holes;
+        assert!(h.iter().all(|h| *h <= 0.005), "holes after the fill: {h:?}");
+        assert!(self.label_share >= 0.99, "moved labels enclose {} of the true pixels", self.label_share);
+        for (seam, interior, neighbour) in &self.seams {
+            assert!(
+                seam >= interior,
+                "after a roll the seam bands ({seam} dB) are worse than the interior ({interior} dB)"
+            );
+            assert!(*neighbour >= 30.0, "content only a neighbour saw comes out at {neighbour} dB");
+        }
+        let m = self.marked_share;
+        assert!(m >= 0.95, "observed mask marks {m} of the unobserved pixels");
+        assert_eq!(self.all_not_better, 0, "the paper's recipe is not worse on all pixels everywhere");
+        assert!(self.covis_gain > 1.0, "co-visible gain over the paper only {} dB", self.covis_gain);
+    }
+
+    /// The re-render with the neighbouring frames as further sources: what they see they add,
+    /// nothing they add is claimed where nobody saw, no label on a made-up pixel, and the
+    /// pixels get closer to the truth.
+    fn assert_frames(&self) {
+        let [own_false, frames_false] = self.false_observed;
+        assert!(frames_false <= own_false, "the frames claim unseen pixels: {frames_false} > {own_false}");
+        assert_eq!(self.bbox_filled, 0, "object ids on made-up pixels");
+        assert!(self.bbox_share >= 0.99, "2D boxes hold {} of the observed object pixels", self.bbox_share);
+        assert!(self.label_share >= 0.99, "moved labels enclose {} of the true pixels", self.label_share);
+        let [own, frames, parked] = self.unseen;
+        assert!(frames * 2 < own, "the frames see too little of what the frame did not: {frames} of {own}");
+        assert!(parked <= own, "a parked ego's frames cannot add unobserved pixels");
+        let (with, without) = (&self.shift_all_built, &self.shift_all_built_own);
+        assert!(median(with) > median(without) + 0.5, "shift PSNR with the frames: {with:?} vs {without:?}");
+        assert!(
+            with.iter().zip(without).all(|(a, b)| *a >= b - 0.25),
+            "the frames made a camera worse: {with:?} vs {without:?}"
+        );
+        assert!(
+            median(&self.rotation_covis_frames) >= median(&self.rotation_covis) - 0.1,
+            "the frames cost the rotations co-visible PSNR"
+        );
+    }
 }

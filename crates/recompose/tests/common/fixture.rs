@@ -14,12 +14,30 @@ pub const SEEDS: [u64; 2] = [11, 12];
 pub const FRAMES: usize = 3;
 
 fn config(seed: u64) -> SynthConfig {
-    SynthConfig { frames: FRAMES, seed, scale: 0.5, write_truth: false, ..SynthConfig::default() }
+    config_of(seed, FRAMES)
+}
+
+fn config_of(seed: u64, frames: usize) -> SynthConfig {
+    SynthConfig { frames, seed, scale: 0.5, write_truth: false, ..SynthConfig::default() }
 }
 
 /// The database folder, built on first use (a new fixture version builds anew).
 pub fn database() -> PathBuf {
-    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("recompose-fixture-v21");
+    database_of("recompose-fixture-v21", &SEEDS, FRAMES)
+}
+
+/// Seeds of the two segments of the long database.
+pub const LONG_SEEDS: [u64; 2] = [21, 22];
+/// Frames per segment of the long database.
+pub const LONG_FRAMES: usize = 20;
+
+/// A database of two 20-frame segments (for figures over a couple of hundred samples).
+pub fn long_database() -> PathBuf {
+    database_of("recompose-long-fixture-v1", &LONG_SEEDS, LONG_FRAMES)
+}
+
+fn database_of(tag: &str, seeds: &[u64], frames: usize) -> PathBuf {
+    let root = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(tag);
     let db = root.join("db");
     if db.join("db.json").exists() {
         return db;
@@ -27,8 +45,8 @@ pub fn database() -> PathBuf {
     std::fs::create_dir_all(&root).unwrap();
     let work = tempfile::tempdir_in(&root).unwrap();
     let tmp_db = work.path().join("db");
-    for seed in SEEDS {
-        let out = generate_segment(work.path(), &config(seed)).unwrap();
+    for &seed in seeds {
+        let out = generate_segment(work.path(), &config_of(seed, frames)).unwrap();
         build_segment(&out.tfrecord, &tmp_db, &Stages::default(), false, &NoProgress).unwrap();
     }
     // Another process may have finished first; either copy is the same bytes.
@@ -40,8 +58,11 @@ pub fn database() -> PathBuf {
 
 /// The synthetic world of a segment, by name.
 pub fn world_of(segment: &str) -> World {
-    let seed = SEEDS.into_iter().find(|s| segment_name(&config(*s)) == segment).unwrap();
-    World::generate(seed, FRAMES as f64 / 10.0)
+    let short = SEEDS.into_iter().map(|s| (s, FRAMES));
+    let long = LONG_SEEDS.into_iter().map(|s| (s, LONG_FRAMES));
+    let (seed, frames) =
+        short.chain(long).find(|(s, f)| segment_name(&config_of(*s, *f)) == segment).unwrap();
+    World::generate(seed, frames as f64 / 10.0)
 }
 
 /// The time and ego pose of frame `index` (the frame pose is mid-sweep).
