@@ -2,7 +2,7 @@
 """Python-side speed of ringaug (a bench, not a test): run with the venv that has torch and the
 `ringaug` package (tools/python-tests installs it into target/venv-mmdet3d):
 
-    target/venv-mmdet3d/bin/python tools/python_bench.py --db DB --epochs-dir DIR [--samples 24]
+    target/venv-mmdet3d/bin/python tools/python_bench.py --db DB --epochs-dir DIR [--samples 24] [--config C]
 
 DB is a database (`ringaug build`), DIR what `ringaug epochs --db DB --size 352x800` wrote from
 it. Prints, in one run:
@@ -72,9 +72,9 @@ def loop(ds, workers: int, n: int) -> tuple[float, list[float]]:
 
 
 class Ring:
-    def __init__(self, db: str) -> None:
+    def __init__(self, db: str, config: str | None = None) -> None:
         from ringaug.torch import RingDataset
-        self.ds = RingDataset(db, seed=0)
+        self.ds = RingDataset(db, seed=0, config=config)
 
     def __len__(self) -> int:
         return len(self.ds)
@@ -89,12 +89,13 @@ def main() -> None:
     ap.add_argument("--db", required=True)
     ap.add_argument("--epochs-dir", required=True, type=Path)
     ap.add_argument("--samples", type=int, default=24)
+    ap.add_argument("--config", help="settings file (TOML) for the on-line loops")
     args = ap.parse_args()
     import ringaug
 
     print(f"{os.cpu_count()} CPUs; {args.samples} samples per loop")
     for workers in (0, 2):
-        rate, rss = loop(Ring(args.db), workers, args.samples)
+        rate, rss = loop(Ring(args.db, args.config), workers, args.samples)
         print(f"RingDataset (on-line), {workers} workers: {rate:.2f} samples/s; peak RSS per process {max(rss):.0f} MB")
         for dec in ("pil", "cv2"):
             try:
@@ -103,7 +104,7 @@ def main() -> None:
                 continue
             print(f"  pre-cached JPEGs ({dec}), {workers} workers: {rate_j:.2f} samples/s "
                   f"({rate_j / rate:.1f}x on-line); peak RSS {max(rss_j):.0f} MB")
-    aug = ringaug.Augmenter(args.db, num_threads=1)
+    aug = ringaug.Augmenter(args.db, config=args.config, num_threads=1)
     h, w = aug.size
     out = np.empty((5, h, w, 3), np.uint8)
     a, b = [], []
