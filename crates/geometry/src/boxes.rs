@@ -94,10 +94,25 @@ impl<F: Frame> Box3<F> {
 
     /// Whether `p` lies inside or on the box.
     pub fn contains(&self, p: Point3<F>) -> bool {
-        let local = self.frame_from_box().inverse() * p;
+        self.contains_local(self.frame_from_box().inverse() * p)
+    }
+
+    /// Whether `local` (box-frame coordinates) lies inside or on the box: [`Box3::contains`] for a
+    /// caller that moved many points into the box frame with one transform.
+    pub fn contains_local(&self, local: Point3<BoxFrame>) -> bool {
         local.x().abs() <= self.length / 2.0
             && local.y().abs() <= self.width / 2.0
             && local.z().abs() <= self.height / 2.0
+    }
+
+    /// The box grown by `margin_m` on every side (length, width and height by twice that).
+    pub fn grown(&self, margin_m: f64) -> Self {
+        Self {
+            length: self.length + 2.0 * margin_m,
+            width: self.width + 2.0 * margin_m,
+            height: self.height + 2.0 * margin_m,
+            ..*self
+        }
     }
 
     /// Area of the BEV footprint overlap with `other` (m²), exact for rotated boxes.

@@ -15,7 +15,7 @@
 //! splatted pixel) is kept as [`render_object_reference`] so tests can measure against it.
 
 use ringaug_decompose::objects::ObjectModel;
-use ringaug_geometry::{BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
+use ringaug_geometry::{Box3, BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
 
 /// Rasterizer settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -111,6 +111,18 @@ pub(crate) fn hull_pixel_rect(points: &[[f64; 3]; 8], near: f64, cam: &PinholeCa
         }
     }
     (r[0] <= r[2]).then_some(r)
+}
+
+/// The pixels [x0, x1) × [y0, y1) of `cam`'s image that the part of box `b` (vehicle frame) in
+/// front of the plane z = `near` can cover, as [x0, y0, x1, y1]; `None` when none.
+pub(crate) fn box_pixel_range(b: &Box3, cam: &PinholeCamera, near: f64) -> Option<[usize; 4]> {
+    let (w, h) = (cam.width_px as usize, cam.height_px as usize);
+    let camera_from_vehicle = cam.camera_from_vehicle();
+    let corners = b.corners().map(|p| (camera_from_vehicle * p).coords.to_array());
+    let [u0, v0, u1, v1] = hull_pixel_rect(&corners, near, cam)?;
+    let clamp = |v: f64, n: usize| v.floor().clamp(0.0, n as f64) as usize;
+    let r = [clamp(u0, w), clamp(v0, h), clamp(u1 + 1.0, w), clamp(v1 + 1.0, h)];
+    (r[0] < r[2] && r[1] < r[3]).then_some(r)
 }
 
 /// Whether a pixel rectangle overlaps `cam`'s image grown by `grow` px.

@@ -29,7 +29,7 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, fixed, hull_pixel_rect, mix_colours, perspective_weights, project,
+    NO_TRIANGLE, Vertex, ZBuffer, box_pixel_range, fixed, mix_colours, perspective_weights, project,
     raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
@@ -682,29 +682,14 @@ const OBJECT_MARGIN_M: f64 = 0.1;
 
 impl ObjectRays {
     fn new(objects: &[Box3], target: &PinholeCamera) -> Self {
-        let (w, h) = (target.width_px as usize, target.height_px as usize);
-        let camera_from_vehicle = target.camera_from_vehicle();
         let boxes = objects
             .iter()
             .filter_map(|b| {
-                let g = Box3 {
-                    length: b.length + 2.0 * OBJECT_MARGIN_M,
-                    width: b.width + 2.0 * OBJECT_MARGIN_M,
-                    height: b.height + 2.0 * OBJECT_MARGIN_M,
-                    ..*b
-                };
-                let corners = g.corners().map(|p| (camera_from_vehicle * p).coords.to_array());
-                let [u0, v0, u1, v1] = hull_pixel_rect(&corners, 0.01, target)?;
-                let clamp = |v: f64, n: usize| v.floor().clamp(0.0, n as f64) as usize;
-                let rect = Rect {
-                    x0: clamp(u0, w),
-                    y0: clamp(v0, h),
-                    x1: clamp(u1 + 1.0, w),
-                    y1: clamp(v1 + 1.0, h),
-                };
+                let g = b.grown(OBJECT_MARGIN_M);
+                let [x0, y0, x1, y1] = box_pixel_range(&g, target, 0.01)?;
                 let box_from_camera = g.frame_from_box().inverse().then_from(&target.vehicle_from_camera);
                 let half = [g.length / 2.0, g.width / 2.0, g.height / 2.0];
-                (rect.x0 < rect.x1 && rect.y0 < rect.y1).then_some((rect, box_from_camera, half))
+                Some((Rect { x0, y0, x1, y1 }, box_from_camera, half))
             })
             .collect();
         Self { boxes, rays: rays(target) }

@@ -6,7 +6,7 @@
 //! raw scene), and object models once each, on first use, then shared ([`Database::model`]).
 
 use crate::error::RecomposeError;
-use crate::raster::{LOD_STRIDES, hull_pixel_rect};
+use crate::raster::{LOD_STRIDES, box_pixel_range};
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_decode::{CameraName, ObjectClass};
@@ -75,14 +75,9 @@ fn cut_movers(cam: &mut SceneCamera, boxes: &[Box3]) {
     let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
     let mask = Grid { width: w, height: h, data: cam.mask.iter().map(|m| u8::from(*m != 0)).collect() };
     let mut cut = dilate_mask(&mask, REMOVAL_DILATION_PX).data;
-    let camera_from_vehicle = cam.cam.camera_from_vehicle();
     for b in boxes {
         // Only the pixels of the box's projected hull can show a point inside it.
-        let corners = b.corners().map(|p| (camera_from_vehicle * p).coords.to_array());
-        let Some([u0, v0, u1, v1]) = hull_pixel_rect(&corners, 0.1, &cam.cam) else { continue };
-        let clamp = |v: f64, n: usize| v.floor().clamp(0.0, n as f64) as usize;
-        let (x0, x1) = (clamp(u0, w), clamp(u1 + 1.0, w));
-        let (y0, y1) = (clamp(v0, h), clamp(v1 + 1.0, h));
+        let Some([x0, y0, x1, y1]) = box_pixel_range(b, &cam.cam, 0.1) else { continue };
         let box_from_camera = b.frame_from_box().inverse().then_from(&cam.cam.vehicle_from_camera);
         for y in y0..y1 {
             for x in x0..x1 {
@@ -92,10 +87,7 @@ fn cut_movers(cam: &mut SceneCamera, boxes: &[Box3]) {
                     continue;
                 }
                 let q = box_from_camera * cam.cam.unproject(Pixel::new(x as f64 + 0.5, y as f64 + 0.5), d);
-                if q.x().abs() <= b.length / 2.0
-                    && q.y().abs() <= b.width / 2.0
-                    && q.z().abs() <= b.height / 2.0
-                {
+                if b.contains_local(q) {
                     cut[i] = 1;
                 }
             }
@@ -481,15 +473,8 @@ impl Database {
                 .map_err(|e| corrupt(format!("frame {} pose", r.index), e.to_string()))
         };
         let into_from_this = pose(into_rec)?.inverse().then_from(&pose(rec)?);
-        let boxes: Vec<Box3> = movable_labels(&rec.labels)
-            .into_iter()
-            .map(|(_, b, _)| Box3 {
-                length: b.length + 2.0 * STATIC_BOX_MARGIN_M,
-                width: b.width + 2.0 * STATIC_BOX_MARGIN_M,
-                height: b.height + 2.0 * STATIC_BOX_MARGIN_M,
-                ..b
-            })
-            .collect();
+        let boxes: Vec<Box3> =
+            movable_labels(&rec.labels).into_iter().map(|(_, b, _)| b.grown(STATIC_BOX_MARGIN_M)).collect();
         rec.cameras
             .par_iter()
             .map(|c| {
