@@ -3,7 +3,7 @@
 use crate::config::BuildConfig;
 use crate::db::{Blob, DbError, Manifest, PackWriter, SegmentEntry, npy, write_json};
 use crate::depth::{CompletionParams, complete, ground_depth, sparse_depth};
-use crate::empty::{empty_depth, inpaint};
+use crate::empty::{box_exits, empty_depth, inpaint};
 use crate::grid::{Grid, dilate_mask};
 use crate::masks::{object_masks, projected_areas};
 use crate::objects::{CameraContribution, ModelParams, ObjectModel, build_model};
@@ -225,6 +225,9 @@ pub struct CameraProducts {
     pub removed: Grid<u8>,
     /// Per pixel, where the empty scene's colour and depth came from ([`crate::fill::source`]).
     pub empty_source: Grid<u8>,
+    /// Per removed pixel, the depth at which its ray leaves the removed objects' boxes
+    /// ([`crate::empty::box_exits`]; 0 none): no background estimate is nearer.
+    pub exit_depth: Grid<f32>,
 }
 
 /// An object that passed the filters, before writing.
@@ -489,6 +492,9 @@ pub fn process_frame(
             let (w, h) = (target.width_px as usize, target.height_px as usize);
             let ground_d = ground_depth(&target, &ground, params.max_depth_m);
             let sparse = sparse_depth(&columns, &target);
+            // The LiDAR returns the camera can see (see-through ones removed): the masks' edges
+            // and the empty scenes' far backgrounds are checked against them.
+            let seen = crate::depth::remove_see_through(&sparse, 3, 6);
             let depth = match &cfg.import.depth {
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
                 None => complete(&sparse, &image, Some(&ground_d), &params),
@@ -506,7 +512,6 @@ pub fn process_frame(
                         cfg.mask_box_margin_m,
                         cfg.mask_ground_clearance_m,
                     );
-                    let seen = crate::depth::remove_see_through(&sparse, 3, 6);
                     crate::masks::refine_with_lidar(
                         &mut m,
                         &image,
@@ -536,14 +541,15 @@ pub fn process_frame(
             let removed =
                 Grid { width: w, height: h, data: mask.data.iter().map(|m| u8::from(*m != 0)).collect() };
             let removed = dilate_mask(&removed, REMOVAL_DILATION_PX);
+            let exit_depth = box_exits(&target, &boxes, &depth, &removed);
+            let empty_depth = empty_depth(&depth, &removed, &ground_d, &exit_depth, &seen);
             let empty_image = match &cfg.import.inpainted {
                 Some(dir) => {
                     let p = import_path(dir, &frame.segment, index, view.name);
                     image::open(&p).map_err(|e| format!("{}: {e}", p.display()))?.into_rgb8()
                 }
-                None => inpaint(&image, &removed),
+                None => inpaint(&image, &removed, &empty_depth, &target),
             };
-            let empty_depth = empty_depth(&depth, &removed, &ground_d);
             let empty_source =
                 Grid {
                     width: w,
@@ -570,6 +576,7 @@ pub fn process_frame(
                 empty_depth,
                 removed,
                 empty_source,
+                exit_depth,
             })
         })
         .collect::<Result<_, String>>()?;

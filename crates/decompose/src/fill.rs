@@ -122,7 +122,11 @@ impl FrameWindow {
 
 /// The fill's settings from `[build]`.
 pub fn params_of(cfg: &BuildConfig) -> FillParams {
-    FillParams { max_reprojection_px: cfg.fill_max_reprojection_px, ..FillParams::default() }
+    FillParams {
+        max_reprojection_px: cfg.fill_max_reprojection_px,
+        inpaint_rest: cfg.import.inpainted.is_none(),
+        ..FillParams::default()
+    }
 }
 
 /// Fill every camera of one frame from `sources`, in parallel over the cameras.
@@ -175,11 +179,14 @@ pub struct FillParams {
     pub rounds: usize,
     /// A source point may be nearer than the target's own surface by at most this share.
     pub depth_slack: f64,
+    /// Inpaint what no frame saw again, from the pixels other frames gave too (off when the
+    /// inpainted images are imported).
+    pub inpaint_rest: bool,
 }
 
 impl Default for FillParams {
     fn default() -> Self {
-        Self { max_reprojection_px: 1.0, rounds: 2, depth_slack: 0.05 }
+        Self { max_reprojection_px: 1.0, rounds: 2, depth_slack: 0.05, inpaint_rest: true }
     }
 }
 
@@ -219,8 +226,9 @@ pub fn fill_from_frames(
             }
             let p = Pixel::new(col as f64 + 0.5, r as f64 + 0.5);
             let own = f64::from(c.depth.get(col, r));
+            let exit = f64::from(c.exit_depth.get(col, r));
             let hypothesis = f64::from(c.empty_depth.get(col, r));
-            match find_source(&c.cam, &links, p, own, hypothesis, params) {
+            match find_source(&c.cam, &links, p, own.max(exit), hypothesis, params) {
                 Some((rgb, z)) => {
                     let i = (r * w + col) * 3;
                     c.empty_image.as_mut()[i..i + 3].copy_from_slice(&rgb);
@@ -231,6 +239,15 @@ pub fn fill_from_frames(
                 None => counts.inpainted += 1,
             }
         }
+    }
+    // What no frame saw is inpainted again, now also from the pixels other frames gave.
+    if params.inpaint_rest && counts.from_frames > 0 && counts.inpainted > 0 {
+        let left = Grid {
+            width: w,
+            height: h,
+            data: c.empty_source.data.iter().map(|s| u8::from(*s == source::INPAINTED)).collect(),
+        };
+        c.empty_image = crate::empty::inpaint(&c.empty_image, &left, &c.empty_depth, &c.cam);
     }
     counts
 }
@@ -258,7 +275,8 @@ fn links_for<'a>(
 
 /// The colour and depth (z in the target camera) of the surface `p` sees behind the object,
 /// from the first source that saw it; `own` is the target's depth at `p` (the removed object),
-/// `hypothesis` the empty-scene estimate.
+/// `hypothesis` the empty-scene estimate; `own` is the nearest the background may be: the
+/// target's own surface there or where its ray leaves the removed objects' boxes.
 fn find_source(
     cam: &PinholeCamera,
     links: &[Link<'_>],

@@ -29,6 +29,26 @@ pub struct Box3<F: Frame = Vehicle> {
     pub heading: f64,
 }
 
+/// Where the ray `o + t·d` (box-frame coordinates) is inside the centred box of half extents
+/// `half`: [t_enter, t_exit], or `None` when it misses the box or leaves it before t = 0 (the
+/// slab test).
+pub fn slab_interval(o: DVec3, d: DVec3, half: [f64; 3]) -> Option<(f64, f64)> {
+    let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
+    for k in 0..3 {
+        let (ok, dk) = (o[k], d[k]);
+        if dk.abs() < 1e-12 {
+            if ok.abs() > half[k] {
+                return None;
+            }
+            continue;
+        }
+        let (a, b) = ((-half[k] - ok) / dk, (half[k] - ok) / dk);
+        t0 = t0.max(a.min(b));
+        t1 = t1.min(a.max(b));
+    }
+    (t0 <= t1 && t1 > 0.0).then_some((t0, t1))
+}
+
 /// The 12 edges of a box as pairs of indices into [`Box3::corners`].
 pub const BOX_EDGES: [(usize, usize); 12] =
     [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)];
@@ -103,6 +123,16 @@ impl<F: Frame> Box3<F> {
         local.x().abs() <= self.length / 2.0
             && local.y().abs() <= self.width / 2.0
             && local.z().abs() <= self.height / 2.0
+    }
+
+    /// Where the ray `origin + t·direction` (both in `F`) is inside the box: the interval
+    /// [t_enter, t_exit] of `t` (t_enter may be negative when the origin is inside), or `None`
+    /// when the ray misses the box or leaves it before t = 0.
+    pub fn ray_interval(&self, origin: Point3<F>, direction: DVec3) -> Option<(f64, f64)> {
+        let box_from_frame = self.frame_from_box().inverse();
+        let o = (box_from_frame * origin).coords;
+        let d = box_from_frame.rotation() * direction;
+        slab_interval(o, d, [self.length / 2.0, self.width / 2.0, self.height / 2.0])
     }
 
     /// The box grown by `margin_m` on every side (length, width and height by twice that).

@@ -35,7 +35,7 @@ mod point;
 mod polygon;
 mod transform;
 
-pub use boxes::{Box3, MmdetBox, NuScenesBox, normalize_angle};
+pub use boxes::{Box3, MmdetBox, NuScenesBox, normalize_angle, slab_interval};
 pub use camera::{
     CameraError, DistortionIntrinsics, PinholeCamera, PinholeIntrinsics, Pixel, Projection, WaymoCameraModel,
     opencv_from_waymo_camera,

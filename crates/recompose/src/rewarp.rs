@@ -706,20 +706,7 @@ impl ObjectRays {
             let d = DVec3::new(f64::from(self.rays.0[c]), f64::from(self.rays.1[r]), 1.0);
             let o = box_from_camera.translation();
             let d = box_from_camera.rotation() * d;
-            let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
-            for k in 0..3 {
-                let (ok, dk) = (o[k], d[k]);
-                if dk.abs() < 1e-12 {
-                    if ok.abs() > half[k] {
-                        t0 = f64::INFINITY;
-                    }
-                    continue;
-                }
-                let (a, b) = ((-half[k] - ok) / dk, (half[k] - ok) / dk);
-                t0 = t0.max(a.min(b));
-                t1 = t1.min(a.max(b));
-            }
-            if t0 <= t1 && t1 > 0.0 {
+            if let Some((t0, _)) = ringaug_geometry::slab_interval(o, d, *half) {
                 nearest = nearest.min(t0.max(0.0) as f32);
             }
         }
