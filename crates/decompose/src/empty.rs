@@ -4,17 +4,18 @@
 //!   the pixel's ray leaves the object's box ([`box_exits`]). Inside the mask the estimate is the
 //!   nearer of two candidates that respect that bound (paper eq. 3–4, bounded): the depth of the
 //!   first pixel above the removed run that lies behind the boxes (so a silhouette's depth bleed
-//!   or a nearer thing in front is skipped, never copied down), and the ground plane's depth;
-//!   where neither does, the depth is left unknown (0), never guessed nearer.
-//! * Image: each masked pixel is the weighted mean of the nearest known pixels in the four
-//!   directions, by inverse distance, horizontal ones twice (street scenes are horizontal bands),
-//!   and by how well the known pixel's depth agrees with the removed pixel's background depth
-//!   (the road continues as road, a facade as facade); or taken from an imported inpainted
-//!   image.
+//!   or a nearer thing in front is skipped, never copied down; beyond 40 m only with a LiDAR
+//!   return beside it), and the ground plane's depth; where neither does, the depth is left
+//!   unknown (0), never guessed nearer.
+//! * Image: each masked pixel is the weighted mean of the nearest known pixels in six
+//!   directions: both ways along the street's image line through it, and left, right, up and
+//!   down; by inverse distance and by how well the known pixel's depth agrees with the removed
+//!   pixel's background depth (the road continues as road, a facade as facade); or taken from an
+//!   imported inpainted image.
 
 use crate::grid::Grid;
 use image::RgbImage;
-use ringaug_geometry::{Box3, PinholeCamera, Pixel, Point3, Vehicle};
+use ringaug_geometry::{Box3, PinholeCamera, Pixel, Point3, Vehicle, slab_interval};
 
 /// A removed object's box is shrunk by this much on every side before its exit bounds the
 /// background (m): labels carry slack, and the ground under a box is its bottom face.
@@ -46,13 +47,19 @@ pub fn box_exits(cam: &PinholeCamera, boxes: &[Box3], depth: &Grid<f32>, removed
     for b in boxes {
         let b = b.grown(-EXIT_BOX_SHRINK_M);
         let Some((u0, v0, u1, v1)) = crate::masks::projected_rect(cam, &b) else { continue };
+        // The camera's centre and its rays in the box's frame (one transform per box).
+        let box_from_vehicle = b.frame_from_box().inverse();
+        let o = (box_from_vehicle * origin).coords;
+        let half = [b.length / 2.0, b.width / 2.0, b.height / 2.0];
         for r in v0..v1.min(h) {
             for c in u0..u1.min(w) {
                 if removed.get(c, r) == 0 {
                     continue;
                 }
                 let ray = rot * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), 1.0).coords;
-                let Some((enter, exit)) = b.ray_interval(origin, ray) else { continue };
+                let Some((enter, exit)) = slab_interval(o, box_from_vehicle.rotation() * ray, half) else {
+                    continue;
+                };
                 let seen = f64::from(depth.get(c, r));
                 if seen > 0.0 && enter > seen * (1.0 + EXIT_ENTRY_SHARE) + EXIT_ENTRY_SLACK_M {
                     continue;
@@ -67,10 +74,10 @@ pub fn box_exits(cam: &PinholeCamera, boxes: &[Box3], depth: &Grid<f32>, removed
 }
 
 /// Fill the pixels where `mask != 0` from their surroundings: each takes the weighted mean of
-/// the nearest known pixels in four directions: both ways along the image line of the street
-/// axis through it (the vehicle's x axis, `cam`'s vanishing line: kerbs, lane lines, sidewalk
-/// bands and facade rows run along it, in every camera of the ring), weighted twice, and up and
-/// down; by inverse distance and by the agreement of the known pixel's depth with the removed
+/// the nearest known pixels in six directions: both ways along the image line of the street
+/// axis through it (the vehicle's x axis, through `cam`'s vanishing point: kerbs, lane lines,
+/// sidewalk bands and facade rows run along it, in every camera of the ring), weighted
+/// [`STREET_WEIGHT`], and left, right, up and down, weighted 1; by inverse distance and by the agreement of the known pixel's depth with the removed
 /// pixel's (`depth`: known pixels' depth, removed pixels' background estimate; 0 unknown), so a
 /// surface continues as itself.
 pub fn inpaint(image: &RgbImage, mask: &Grid<u8>, depth: &Grid<f32>, cam: &PinholeCamera) -> RgbImage {
@@ -188,9 +195,9 @@ struct StreetLine {
 impl StreetLine {
     /// Per pixel of `mask` (non-zero), the index of the nearest pixel with `mask == 0` along its
     /// street line toward the vanishing point, and away from it; `u32::MAX` where the line leaves
-    /// the image first. The street lines are marched once each, half a pixel at a step, a pencil
-    /// of them spaced ≤ 0.7 px apart across the image, so every pixel lies on one; a pixel takes
-    /// the answer of the first line that reaches it.
+    /// the image first. The street lines through the removed pixels' rectangle are marched once
+    /// each within it, half a pixel at a step, a pencil of them spaced ≤ 0.7 px apart, so every
+    /// pixel lies on one; a pixel takes the answer of the first line that reaches it.
     fn nearest_known(&self, mask: &Grid<u8>) -> (Vec<u32>, Vec<u32>) {
         const UNSET: u32 = u32::MAX - 1;
         let (w, h) = (mask.width, mask.height);
@@ -236,7 +243,6 @@ impl StreetLine {
     /// farthest corner; parallel lines 0.7 px apart otherwise.
     fn lines(&self, (x0, y0, x1, y1): (f64, f64, f64, f64)) -> Vec<ImageLine> {
         let corners = [(x0, y0), (x1, y0), (x0, y1), (x1, y1)];
-        let (w, h) = (x1, y1);
         let clip = |o: (f64, f64), d: (f64, f64)| {
             let (mut t0, mut t1) = (f64::NEG_INFINITY, f64::INFINITY);
             for (ok, dk, lo, hi) in [(o.0, d.0, x0, x1), (o.1, d.1, y0, y1)] {
@@ -256,10 +262,10 @@ impl StreetLine {
         match self.vanishing {
             Some(vp) => {
                 let far = corners.iter().map(|c| (c.0 - vp.0).hypot(c.1 - vp.1)).fold(1.0, f64::max);
-                let inside = vp.0 >= x0 && vp.1 >= y0 && vp.0 <= w && vp.1 <= h;
+                let inside = vp.0 >= x0 && vp.1 >= y0 && vp.0 <= x1 && vp.1 <= y1;
                 // The angles the rectangle spans around the vanishing point, relative to the
                 // direction to its centre.
-                let base = ((y0 + h) / 2.0 - vp.1).atan2((x0 + w) / 2.0 - vp.0);
+                let base = ((y0 + y1) / 2.0 - vp.1).atan2((x0 + x1) / 2.0 - vp.0);
                 let (lo, hi) = if inside {
                     (-std::f64::consts::PI, std::f64::consts::PI)
                 } else {
@@ -380,13 +386,8 @@ pub fn empty_depth(
             }
             // A run of removed pixels in this column: its background is the first pixel above
             // it that lies behind the boxes at the run's top.
-            let above = confirmed(
-                background_along(depth, mask, (c, r), (0, -1), bound(c, r)),
-                lidar,
-                mask,
-                c,
-                bound(c, r),
-            );
+            let above =
+                confirmed(background_above(depth, mask, c, r, bound(c, r)), lidar, mask, c, bound(c, r));
             while r < h && mask.get(c, r) != 0 {
                 let b = bound(c, r);
                 let valid = |v: f32| v > 0.0 && v >= b;
@@ -408,7 +409,7 @@ const TRUSTED_COMPLETION_M: f32 = 40.0;
 const LIDAR_CONFIRM_PX: usize = 3;
 
 /// The background `found` above column `c` (the row and dense depth found there, see
-/// [`background_along`]), checked against the LiDAR: the farthest of it and the returns near it
+/// [`background_above`]), checked against the LiDAR: the farthest of it and the returns near it
 /// that lie at `bound` or beyond (the dense depth spreads thin near things, trunks and poles,
 /// over their sides); without such a return it stands only within [`TRUSTED_COMPLETION_M`].
 fn confirmed(found: Option<(usize, f32)>, lidar: &Grid<f32>, mask: &Grid<u8>, c: usize, bound: f32) -> f32 {
@@ -437,46 +438,33 @@ fn confirmed(found: Option<(usize, f32)>, lidar: &Grid<f32>, mask: &Grid<u8>, c:
 /// these above the first pixel behind the boxes.
 const BLEED_ROWS: usize = 4;
 
-/// The background depth seen from pixel `from` (a removed pixel) stepping by `step`: from the
-/// first pixel that is not removed and lies at `bound` or beyond (passing over removed pixels
-/// and nearer ones: a silhouette's bleed, a pole in front), the farthest of it and the
-/// [`BLEED_ROWS`] pixels after it, with the row it was found at; `None` when the image ends or a
-/// pixel without depth (the sky) comes first.
-fn background_along(
+/// The background depth above row `r` of column `c` (a removed pixel): from the first pixel
+/// above that is not removed and lies at `bound` or beyond (passing over removed pixels and
+/// nearer ones: a silhouette's bleed, a pole in front), the farthest of it and the
+/// [`BLEED_ROWS`] pixels above it, with the row it was found at; `None` when the column reaches
+/// the top or a pixel without depth (the sky) first.
+fn background_above(
     depth: &Grid<f32>,
     mask: &Grid<u8>,
-    from: (usize, usize),
-    step: (isize, isize),
+    c: usize,
+    r: usize,
     bound: f32,
 ) -> Option<(usize, f32)> {
-    let next = |(c, r): (usize, usize)| {
-        let (c, r) = (c.checked_add_signed(step.0)?, r.checked_add_signed(step.1)?);
-        (c < depth.width && r < depth.height).then_some((c, r))
-    };
-    let mut at = next(from);
-    while let Some((c, r)) = at {
-        at = next((c, r));
-        if mask.get(c, r) != 0 {
+    for k in (0..r).rev() {
+        if mask.get(c, k) != 0 {
             continue;
         }
-        let d = depth.get(c, r);
+        let d = depth.get(c, k);
         if d <= 0.0 {
             return None;
         }
         if d >= bound {
-            let found = r;
-            let mut far = d;
-            let mut k = at;
-            for _ in 0..BLEED_ROWS {
-                let Some((c, r)) = k else { break };
-                let d = depth.get(c, r);
-                if mask.get(c, r) != 0 || d <= 0.0 {
-                    break;
-                }
-                far = far.max(d);
-                k = next((c, r));
-            }
-            return Some((found, far));
+            let far = (k.saturating_sub(BLEED_ROWS)..k)
+                .rev()
+                .take_while(|&j| mask.get(c, j) == 0 && depth.get(c, j) > 0.0)
+                .map(|j| depth.get(c, j))
+                .fold(d, f32::max);
+            return Some((k, far));
         }
     }
     None

@@ -274,9 +274,9 @@ fn links_for<'a>(
 }
 
 /// The colour and depth (z in the target camera) of the surface `p` sees behind the object,
-/// from the first source that saw it; `own` is the target's depth at `p` (the removed object),
-/// `hypothesis` the empty-scene estimate; `own` is the nearest the background may be: the
-/// target's own surface there or where its ray leaves the removed objects' boxes.
+/// from the first source that saw it; `own` is the nearest the background may be (the target's
+/// own surface at `p`, the removed object, or where `p`'s ray leaves the removed objects' boxes,
+/// whichever is farther), `hypothesis` the empty-scene estimate.
 fn find_source(
     cam: &PinholeCamera,
     links: &[Link<'_>],

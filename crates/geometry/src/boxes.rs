@@ -125,16 +125,6 @@ impl<F: Frame> Box3<F> {
             && local.z().abs() <= self.height / 2.0
     }
 
-    /// Where the ray `origin + t·direction` (both in `F`) is inside the box: the interval
-    /// [t_enter, t_exit] of `t` (t_enter may be negative when the origin is inside), or `None`
-    /// when the ray misses the box or leaves it before t = 0.
-    pub fn ray_interval(&self, origin: Point3<F>, direction: DVec3) -> Option<(f64, f64)> {
-        let box_from_frame = self.frame_from_box().inverse();
-        let o = (box_from_frame * origin).coords;
-        let d = box_from_frame.rotation() * direction;
-        slab_interval(o, d, [self.length / 2.0, self.width / 2.0, self.height / 2.0])
-    }
-
     /// The box grown by `margin_m` on every side (length, width and height by twice that).
     pub fn grown(&self, margin_m: f64) -> Self {
         Self {
