@@ -499,10 +499,13 @@ pub fn process_frame(
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
                 None => complete(&sparse, &image, Some(&ground_d), &params),
             };
-            let mask = match &cfg.import.masks {
-                Some(dir) => {
-                    read_mask_png(&import_path(dir, &frame.segment, index, view.name), w, h, boxes.len())?
-                }
+            // The mask, and the depth-based one the cut started from (removal takes both: an
+            // object pixel the cut let go must not stay in the empty scene).
+            let (mask, depth_mask) = match &cfg.import.masks {
+                Some(dir) => (
+                    read_mask_png(&import_path(dir, &frame.segment, index, view.name), w, h, boxes.len())?,
+                    None,
+                ),
                 None => {
                     let mut m = object_masks(
                         &target,
@@ -524,8 +527,19 @@ pub fn process_frame(
                         cfg.mask_ground_clearance_m,
                     );
                     crate::masks::refine_with_colour(&mut m, &image, &target, &boxes, MASK_EDGE_BAND_PX);
+                    let depth_mask = m.clone();
+                    crate::masks::segment_with_cut(
+                        &mut m,
+                        &image,
+                        &seen,
+                        &target,
+                        &boxes,
+                        cfg.mask_box_margin_m,
+                        cfg.mask_ground_clearance_m,
+                        &crate::masks::CutParams::default(),
+                    );
                     // Waymo's own panoptic labels, where the frame has them, take precedence.
-                    match &view.panoptic {
+                    let mask = match &view.panoptic {
                         Some(p) => {
                             let (labels, pw, ph) = decode_panoptic(&p.png)
                                 .map_err(|e| format!("camera {}: panoptic label: {e}", view.name))?;
@@ -535,11 +549,19 @@ pub fn process_frame(
                             crate::masks::panoptic_masks(&target, &rectified, divisor, &boxes, &classes, &m)
                         }
                         None => m,
-                    }
+                    };
+                    (mask, Some(depth_mask))
                 }
             };
-            let removed =
-                Grid { width: w, height: h, data: mask.data.iter().map(|m| u8::from(*m != 0)).collect() };
+            let removed = Grid {
+                width: w,
+                height: h,
+                data: (0..w * h)
+                    .map(|i| {
+                        u8::from(mask.data[i] != 0 || depth_mask.as_ref().is_some_and(|d| d.data[i] != 0))
+                    })
+                    .collect(),
+            };
             let removed = dilate_mask(&removed, REMOVAL_DILATION_PX);
             let exit_depth = box_exits(&target, &boxes, &depth, &removed);
             let empty_depth = empty_depth(&depth, &removed, &ground_d, &exit_depth, &seen);

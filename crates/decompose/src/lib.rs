@@ -36,6 +36,7 @@
 
 pub mod build;
 pub mod config;
+mod cut;
 pub mod db;
 pub mod depth;
 pub mod empty;

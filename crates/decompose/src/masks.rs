@@ -337,45 +337,17 @@ pub fn refine_with_lidar(
     ground_clearance_m: f64,
 ) {
     const SPATIAL_WEIGHT: i64 = 6;
-    let (w, h) = (mask.width, mask.height);
     let snapshot = mask.clone();
     let rgb = image.as_raw();
     for (id, b, (u0, v0, u1, v1)) in masked_boxes(&snapshot, cam, boxes) {
         let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
         let box_from_camera = in_box.box_from_camera;
         let (hl, hw, hh) = in_box.half;
-        // Returns around the rectangle, labelled, bucketed in cells of `radius` px.
-        let (gx0, gy0) = (u0.saturating_sub(radius), v0.saturating_sub(radius));
-        let (gx1, gy1) = ((u1 + radius).min(w), (v1 + radius).min(h));
-        let cell = radius.max(1);
-        let (nx, ny) = ((gx1 - gx0).div_ceil(cell), (gy1 - gy0).div_ceil(cell));
-        let mut buckets: Vec<Vec<LidarSample>> = vec![Vec::new(); nx * ny];
-        let (mut n_obj, mut n_bg) = (0usize, 0usize);
-        for r in gy0..gy1 {
-            for c in gx0..gx1 {
-                let d = sparse.data[r * w + c];
-                if d <= 0.0 {
-                    continue;
-                }
-                let (inside, _) = in_box.test(cam, c, r, d);
-                if inside {
-                    n_obj += 1
-                } else {
-                    n_bg += 1
-                }
-                buckets[((r - gy0) / cell) * nx + (c - gx0) / cell].push((
-                    c as i64,
-                    r as i64,
-                    rgb_at(rgb, r * w + c),
-                    inside,
-                ));
-            }
-        }
-        if n_obj == 0 || n_bg == 0 {
+        let returns = LabelledReturns::new(sparse, rgb, cam, &in_box, (u0, v0, u1, v1), radius);
+        if returns.n_obj == 0 || returns.n_bg == 0 {
             continue;
         }
         let edge_band = EdgeBand::new(&snapshot, id, (u0, v0, u1, v1), band);
-        let r2 = (radius * radius) as i64;
         // Rays that enter the box within its lowest FOOT_BAND_M see the object's feet or wheels,
         // or the ground under it; completed depth often gives them the ground's depth, so they
         // are candidates too.
@@ -405,25 +377,8 @@ pub fn refine_with_lidar(
                 if (cur != 0 && cur != id) || !(edge_band.contains(c, r) || (cur == 0 && low_ray(c, r))) {
                     continue;
                 }
-                let own = rgb_at(rgb, r * w + c);
-                let (bx, by) = ((c - gx0) / cell, (r - gy0) / cell);
-                let (mut best_obj, mut best_bg) = (i64::MAX, i64::MAX);
-                for yy in by.saturating_sub(1)..(by + 2).min(ny) {
-                    for xx in bx.saturating_sub(1)..(bx + 2).min(nx) {
-                        for &(sc, sr, col, is_obj) in &buckets[yy * nx + xx] {
-                            let d2 = (sc - c as i64).pow(2) + (sr - r as i64).pow(2);
-                            if d2 > r2 {
-                                continue;
-                            }
-                            let score = i64::from(rgb_dist2(col, own)) + SPATIAL_WEIGHT * d2;
-                            if is_obj {
-                                best_obj = best_obj.min(score);
-                            } else {
-                                best_bg = best_bg.min(score);
-                            }
-                        }
-                    }
-                }
+                let own = rgb_at(rgb, r * mask.width + c);
+                let (best_obj, best_bg) = returns.nearest(c, r, own, radius, SPATIAL_WEIGHT);
                 if best_obj == i64::MAX || best_bg == i64::MAX {
                     continue;
                 }
@@ -563,4 +518,370 @@ pub fn panoptic_masks(
         }
     }
     mask
+}
+
+/// The LiDAR returns around one object's rectangle, each labelled object (in the box) or not,
+/// bucketed in square cells of `radius` px for the nearest-sample queries.
+struct LabelledReturns {
+    x0: usize,
+    y0: usize,
+    cell: usize,
+    nx: usize,
+    ny: usize,
+    buckets: Vec<Vec<LidarSample>>,
+    n_obj: usize,
+    n_bg: usize,
+}
+
+impl LabelledReturns {
+    fn new(
+        sparse: &Grid<f32>,
+        rgb: &[u8],
+        cam: &PinholeCamera,
+        in_box: &InBox,
+        rect: (usize, usize, usize, usize),
+        radius: usize,
+    ) -> Self {
+        let (w, h) = (sparse.width, sparse.height);
+        let (u0, v0, u1, v1) = rect;
+        let (x0, y0) = (u0.saturating_sub(radius), v0.saturating_sub(radius));
+        let (x1, y1) = ((u1 + radius).min(w), (v1 + radius).min(h));
+        let cell = radius.max(1);
+        let (nx, ny) = ((x1 - x0).div_ceil(cell), (y1 - y0).div_ceil(cell));
+        let mut buckets: Vec<Vec<LidarSample>> = vec![Vec::new(); nx * ny];
+        let (mut n_obj, mut n_bg) = (0, 0);
+        for r in y0..y1 {
+            for c in x0..x1 {
+                let d = sparse.data[r * w + c];
+                if d <= 0.0 {
+                    continue;
+                }
+                let (inside, _) = in_box.test(cam, c, r, d);
+                n_obj += usize::from(inside);
+                n_bg += usize::from(!inside);
+                buckets[((r - y0) / cell) * nx + (c - x0) / cell].push((
+                    c as i64,
+                    r as i64,
+                    rgb_at(rgb, r * w + c),
+                    inside,
+                ));
+            }
+        }
+        Self { x0, y0, cell, nx, ny, buckets, n_obj, n_bg }
+    }
+
+    /// The smallest squared colour distance plus `spatial_weight` × squared pixel distance to
+    /// the returns of each side within `radius` px of (c, r): (object, not), `i64::MAX` where a
+    /// side has none.
+    fn nearest(&self, c: usize, r: usize, own: [u8; 3], radius: usize, spatial_weight: i64) -> (i64, i64) {
+        let r2 = (radius * radius) as i64;
+        let (bx, by) = ((c - self.x0) / self.cell, (r - self.y0) / self.cell);
+        let (mut best_obj, mut best_bg) = (i64::MAX, i64::MAX);
+        for yy in by.saturating_sub(1)..(by + 2).min(self.ny) {
+            for xx in bx.saturating_sub(1)..(bx + 2).min(self.nx) {
+                for &(sc, sr, col, is_obj) in &self.buckets[yy * self.nx + xx] {
+                    let d2 = (sc - c as i64).pow(2) + (sr - r as i64).pow(2);
+                    if d2 > r2 {
+                        continue;
+                    }
+                    let score = i64::from(rgb_dist2(col, own)) + spatial_weight * d2;
+                    if is_obj {
+                        best_obj = best_obj.min(score);
+                    } else {
+                        best_bg = best_bg.min(score);
+                    }
+                }
+            }
+        }
+        (best_obj, best_bg)
+    }
+}
+
+/// Tuning of [`segment_with_cut`] (measured on the synthetic truth: `docs/empty-scenes.md`).
+#[derive(Clone, Copy, Debug)]
+pub struct CutParams {
+    /// Pixels within this many px of the mask's edge are re-decided.
+    pub band_px: usize,
+    /// LiDAR returns within this radius (px) vote.
+    pub radius_px: usize,
+    /// Weight of the squared pixel distance against the squared colour distance.
+    pub spatial_weight: i64,
+    /// Cost cap of a side that has no return nearby (squared colour units).
+    pub missing_cost: i64,
+    /// Cost of going against the mask the round starts from.
+    pub prior_cost: i64,
+    /// Cost of going against a LiDAR return at the pixel itself.
+    pub lidar_cost: i64,
+    /// Weight of a nat of the colour models' negative log-likelihood.
+    pub colour_model_weight: f64,
+    /// Cost of cutting between two neighbours of equal colour (it falls off with their colour
+    /// difference).
+    pub smoothness: i64,
+    /// Rounds: each starts from the previous round's mask and refits the colour models to it.
+    pub rounds: usize,
+}
+
+impl Default for CutParams {
+    fn default() -> Self {
+        Self {
+            band_px: 4,
+            radius_px: 8,
+            spatial_weight: 6,
+            missing_cost: 12_000,
+            prior_cost: 1_500,
+            lidar_cost: 20_000,
+            colour_model_weight: 800.0,
+            smoothness: 3_000,
+            rounds: 2,
+        }
+    }
+}
+
+/// Where a pixel of an object's rectangle stands in a round of the cut.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Seat {
+    /// Re-decided by the cut (node index).
+    Free(usize),
+    /// Kept: the object's.
+    Object,
+    /// Kept: not the object's (background, outside its hull, or another object's).
+    Other,
+}
+
+/// Segmentation of each object's pixels as a minimum cut (GrabCut's energy, with the LiDAR
+/// returns as the user's strokes). Completed depth puts silhouettes only to within a few pixels
+/// and misses thin parts (limbs, the slivers of a person seen between parked cars); colour and
+/// the LiDAR returns do better, and neighbours of equal colour belong together. Each pixel
+/// within `band_px` of the mask's edge pays, for each label, its distance in colour and
+/// position to the nearest LiDAR return of that side (a return in the grown box or not), the
+/// negative log-likelihood of its colour under that side's colour histogram (fitted to the
+/// object's pixels and to the rest of its rectangle), and a cost of going against the mask
+/// and against a return at the pixel itself; neighbours pay for differing labels by a weight
+/// that falls off with their colour difference (GrabCut's contrast term). Pixels outside the
+/// grown box's projected hull and other objects' pixels are never taken; where two objects
+/// claim a pixel, the first keeps it.
+#[allow(clippy::too_many_arguments)]
+pub fn segment_with_cut(
+    mask: &mut Grid<u16>,
+    image: &image::RgbImage,
+    sparse: &Grid<f32>,
+    cam: &PinholeCamera,
+    boxes: &[Box3],
+    margin_m: f64,
+    ground_clearance_m: f64,
+    p: &CutParams,
+) {
+    for _ in 0..p.rounds {
+        let snapshot = mask.clone();
+        for (id, b, rect) in masked_boxes(&snapshot, cam, boxes) {
+            let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
+            let returns = LabelledReturns::new(sparse, image.as_raw(), cam, &in_box, rect, p.radius_px);
+            if returns.n_obj == 0 {
+                continue;
+            }
+            let hull = projected_hull(cam, &b.grown(margin_m));
+            let seats = cut_seats(&snapshot, id, rect, hull.as_deref(), p.band_px);
+            let object = cut_object(&snapshot, image, sparse, cam, &in_box, &returns, id, rect, &seats, p);
+            apply_cut(mask, id, rect, &seats, &object);
+        }
+    }
+}
+
+/// Which pixels of an object's rectangle the cut re-decides: those within `band` px of the
+/// mask's edge, inside the grown box's hull, and not another object's.
+fn cut_seats(
+    mask: &Grid<u16>,
+    id: u16,
+    rect: (usize, usize, usize, usize),
+    hull: Option<&[(f64, f64)]>,
+    band: usize,
+) -> Vec<Seat> {
+    let (u0, v0, u1, v1) = rect;
+    let edge_band = EdgeBand::new(mask, id, rect, band);
+    let mut seats = Vec::with_capacity((u1 - u0) * (v1 - v0));
+    let mut nodes = 0;
+    for r in v0..v1 {
+        for c in u0..u1 {
+            let cur = mask.get(c, r);
+            let in_hull = hull.is_none_or(|h| in_hull(h, c as f64 + 0.5, r as f64 + 0.5));
+            seats.push(if (cur != 0 && cur != id) || !in_hull {
+                Seat::Other
+            } else if edge_band.contains(c, r) {
+                nodes += 1;
+                Seat::Free(nodes - 1)
+            } else if cur == id {
+                Seat::Object
+            } else {
+                Seat::Other
+            });
+        }
+    }
+    seats
+}
+
+/// GrabCut's contrast scale over a rectangle: 1 / (2 × mean squared colour difference of
+/// 4-neighbours).
+fn contrast_beta(rgb: &[u8], w: usize, rect: (usize, usize, usize, usize)) -> f64 {
+    let (u0, v0, u1, v1) = rect;
+    let (mut sum, mut n) = (0i64, 0i64);
+    for r in v0..v1 {
+        for c in u0..u1 {
+            let own = rgb_at(rgb, r * w + c);
+            if c + 1 < u1 {
+                sum += i64::from(rgb_dist2(own, rgb_at(rgb, r * w + c + 1)));
+                n += 1;
+            }
+            if r + 1 < v1 {
+                sum += i64::from(rgb_dist2(own, rgb_at(rgb, (r + 1) * w + c)));
+                n += 1;
+            }
+        }
+    }
+    1.0 / (2.0 * (sum as f64 / n.max(1) as f64).max(1.0))
+}
+
+/// One object's cut: for each free seat, whether it ends as the object's.
+#[allow(clippy::too_many_arguments)]
+fn cut_object(
+    mask: &Grid<u16>,
+    image: &image::RgbImage,
+    sparse: &Grid<f32>,
+    cam: &PinholeCamera,
+    in_box: &InBox,
+    returns: &LabelledReturns,
+    id: u16,
+    rect: (usize, usize, usize, usize),
+    seats: &[Seat],
+    p: &CutParams,
+) -> Vec<bool> {
+    let (w, rgb) = (mask.width, image.as_raw());
+    let (u0, v0, u1, v1) = rect;
+    let rw = u1 - u0;
+    let nodes = seats.iter().filter(|s| matches!(s, Seat::Free(_))).count();
+    let beta = contrast_beta(rgb, w, rect);
+    let pair_weight = |a: [u8; 3], b: [u8; 3]| {
+        (p.smoothness as f64 * (-beta * f64::from(rgb_dist2(a, b))).exp()).round() as i64
+    };
+    let models = ColourModels::new(mask, rgb, id, rect, seats);
+    let mut graph = crate::cut::CutGraph::new(nodes);
+    // Per node: (cost if background, cost if object).
+    let mut costs = vec![(0i64, 0i64); nodes];
+    for r in v0..v1 {
+        for c in u0..u1 {
+            let k = (r - v0) * rw + (c - u0);
+            let own = rgb_at(rgb, r * w + c);
+            if let Seat::Free(v) = seats[k] {
+                let (d_obj, d_bg) = returns.nearest(c, r, own, p.radius_px, p.spatial_weight);
+                let (nl_obj, nl_bg) = models.neg_log(own);
+                let (mut if_bg, mut if_obj) = (
+                    d_bg.min(p.missing_cost) + (p.colour_model_weight * nl_bg).round() as i64,
+                    d_obj.min(p.missing_cost) + (p.colour_model_weight * nl_obj).round() as i64,
+                );
+                if mask.data[r * w + c] == id {
+                    if_bg += p.prior_cost;
+                } else {
+                    if_obj += p.prior_cost;
+                }
+                let d = sparse.data[r * w + c];
+                if d > 0.0 {
+                    if in_box.test(cam, c, r, d).0 {
+                        if_bg += p.lidar_cost;
+                    } else {
+                        if_obj += p.lidar_cost;
+                    }
+                }
+                costs[v].0 += if_bg;
+                costs[v].1 += if_obj;
+            }
+            // Pairs with the right and lower neighbours; a kept neighbour is a cost on the node.
+            for (cc, rr) in [(c + 1, r), (c, r + 1)] {
+                if cc >= u1 || rr >= v1 {
+                    continue;
+                }
+                let wgt = pair_weight(own, rgb_at(rgb, rr * w + cc));
+                match (seats[k], seats[(rr - v0) * rw + (cc - u0)]) {
+                    (Seat::Free(a), Seat::Free(b)) => graph.add_pair(a, b, wgt),
+                    (Seat::Free(a), Seat::Object) | (Seat::Object, Seat::Free(a)) => costs[a].0 += wgt,
+                    (Seat::Free(a), Seat::Other) | (Seat::Other, Seat::Free(a)) => costs[a].1 += wgt,
+                    _ => {}
+                }
+            }
+        }
+    }
+    for (v, (if_bg, if_obj)) in costs.into_iter().enumerate() {
+        graph.add_costs(v, if_bg, if_obj);
+    }
+    graph.solve()
+}
+
+/// Writes one object's cut into the mask; a pixel another object has taken meanwhile stays
+/// that object's.
+fn apply_cut(
+    mask: &mut Grid<u16>,
+    id: u16,
+    rect: (usize, usize, usize, usize),
+    seats: &[Seat],
+    object: &[bool],
+) {
+    let (u0, v0, u1, v1) = rect;
+    let w = mask.width;
+    for r in v0..v1 {
+        for c in u0..u1 {
+            if let Seat::Free(v) = seats[(r - v0) * (u1 - u0) + (c - u0)] {
+                let cur = &mut mask.data[r * w + c];
+                if object[v] && (*cur == 0 || *cur == id) {
+                    *cur = id;
+                } else if !object[v] && *cur == id {
+                    *cur = 0;
+                }
+            }
+        }
+    }
+}
+
+/// Colour histograms (8 levels a channel, Laplace-smoothed) of an object's pixels and of the
+/// other free pixels of its rectangle, as negative log-likelihoods.
+struct ColourModels {
+    obj: Vec<f64>,
+    bg: Vec<f64>,
+}
+
+impl ColourModels {
+    fn bin(c: [u8; 3]) -> usize {
+        (usize::from(c[0] >> 5) << 6) | (usize::from(c[1] >> 5) << 3) | usize::from(c[2] >> 5)
+    }
+
+    fn new(
+        mask: &Grid<u16>,
+        rgb: &[u8],
+        id: u16,
+        rect: (usize, usize, usize, usize),
+        seats: &[Seat],
+    ) -> Self {
+        let (u0, v0, u1, v1) = rect;
+        let w = mask.width;
+        let (mut obj, mut bg) = (vec![1.0f64; 512], vec![1.0f64; 512]);
+        for r in v0..v1 {
+            for c in u0..u1 {
+                let v = mask.data[r * w + c];
+                let b = Self::bin(rgb_at(rgb, r * w + c));
+                if v == id {
+                    obj[b] += 1.0;
+                } else if v == 0 && seats[(r - v0) * (u1 - u0) + (c - u0)] != Seat::Object {
+                    bg[b] += 1.0;
+                }
+            }
+        }
+        for hist in [&mut obj, &mut bg] {
+            let total: f64 = hist.iter().sum();
+            hist.iter_mut().for_each(|x| *x = -(*x / total).ln());
+        }
+        Self { obj, bg }
+    }
+
+    /// -ln p(colour | object), -ln p(colour | background).
+    fn neg_log(&self, c: [u8; 3]) -> (f64, f64) {
+        let b = Self::bin(c);
+        (self.obj[b], self.bg[b])
+    }
 }
