@@ -408,10 +408,18 @@ const TRUSTED_COMPLETION_M: f32 = 40.0;
 /// Half size of the window (px) around a far background in which LiDAR returns stand for it.
 const LIDAR_CONFIRM_PX: usize = 3;
 
+/// Beyond this depth (m) a background found above a removed object is left unknown, which the
+/// sampler's occlusion test and the rig re-render take as at infinity. Behind an object the
+/// street often goes on farther than the facade or crown the column above shows at 60–75 m, and
+/// objects are placed within the freespace map (51.2 m): a background beyond this has nothing
+/// to give them and can only be too near.
+const FAR_BACKGROUND_M: f32 = 50.0;
+
 /// The background `found` above column `c` (the row and dense depth found there, see
 /// [`background_above`]), checked against the LiDAR: the farthest of it and the returns near it
 /// that lie at `bound` or beyond (the dense depth spreads thin near things, trunks and poles,
-/// over their sides); without such a return it stands only within [`TRUSTED_COMPLETION_M`].
+/// over their sides), unknown beyond [`FAR_BACKGROUND_M`]; without such a return it stands only
+/// within [`TRUSTED_COMPLETION_M`].
 fn confirmed(found: Option<(usize, f32)>, lidar: &Grid<f32>, mask: &Grid<u8>, c: usize, bound: f32) -> f32 {
     let Some((k, d)) = found else { return 0.0 };
     let (w, h) = (lidar.width, lidar.height);
@@ -425,7 +433,8 @@ fn confirmed(found: Option<(usize, f32)>, lidar: &Grid<f32>, mask: &Grid<u8>, c:
         }
     }
     if far > 0.0 {
-        far.max(d)
+        let v = far.max(d);
+        if v <= FAR_BACKGROUND_M { v } else { 0.0 }
     } else if d <= TRUSTED_COMPLETION_M {
         d
     } else {
@@ -560,16 +569,19 @@ mod tests {
     }
 
     #[test]
-    fn a_far_background_stands_only_with_a_lidar_return_beside_it() {
-        // A facade at 60 m above the object: beyond the trusted completion range.
-        let depth = [60.0, 60.0, 60.0, 60.0, 60.0, 60.0, 30.0, 30.0];
+    fn a_far_background_stands_only_with_a_lidar_return_beside_it_and_within_fifty_metres() {
+        // A facade at 45 m above the object: beyond the trusted completion range.
+        let depth = [45.0, 45.0, 45.0, 45.0, 45.0, 45.0, 30.0, 30.0];
         let mask = [0, 0, 0, 0, 0, 0, 1, 1];
         let exits = [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 32.0, 32.0];
         let none = [0.0; 8];
         assert_eq!(&column(&depth, &mask, &none, &exits, &none)[6..], &[0.0, 0.0]);
-        // A return at 70 m near it: the farther stands.
+        // A return at 48 m near it: the farther stands.
+        let lidar = [0.0, 0.0, 0.0, 48.0, 0.0, 0.0, 0.0, 0.0];
+        assert_eq!(&column(&depth, &mask, &none, &exits, &lidar)[6..], &[48.0, 48.0]);
+        // One at 70 m: beyond FAR_BACKGROUND_M, unknown.
         let lidar = [0.0, 0.0, 0.0, 70.0, 0.0, 0.0, 0.0, 0.0];
-        assert_eq!(&column(&depth, &mask, &none, &exits, &lidar)[6..], &[70.0, 70.0]);
+        assert_eq!(&column(&depth, &mask, &none, &exits, &lidar)[6..], &[0.0, 0.0]);
     }
 
     /// A level road seen by `cam`: the ground's depth per pixel, and a colour per band of 1.5 m

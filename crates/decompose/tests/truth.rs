@@ -541,11 +541,12 @@ fn empty_scenes_and_masks_over_two_ten_frame_segments() {
         masks_of_one_segment(f);
     }
     // Issue 32's bars: colour MAE ≤ 10/255 overall, ≤ 14/255 in the worst camera, depth MAE
-    // ≤ 0.15 m — met; too near ≤ 0.2% — not met (0.41% measured; the guard sits above it).
+    // ≤ 0.15 m, too near ≤ 0.2% (0.19% measured) — met on these two segments (held out, seeds
+    // 5 and 7: too near 0.52%, not met).
     let near = all.share(all.too_near);
     let worst_near = by_camera.values().map(|b| b.share(b.too_near)).fold(0.0, f64::max);
-    assert!(near <= 0.5, "too near {near:.2}%");
-    assert!(worst_near <= 2.5, "too near in the worst camera {worst_near:.2}%");
+    assert!(near <= 0.2, "too near {near:.2}%");
+    assert!(worst_near <= 1.0, "too near in the worst camera {worst_near:.2}%");
     assert!(all.colour_mae() <= 10.0, "colour MAE {:.1}", all.colour_mae());
     assert!(worst_camera <= 14.0, "worst camera's colour MAE {worst_camera:.1}");
     assert!(all.depth_mae() <= 0.15, "depth MAE {:.3}", all.depth_mae());

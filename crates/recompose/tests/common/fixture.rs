@@ -23,7 +23,7 @@ fn config_of(seed: u64, frames: usize) -> SynthConfig {
 
 /// The database folder, built on first use (a new fixture version builds anew).
 pub fn database() -> PathBuf {
-    database_of("recompose-fixture-v24", &SEEDS, FRAMES)
+    database_of("recompose-fixture-v25", &SEEDS, FRAMES)
 }
 
 /// Seeds of the two segments of the long database.
@@ -33,7 +33,7 @@ pub const LONG_FRAMES: usize = 20;
 
 /// A database of two 20-frame segments (for figures over a couple of hundred samples).
 pub fn long_database() -> PathBuf {
-    database_of("recompose-long-fixture-v4", &LONG_SEEDS, LONG_FRAMES)
+    database_of("recompose-long-fixture-v5", &LONG_SEEDS, LONG_FRAMES)
 }
 
 fn database_of(tag: &str, seeds: &[u64], frames: usize) -> PathBuf {
