@@ -499,7 +499,7 @@ pub fn process_frame(
                 Some(dir) => read_depth_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
                 None => complete(&sparse, &image, Some(&ground_d), &params),
             };
-            // The mask, and the depth-based one the cut started from (removal takes both: an
+            // The mask, and the depth-based one the cut started from (the removal takes both: an
             // object pixel the cut let go must not stay in the empty scene).
             let (mask, depth_mask) = match &cfg.import.masks {
                 Some(dir) => (
@@ -538,19 +538,25 @@ pub fn process_frame(
                         cfg.mask_ground_clearance_m,
                         &crate::masks::CutParams::default(),
                     );
-                    // Waymo's own panoptic labels, where the frame has them, take precedence.
-                    let mask = match &view.panoptic {
+                    // Waymo's own panoptic labels, where the frame has them, take precedence
+                    // (for the removal too: only the boxes without a segment keep their
+                    // depth-based pixels there).
+                    match &view.panoptic {
                         Some(p) => {
                             let (labels, pw, ph) = decode_panoptic(&p.png)
                                 .map_err(|e| format!("camera {}: panoptic label: {e}", view.name))?;
                             let scale = pw as f64 / f64::from(model.width_px);
                             let rectified = map.apply_nearest_u16(&labels, pw, ph, scale);
                             let divisor = u16::try_from(p.divisor).unwrap_or(1000);
-                            crate::masks::panoptic_masks(&target, &rectified, divisor, &boxes, &classes, &m)
+                            let panoptic = |fallback: &Grid<u16>| {
+                                crate::masks::panoptic_masks(
+                                    &target, &rectified, divisor, &boxes, &classes, fallback,
+                                )
+                            };
+                            (panoptic(&m), Some(panoptic(&depth_mask)))
                         }
-                        None => m,
-                    };
-                    (mask, Some(depth_mask))
+                        None => (m, Some(depth_mask)),
+                    }
                 }
             };
             let removed = Grid {

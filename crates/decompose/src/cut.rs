@@ -39,11 +39,11 @@ impl CutGraph {
     }
 
     /// Node `v`'s own costs: `if_sink` paid when it ends on the sink side, `if_source` when on
-    /// the source side (negative costs are clamped to zero).
+    /// the source side (of any sign: only their difference decides, the common part is dropped).
     pub fn add_costs(&mut self, v: usize, if_sink: i64, if_source: i64) {
         let (s, t) = (self.source(), self.sink());
-        let common = if_sink.min(if_source).max(0);
-        let (a, b) = ((if_sink - common).max(0), (if_source - common).max(0));
+        let common = if_sink.min(if_source);
+        let (a, b) = (if_sink - common, if_source - common);
         if a > 0 {
             self.arc_pair(s, v, a, 0);
         }
@@ -163,7 +163,8 @@ mod tests {
         };
         for _ in 0..200 {
             let n = 7;
-            let costs: Vec<(usize, i64, i64)> = (0..n).map(|v| (v, r(20), r(20))).collect();
+            // Node costs of either sign (only their difference matters).
+            let costs: Vec<(usize, i64, i64)> = (0..n).map(|v| (v, r(20) - 5, r(20) - 5)).collect();
             let pairs: Vec<(usize, usize, i64)> =
                 (0..10).map(|_| (r(n as i64) as usize, r(n as i64) as usize, r(15))).collect();
             let mut g = CutGraph::new(n);

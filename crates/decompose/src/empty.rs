@@ -408,8 +408,9 @@ const TRUSTED_COMPLETION_M: f32 = 40.0;
 /// Half size of the window (px) around a far background in which LiDAR returns stand for it.
 const LIDAR_CONFIRM_PX: usize = 3;
 
-/// Beyond this depth (m) a background found above a removed object is left unknown, which the
-/// sampler's occlusion test and the rig re-render take as at infinity. Behind an object the
+/// Beyond this depth (m) a background found above a removed object does not stand: the pixel
+/// takes the ground plane's depth where that lies behind the boxes, else it is unknown, which
+/// the sampler's occlusion test and the rig re-render take as at infinity. Behind an object the
 /// street often goes on farther than the facade or crown the column above shows at 60–75 m, and
 /// objects are placed within the freespace map (51.2 m): a background beyond this has nothing
 /// to give them and can only be too near.

@@ -378,7 +378,7 @@ pub fn refine_with_lidar(
                     continue;
                 }
                 let own = rgb_at(rgb, r * mask.width + c);
-                let (best_obj, best_bg) = returns.nearest(c, r, own, radius, SPATIAL_WEIGHT);
+                let (best_obj, best_bg) = returns.nearest(c, r, own, SPATIAL_WEIGHT);
                 if best_obj == i64::MAX || best_bg == i64::MAX {
                     continue;
                 }
@@ -529,6 +529,8 @@ struct LabelledReturns {
     nx: usize,
     ny: usize,
     buckets: Vec<Vec<LidarSample>>,
+    /// The query radius (px), also the bucket size.
+    radius: usize,
     n_obj: usize,
     n_bg: usize,
 }
@@ -567,14 +569,14 @@ impl LabelledReturns {
                 ));
             }
         }
-        Self { x0, y0, cell, nx, ny, buckets, n_obj, n_bg }
+        Self { x0, y0, cell, nx, ny, buckets, radius, n_obj, n_bg }
     }
 
     /// The smallest squared colour distance plus `spatial_weight` × squared pixel distance to
-    /// the returns of each side within `radius` px of (c, r): (object, not), `i64::MAX` where a
+    /// the returns of each side within the radius of (c, r): (object, not), `i64::MAX` where a
     /// side has none.
-    fn nearest(&self, c: usize, r: usize, own: [u8; 3], radius: usize, spatial_weight: i64) -> (i64, i64) {
-        let r2 = (radius * radius) as i64;
+    fn nearest(&self, c: usize, r: usize, own: [u8; 3], spatial_weight: i64) -> (i64, i64) {
+        let r2 = (self.radius * self.radius) as i64;
         let (bx, by) = ((c - self.x0) / self.cell, (r - self.y0) / self.cell);
         let (mut best_obj, mut best_bg) = (i64::MAX, i64::MAX);
         for yy in by.saturating_sub(1)..(by + 2).min(self.ny) {
@@ -606,7 +608,8 @@ pub struct CutParams {
     pub radius_px: usize,
     /// Weight of the squared pixel distance against the squared colour distance.
     pub spatial_weight: i64,
-    /// Cost cap of a side that has no return nearby (squared colour units).
+    /// Cap on a side's distance cost (what a side without a return nearby pays; squared colour
+    /// units).
     pub missing_cost: i64,
     /// Cost of going against the mask the round starts from.
     pub prior_cost: i64,
@@ -657,9 +660,10 @@ enum Seat {
 /// negative log-likelihood of its colour under that side's colour histogram (fitted to the
 /// object's pixels and to the rest of its rectangle), and a cost of going against the mask
 /// and against a return at the pixel itself; neighbours pay for differing labels by a weight
-/// that falls off with their colour difference (GrabCut's contrast term). Pixels outside the
-/// grown box's projected hull and other objects' pixels are never taken; where two objects
-/// claim a pixel, the first keeps it.
+/// that falls off with their colour difference (GrabCut's contrast term), within the box's
+/// projected rectangle. Pixels outside the grown box's projected hull (where it has one: no
+/// corner behind the camera) and other objects' pixels are never taken; where two objects claim
+/// a pixel, the first keeps it. An object without a LiDAR return in its box keeps its mask.
 #[allow(clippy::too_many_arguments)]
 pub fn segment_with_cut(
     mask: &mut Grid<u16>,
@@ -671,20 +675,39 @@ pub fn segment_with_cut(
     ground_clearance_m: f64,
     p: &CutParams,
 ) {
+    debug_assert!(sparse.width == mask.width && image.width() as usize == mask.width);
+    // What does not depend on the mask, once per box over the rounds.
+    let mut fixed: Vec<Option<BoxCut>> = (0..boxes.len()).map(|_| None).collect();
     for _ in 0..p.rounds {
         let snapshot = mask.clone();
         for (id, b, rect) in masked_boxes(&snapshot, cam, boxes) {
-            let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
-            let returns = LabelledReturns::new(sparse, image.as_raw(), cam, &in_box, rect, p.radius_px);
-            if returns.n_obj == 0 {
+            let k = usize::from(id) - 1;
+            let fixed = fixed[k].get_or_insert_with(|| {
+                let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
+                BoxCut {
+                    returns: LabelledReturns::new(sparse, image.as_raw(), cam, &in_box, rect, p.radius_px),
+                    in_box,
+                    hull: projected_hull(cam, &b.grown(margin_m)),
+                    beta: contrast_beta(image.as_raw(), mask.width, rect),
+                }
+            });
+            if fixed.returns.n_obj == 0 {
                 continue;
             }
-            let hull = projected_hull(cam, &b.grown(margin_m));
-            let seats = cut_seats(&snapshot, id, rect, hull.as_deref(), p.band_px);
-            let object = cut_object(&snapshot, image, sparse, cam, &in_box, &returns, id, rect, &seats, p);
+            let (seats, nodes) = cut_seats(&snapshot, id, rect, fixed.hull.as_deref(), p.band_px);
+            let object = cut_object(&snapshot, image, sparse, cam, fixed, id, rect, &seats, nodes, p);
             apply_cut(mask, id, rect, &seats, &object);
         }
     }
+}
+
+/// The parts of one box's cut that do not depend on the mask.
+struct BoxCut {
+    in_box: InBox,
+    returns: LabelledReturns,
+    hull: Option<Vec<(f64, f64)>>,
+    /// GrabCut's contrast scale over the box's rectangle ([`contrast_beta`]).
+    beta: f64,
 }
 
 /// Which pixels of an object's rectangle the cut re-decides: those within `band` px of the
@@ -695,7 +718,7 @@ fn cut_seats(
     rect: (usize, usize, usize, usize),
     hull: Option<&[(f64, f64)]>,
     band: usize,
-) -> Vec<Seat> {
+) -> (Vec<Seat>, usize) {
     let (u0, v0, u1, v1) = rect;
     let edge_band = EdgeBand::new(mask, id, rect, band);
     let mut seats = Vec::with_capacity((u1 - u0) * (v1 - v0));
@@ -716,7 +739,7 @@ fn cut_seats(
             });
         }
     }
-    seats
+    (seats, nodes)
 }
 
 /// GrabCut's contrast scale over a rectangle: 1 / (2 × mean squared colour difference of
@@ -747,22 +770,21 @@ fn cut_object(
     image: &image::RgbImage,
     sparse: &Grid<f32>,
     cam: &PinholeCamera,
-    in_box: &InBox,
-    returns: &LabelledReturns,
+    fixed: &BoxCut,
     id: u16,
     rect: (usize, usize, usize, usize),
     seats: &[Seat],
+    nodes: usize,
     p: &CutParams,
 ) -> Vec<bool> {
     let (w, rgb) = (mask.width, image.as_raw());
     let (u0, v0, u1, v1) = rect;
     let rw = u1 - u0;
-    let nodes = seats.iter().filter(|s| matches!(s, Seat::Free(_))).count();
-    let beta = contrast_beta(rgb, w, rect);
+    let (in_box, returns, beta) = (&fixed.in_box, &fixed.returns, fixed.beta);
     let pair_weight = |a: [u8; 3], b: [u8; 3]| {
         (p.smoothness as f64 * (-beta * f64::from(rgb_dist2(a, b))).exp()).round() as i64
     };
-    let models = ColourModels::new(mask, rgb, id, rect, seats);
+    let models = ColourModels::new(mask, rgb, id, rect);
     let mut graph = crate::cut::CutGraph::new(nodes);
     // Per node: (cost if background, cost if object).
     let mut costs = vec![(0i64, 0i64); nodes];
@@ -771,7 +793,7 @@ fn cut_object(
             let k = (r - v0) * rw + (c - u0);
             let own = rgb_at(rgb, r * w + c);
             if let Seat::Free(v) = seats[k] {
-                let (d_obj, d_bg) = returns.nearest(c, r, own, p.radius_px, p.spatial_weight);
+                let (d_obj, d_bg) = returns.nearest(c, r, own, p.spatial_weight);
                 let (nl_obj, nl_bg) = models.neg_log(own);
                 let (mut if_bg, mut if_obj) = (
                     d_bg.min(p.missing_cost) + (p.colour_model_weight * nl_bg).round() as i64,
@@ -798,8 +820,12 @@ fn cut_object(
                 if cc >= u1 || rr >= v1 {
                     continue;
                 }
+                let pair = (seats[k], seats[(rr - v0) * rw + (cc - u0)]);
+                if !matches!(pair, (Seat::Free(_), _) | (_, Seat::Free(_))) {
+                    continue;
+                }
                 let wgt = pair_weight(own, rgb_at(rgb, rr * w + cc));
-                match (seats[k], seats[(rr - v0) * rw + (cc - u0)]) {
+                match pair {
                     (Seat::Free(a), Seat::Free(b)) => graph.add_pair(a, b, wgt),
                     (Seat::Free(a), Seat::Object) | (Seat::Object, Seat::Free(a)) => costs[a].0 += wgt,
                     (Seat::Free(a), Seat::Other) | (Seat::Other, Seat::Free(a)) => costs[a].1 += wgt,
@@ -840,7 +866,7 @@ fn apply_cut(
 }
 
 /// Colour histograms (8 levels a channel, Laplace-smoothed) of an object's pixels and of the
-/// other free pixels of its rectangle, as negative log-likelihoods.
+/// pixels of its rectangle no object has, as negative log-likelihoods.
 struct ColourModels {
     obj: Vec<f64>,
     bg: Vec<f64>,
@@ -851,13 +877,7 @@ impl ColourModels {
         (usize::from(c[0] >> 5) << 6) | (usize::from(c[1] >> 5) << 3) | usize::from(c[2] >> 5)
     }
 
-    fn new(
-        mask: &Grid<u16>,
-        rgb: &[u8],
-        id: u16,
-        rect: (usize, usize, usize, usize),
-        seats: &[Seat],
-    ) -> Self {
+    fn new(mask: &Grid<u16>, rgb: &[u8], id: u16, rect: (usize, usize, usize, usize)) -> Self {
         let (u0, v0, u1, v1) = rect;
         let w = mask.width;
         let (mut obj, mut bg) = (vec![1.0f64; 512], vec![1.0f64; 512]);
@@ -867,7 +887,7 @@ impl ColourModels {
                 let b = Self::bin(rgb_at(rgb, r * w + c));
                 if v == id {
                     obj[b] += 1.0;
-                } else if v == 0 && seats[(r - v0) * (u1 - u0) + (c - u0)] != Seat::Object {
+                } else if v == 0 {
                     bg[b] += 1.0;
                 }
             }
