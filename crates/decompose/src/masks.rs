@@ -853,13 +853,14 @@ fn apply_cut(
     let w = mask.width;
     for r in v0..v1 {
         for c in u0..u1 {
-            if let Seat::Free(v) = seats[(r - v0) * (u1 - u0) + (c - u0)] {
-                let cur = &mut mask.data[r * w + c];
-                if object[v] && (*cur == 0 || *cur == id) {
-                    *cur = id;
-                } else if !object[v] && *cur == id {
-                    *cur = 0;
-                }
+            let cur = &mut mask.data[r * w + c];
+            match seats[(r - v0) * (u1 - u0) + (c - u0)] {
+                Seat::Free(v) if object[v] && (*cur == 0 || *cur == id) => *cur = id,
+                Seat::Free(v) if !object[v] && *cur == id => *cur = 0,
+                // The object's pixel outside its grown box's hull (left by an earlier
+                // refinement's rectangle) is released.
+                Seat::Other if *cur == id => *cur = 0,
+                _ => {}
             }
         }
     }
