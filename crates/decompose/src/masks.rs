@@ -353,23 +353,13 @@ pub fn refine_with_lidar(
         // are candidates too.
         const FOOT_BAND_M: f64 = 0.5;
         let origin = box_from_camera.translation();
+        // The foot band as a centred box: the camera moved to its centre.
+        let foot_origin = origin - glam::DVec3::new(0.0, 0.0, -hh + FOOT_BAND_M / 2.0);
+        let foot_half = [hl, hw, FOOT_BAND_M / 2.0];
         let low_ray = |c: usize, r: usize| -> bool {
             let d = box_from_camera.rotation()
                 * cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), 1.0).coords;
-            let (lo, hi) = (glam::DVec3::new(-hl, -hw, -hh), glam::DVec3::new(hl, hw, -hh + FOOT_BAND_M));
-            let (mut t0, mut t1) = (0.0f64, f64::MAX);
-            for a in 0..3 {
-                if d[a].abs() < 1e-12 {
-                    if origin[a] < lo[a] || origin[a] > hi[a] {
-                        return false;
-                    }
-                    continue;
-                }
-                let (ta, tb) = ((lo[a] - origin[a]) / d[a], (hi[a] - origin[a]) / d[a]);
-                t0 = t0.max(ta.min(tb));
-                t1 = t1.min(ta.max(tb));
-            }
-            t0 <= t1
+            ringaug_geometry::slab_interval(foot_origin, d, foot_half).is_some()
         };
         for r in v0..v1 {
             for c in u0..u1 {
@@ -572,6 +562,13 @@ impl LabelledReturns {
         Self { x0, y0, cell, nx, ny, buckets, radius, n_obj, n_bg }
     }
 
+    /// The label of the return at pixel (c, r), inside the rectangle: `Some(true)` in the box,
+    /// `Some(false)` not, `None` where the pixel has no return.
+    fn label_at(&self, c: usize, r: usize) -> Option<bool> {
+        let bucket = &self.buckets[((r - self.y0) / self.cell) * self.nx + (c - self.x0) / self.cell];
+        bucket.iter().find(|s| s.0 == c as i64 && s.1 == r as i64).map(|s| s.3)
+    }
+
     /// The smallest squared colour distance plus `spatial_weight` × squared pixel distance to
     /// the returns of each side within the radius of (c, r): (object, not), `i64::MAX` where a
     /// side has none.
@@ -686,7 +683,6 @@ pub fn segment_with_cut(
                 let in_box = InBox::new(cam, b, margin_m, ground_clearance_m);
                 BoxCut {
                     returns: LabelledReturns::new(sparse, image.as_raw(), cam, &in_box, rect, p.radius_px),
-                    in_box,
                     hull: projected_hull(cam, &b.grown(margin_m)),
                     beta: contrast_beta(image.as_raw(), mask.width, rect),
                 }
@@ -695,7 +691,7 @@ pub fn segment_with_cut(
                 continue;
             }
             let (seats, nodes) = cut_seats(&snapshot, id, rect, fixed.hull.as_deref(), p.band_px);
-            let object = cut_object(&snapshot, image, sparse, cam, fixed, id, rect, &seats, nodes, p);
+            let object = cut_object(&snapshot, image, fixed, id, rect, &seats, nodes, p);
             apply_cut(mask, id, rect, &seats, &object);
         }
     }
@@ -703,7 +699,6 @@ pub fn segment_with_cut(
 
 /// The parts of one box's cut that do not depend on the mask.
 struct BoxCut {
-    in_box: InBox,
     returns: LabelledReturns,
     hull: Option<Vec<(f64, f64)>>,
     /// GrabCut's contrast scale over the box's rectangle ([`contrast_beta`]).
@@ -768,8 +763,6 @@ fn contrast_beta(rgb: &[u8], w: usize, rect: (usize, usize, usize, usize)) -> f6
 fn cut_object(
     mask: &Grid<u16>,
     image: &image::RgbImage,
-    sparse: &Grid<f32>,
-    cam: &PinholeCamera,
     fixed: &BoxCut,
     id: u16,
     rect: (usize, usize, usize, usize),
@@ -780,7 +773,7 @@ fn cut_object(
     let (w, rgb) = (mask.width, image.as_raw());
     let (u0, v0, u1, v1) = rect;
     let rw = u1 - u0;
-    let (in_box, returns, beta) = (&fixed.in_box, &fixed.returns, fixed.beta);
+    let (returns, beta) = (&fixed.returns, fixed.beta);
     let pair_weight = |a: [u8; 3], b: [u8; 3]| {
         (p.smoothness as f64 * (-beta * f64::from(rgb_dist2(a, b))).exp()).round() as i64
     };
@@ -804,13 +797,10 @@ fn cut_object(
                 } else {
                     if_obj += p.prior_cost;
                 }
-                let d = sparse.data[r * w + c];
-                if d > 0.0 {
-                    if in_box.test(cam, c, r, d).0 {
-                        if_bg += p.lidar_cost;
-                    } else {
-                        if_obj += p.lidar_cost;
-                    }
+                match returns.label_at(c, r) {
+                    Some(true) => if_bg += p.lidar_cost,
+                    Some(false) => if_obj += p.lidar_cost,
+                    None => {}
                 }
                 costs[v].0 += if_bg;
                 costs[v].1 += if_obj;
