@@ -102,7 +102,8 @@ fn dense_depth_is_within_three_percent() {
     }
 }
 
-fn masks_of_one_segment(f: &Fixture) {
+/// The segment's mask IoUs: every pair, and the pedestrians' pairs.
+fn masks_of_one_segment(f: &Fixture) -> (Vec<f64>, Vec<f64>) {
     let movers: BTreeMap<&str, u16> = f.world.movers.iter().map(|m| (m.id.as_str(), m.instance)).collect();
     let (mut all, mut kept, mut by_class): (Vec<f64>, Vec<f64>, BTreeMap<&str, Vec<f64>>) =
         (Vec::new(), Vec::new(), BTreeMap::new());
@@ -188,11 +189,7 @@ fn masks_of_one_segment(f: &Fixture) {
             }
         }
     }
-    let q = |v: &[f64], p: f64| {
-        let mut s = v.to_vec();
-        s.sort_by(f64::total_cmp);
-        if s.is_empty() { f64::NAN } else { s[((s.len() - 1) as f64 * p).round() as usize] }
-    };
+    let q = quantile;
     eprintln!(
         "mask IoU over all {} (object, camera) pairs with ≥ 50 true pixels within 50 m: median {:.3}, p10 {:.3}; precision median {:.3}, recall median {:.3}",
         all.len(),
@@ -210,14 +207,22 @@ fn masks_of_one_segment(f: &Fixture) {
         q(&kept, 0.1),
         kept.len()
     );
-    // Issue 32's bars: median ≥ 0.92 and pedestrians' median ≥ 0.86 — met on both segments;
-    // p10 ≥ 0.78 — met on seed 3 (0.800), not on seed 11 (0.778; the guard sits below it).
-    let peds = by_class.get("pedestrian").map_or(f64::NAN, |v| q(v, 0.5));
+    // Per segment, guards below issue 32's bars (seed 11's p10 is 0.778); the bars themselves
+    // are asserted over the pairs of both segments, as the empty scenes' are.
+    let peds = by_class.get("pedestrian").cloned().unwrap_or_default();
     assert!(all.len() > 40);
     assert!(q(&all, 0.5) >= 0.92, "median mask IoU {}", q(&all, 0.5));
     assert!(q(&all, 0.1) >= 0.77, "p10 mask IoU {}", q(&all, 0.1));
-    assert!(peds >= 0.86, "pedestrians' median mask IoU {peds}");
+    assert!(q(&peds, 0.5) >= 0.86, "pedestrians' median mask IoU {}", q(&peds, 0.5));
     assert!(q(&kept, 0.5) >= 0.93, "median mask IoU of the database objects {}", q(&kept, 0.5));
+    (all, peds)
+}
+
+/// The `p` quantile of `v` (nearest rank); NaN when empty.
+fn quantile(v: &[f64], p: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() { f64::NAN } else { s[((s.len() - 1) as f64 * p).round() as usize] }
 }
 
 #[test]
@@ -536,10 +541,25 @@ fn empty_scenes_and_masks_over_two_ten_frame_segments() {
         eprintln!("  {c}: {}", b.line());
     }
     let worst_camera = by_camera.values().map(Behind::colour_mae).fold(0.0, f64::max);
+    let (mut ious, mut peds) = (Vec::new(), Vec::new());
     for (seed, f) in &segments {
         eprintln!("seed {seed}, 10 frames: masks:");
-        masks_of_one_segment(f);
+        let (a, p) = masks_of_one_segment(f);
+        ious.extend(a);
+        peds.extend(p);
     }
+    let (median, p10, peds_median) = (quantile(&ious, 0.5), quantile(&ious, 0.1), quantile(&peds, 0.5));
+    eprintln!(
+        "both segments: mask IoU over all {} pairs: median {median:.3}, p10 {p10:.3}; pedestrians ({} pairs) median {peds_median:.3}, p10 {:.3}",
+        ious.len(),
+        peds.len(),
+        quantile(&peds, 0.1)
+    );
+    // Issue 32's mask bars over every pair of both segments: median ≥ 0.92, p10 ≥ 0.78,
+    // pedestrians' median ≥ 0.86 (held out, seeds 5 and 7: p10 0.753 and 0.702, not met).
+    assert!(median >= 0.92, "median mask IoU {median:.3}");
+    assert!(p10 >= 0.78, "p10 mask IoU {p10:.3}");
+    assert!(peds_median >= 0.86, "pedestrians' median mask IoU {peds_median:.3}");
     // Issue 32's bars: colour MAE ≤ 10/255 overall, ≤ 14/255 in the worst camera, depth MAE
     // ≤ 0.15 m, too near ≤ 0.2% (0.19% measured) — met on these two segments (held out, seeds
     // 5 and 7: too near 0.52%, not met).
