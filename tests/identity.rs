@@ -28,7 +28,10 @@ fn ringaug(dir: &Path, args: &[&str]) -> Vec<u8> {
 fn write_everything(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     std::fs::write(dir.join("small.toml"), "[build]\nworking_width_px = 320\n").unwrap();
     for seed in ["1", "2"] {
-        ringaug(dir, &["synth", "--out", "seg", "--frames", "3", "--seed", seed, "--scale", "0.3", "--no-truth"]);
+        ringaug(
+            dir,
+            &["synth", "--out", "seg", "--frames", "3", "--seed", seed, "--scale", "0.3", "--no-truth"],
+        );
     }
     ringaug(dir, &["--config", "small.toml", "build", "--input", "seg", "--out", "db", "--jobs", "2"]);
     let mut stdout = BTreeMap::new();
@@ -51,7 +54,10 @@ fn write_everything(dir: &Path) -> BTreeMap<String, Vec<u8>> {
 
 /// One line per file: its CRC32C, its length and its path.
 fn checksums(files: &BTreeMap<String, Vec<u8>>) -> String {
-    files.iter().map(|(path, bytes)| format!("{:08x} {} {path}\n", crc32c::crc32c(bytes), bytes.len())).collect()
+    files
+        .iter()
+        .map(|(path, bytes)| format!("{:08x} {} {path}\n", crc32c::crc32c(bytes), bytes.len()))
+        .collect()
 }
 
 #[test]
@@ -82,5 +88,9 @@ fn the_chain_writes_the_recorded_bytes() {
 
 /// `path -> "crc length"` of a record.
 fn by_path(record: &str) -> BTreeMap<&str, &str> {
-    record.lines().filter_map(|l| l.split_at_checked(l.match_indices(' ').nth(1)?.0)).map(|(sum, path)| (&path[1..], sum)).collect()
+    record
+        .lines()
+        .filter_map(|l| l.split_at_checked(l.match_indices(' ').nth(1)?.0))
+        .map(|(sum, path)| (&path[1..], sum))
+        .collect()
 }

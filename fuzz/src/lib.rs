@@ -283,9 +283,9 @@ fn default_stages() -> ringaug_decompose::Stages {
 /// Calls `f` on every blob the two indexes name, in index order (scenes first), with the object
 /// it belongs to (`None`: a scene's).
 fn for_each_blob(
-    scenes: &mut ringaug_decompose::build::SceneIndex,
-    objects: &mut ringaug_decompose::build::ObjectIndex,
-    mut f: impl FnMut(Option<usize>, &mut ringaug_decompose::db::Blob),
+    scenes: &mut ringaug_db::records::SceneIndex,
+    objects: &mut ringaug_db::records::ObjectIndex,
+    mut f: impl FnMut(Option<usize>, &mut ringaug_db::Blob),
 ) {
     for frame in &mut scenes.frames {
         frame.freespace.iter_mut().for_each(|b| f(None, b));
@@ -305,9 +305,9 @@ fn for_each_blob(
 
 /// Every blob of the two indexes with its owner, in [`for_each_blob`]'s order.
 pub fn db_blobs(
-    scenes: &ringaug_decompose::build::SceneIndex,
-    objects: &ringaug_decompose::build::ObjectIndex,
-) -> Vec<(Option<usize>, ringaug_decompose::db::Blob)> {
+    scenes: &ringaug_db::records::SceneIndex,
+    objects: &ringaug_db::records::ObjectIndex,
+) -> Vec<(Option<usize>, ringaug_db::Blob)> {
     let mut out = Vec::new();
     for_each_blob(&mut scenes.clone(), &mut objects.clone(), |owner, b| out.push((owner, b.clone())));
     out
@@ -337,7 +337,7 @@ fn write_file(path: &Path, bytes: &[u8]) -> Option<()> {
 
 /// Returns the object whose blob it was (`None`: a scene's).
 fn replace_blob(t: &TemplateDb, rest: &[u8]) -> Option<Option<usize>> {
-    use ringaug_decompose::build::{ObjectIndex, SceneIndex};
+    use ringaug_db::records::{ObjectIndex, SceneIndex};
     let (&which, content) = rest.split_first()?;
     let mut scenes: SceneIndex = serde_json::from_slice(&t.files[1].1).ok()?;
     let mut objects: ObjectIndex = serde_json::from_slice(&t.files[2].1).ok()?;
@@ -555,7 +555,7 @@ pub mod seeds {
 
     /// Each file of the template database, and a few of its blobs of every kind.
     pub fn db() -> Vec<Vec<u8>> {
-        use ringaug_decompose::build::{ObjectIndex, SceneIndex};
+        use ringaug_db::records::{ObjectIndex, SceneIndex};
         let t = template_db();
         let mut out: Vec<Vec<u8>> =
             (0u8..3).map(|k| [vec![k], t.files[usize::from(k)].1.clone()].concat()).collect();

@@ -3,7 +3,7 @@
 use crate::inputs::Input;
 use crate::settings::Settings;
 use anyhow::Context as _;
-use ringaug_decompose::db::SegmentEntry;
+use ringaug_db::SegmentEntry;
 use ringaug_decompose::{
     BuildError, FrameSource, Progress, Stages, already_built, build_segment, build_segment_from, info,
 };

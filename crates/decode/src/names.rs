@@ -141,6 +141,12 @@ pub enum ObjectClass {
 }
 
 impl ObjectClass {
+    /// Whether objects of this class move (and are removed from empty scenes): vehicles,
+    /// pedestrians and cyclists. Signs and unknown objects stay part of the static scene.
+    pub fn is_movable(self) -> bool {
+        matches!(self, Self::Vehicle | Self::Pedestrian | Self::Cyclist)
+    }
+
     /// From the proto enum value (unrecognised values are `Unknown`).
     pub fn from_proto(value: i32) -> Self {
         match value {

@@ -173,15 +173,15 @@ fn large_model_pixels() -> (Vec<[u16; 3]>, Vec<f32>) {
 #[divan::bench(sample_count = 20)]
 fn model_mesh(b: Bencher) {
     let (pixels, footprints) = large_model_pixels();
-    let p = ringaug_decompose::objects::ModelParams::default();
-    b.bench(|| black_box(ringaug_decompose::objects::mesh_from_pixels(&pixels, &footprints, &p)));
+    let p = ringaug_db::ModelParams::default();
+    b.bench(|| black_box(ringaug_db::model::mesh_from_pixels(&pixels, &footprints, &p)));
 }
 
 /// ... and the rim of that mesh.
 #[divan::bench(sample_count = 20)]
 fn model_rim(b: Bencher) {
     let (pixels, footprints) = large_model_pixels();
-    let p = ringaug_decompose::objects::ModelParams::default();
-    let t = ringaug_decompose::objects::mesh_from_pixels(&pixels, &footprints, &p);
-    b.bench(|| black_box(ringaug_decompose::objects::rim_vertices(pixels.len(), &t)));
+    let p = ringaug_db::ModelParams::default();
+    let t = ringaug_db::model::mesh_from_pixels(&pixels, &footprints, &p);
+    b.bench(|| black_box(ringaug_db::model::rim_vertices(pixels.len(), &t)));
 }

@@ -20,9 +20,9 @@
 //! the background lies behind the object. Frames are tried nearest first (the earlier one first
 //! at equal distance); within one, the target camera's own name first.
 
-use crate::build::{CameraProducts, FrameProducts};
 use crate::config::BuildConfig;
 use crate::grid::Grid;
+use crate::products::{CameraProducts, FrameProducts};
 use image::RgbImage;
 use rayon::prelude::*;
 use ringaug_decode::CameraName;

@@ -1,34 +1,7 @@
-//! Dense 2D grids (depth, masks) and the morphology IP-Basic needs.
+//! The morphology IP-Basic needs, over the shared [`Grid`].
 
-/// A row-major grid of `T`.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Grid<T> {
-    /// Width (columns).
-    pub width: usize,
-    /// Height (rows).
-    pub height: usize,
-    /// Values, row-major.
-    pub data: Vec<T>,
-}
-
-impl<T: Copy + Default> Grid<T> {
-    /// A grid filled with the default value.
-    pub fn new(width: usize, height: usize) -> Self {
-        Self { width, height, data: vec![T::default(); width * height] }
-    }
-
-    /// Value at (col, row).
-    #[inline]
-    pub fn get(&self, col: usize, row: usize) -> T {
-        self.data[row * self.width + col]
-    }
-
-    /// Set (col, row).
-    #[inline]
-    pub fn set(&mut self, col: usize, row: usize, v: T) {
-        self.data[row * self.width + col] = v;
-    }
-}
+pub use ringaug_core::grid::{Grid, dilate_mask};
+pub(crate) use ringaug_core::grid::{fold_into, morph_square};
 
 /// Kernel offsets (dx, dy) of a diamond (|dx| + |dy| ≤ r).
 pub fn diamond(r: i32) -> Vec<(i32, i32)> {
@@ -60,14 +33,6 @@ pub(crate) fn rgb_dist2(a: [u8; 3], b: [u8; 3]) -> i32 {
     (0..3).map(|k| (i32::from(a[k]) - i32::from(b[k])).pow(2)).sum()
 }
 
-/// `dst[i] = op(dst[i], src[i])` over the common length (a vectorisable inner loop).
-#[inline]
-pub(crate) fn fold_into<T: Copy>(dst: &mut [T], src: &[T], op: impl Fn(T, T) -> T) {
-    for (d, s) in dst.iter_mut().zip(src) {
-        *d = op(*d, *s);
-    }
-}
-
 /// `max` without the NaN handling of `f32::max` (depths are never NaN), so it vectorises.
 #[inline]
 fn max_f32(a: f32, b: f32) -> f32 {
@@ -78,32 +43,6 @@ fn max_f32(a: f32, b: f32) -> f32 {
 #[inline]
 pub(crate) fn min_f32(a: f32, b: f32) -> f32 {
     if a < b { a } else { b }
-}
-
-/// A separable square filter folding `op` (an associative, idempotent operation such as max,
-/// min or OR) over the (2r+1)² window clipped to the grid: shifted-row folds for the horizontal
-/// pass, whole-row folds for the vertical pass, so both inner loops vectorise.
-pub(crate) fn morph_square<T: Copy>(g: &Grid<T>, r: usize, op: impl Fn(T, T) -> T + Copy) -> Grid<T> {
-    let (w, h) = (g.width, g.height);
-    if w == 0 || h == 0 || r == 0 {
-        return g.clone();
-    }
-    let mut tmp = g.data.clone();
-    for (row, out) in g.data.chunks_exact(w).zip(tmp.chunks_exact_mut(w)) {
-        for d in 1..=r.min(w - 1) {
-            fold_into(&mut out[d..], &row[..w - d], op);
-            fold_into(&mut out[..w - d], &row[d..], op);
-        }
-    }
-    let mut out = tmp.clone();
-    for (y, dst) in out.chunks_exact_mut(w).enumerate() {
-        for yy in y.saturating_sub(r)..=(y + r).min(h - 1) {
-            if yy != y {
-                fold_into(dst, &tmp[yy * w..(yy + 1) * w], op);
-            }
-        }
-    }
-    Grid { width: w, height: h, data: out }
 }
 
 /// Separable max filter over a (2r+1)² square (clipped at the borders).
@@ -229,15 +168,6 @@ fn sort3(a: f32, b: f32, c: f32) -> (f32, f32, f32) {
     let (b, c) = (min_f32(b, c), max_f32(b, c));
     let (a, b) = (min_f32(a, b), max_f32(a, b));
     (a, b, c)
-}
-
-/// Dilate a binary mask (0 / non-zero) by a (2r+1)² square; the result is 0 / 1.
-pub fn dilate_mask(m: &Grid<u8>, r: usize) -> Grid<u8> {
-    let mut d = morph_square(m, r, |a: u8, b: u8| a | b);
-    for v in &mut d.data {
-        *v = u8::from(*v != 0);
-    }
-    d
 }
 
 #[cfg(test)]

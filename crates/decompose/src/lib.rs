@@ -37,7 +37,6 @@
 pub mod build;
 pub mod config;
 mod cut;
-pub mod db;
 pub mod depth;
 pub mod empty;
 pub mod fill;
@@ -45,6 +44,7 @@ pub mod grid;
 mod hash;
 pub mod masks;
 pub mod objects;
+pub mod products;
 pub mod rectify;
 #[cfg(test)]
 mod testing;
@@ -54,4 +54,4 @@ pub use build::{
     process_frame,
 };
 pub use config::BuildConfig;
-pub use db::{DbInfo, info};
+pub use ringaug_db::{DbInfo, info};

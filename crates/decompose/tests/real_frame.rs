@@ -38,7 +38,7 @@ fn every_label_with_a_free_segment_of_its_class_gets_one() {
     let frame = FrameReader::open(&sample(), ReaderOptions::default()).unwrap().next().unwrap().unwrap();
     let p = process_frame(&frame, 0, &Stages::default(), &MapCache::default()).unwrap();
     let movable: Vec<&ringaug_decode::Label3d> =
-        frame.labels.iter().filter(|l| ringaug_freespace::is_movable(l.class)).collect();
+        frame.labels.iter().filter(|l| l.class.is_movable()).collect();
     let (mut eligible, mut masked, mut failures) = (0, 0, Vec::new());
     for (view, c) in frame.cameras.values().zip(&p.cameras) {
         let Some(pan) = &view.panoptic else { continue };

@@ -116,13 +116,8 @@ fn masks_of_one_segment(f: &Fixture) -> (Vec<f64>, Vec<f64>) {
     // rectangle in the true render.
     let mut by_occlusion: BTreeMap<&str, Vec<f64>> = BTreeMap::new();
     for (fi, frame) in f.frames.iter().enumerate() {
-        let movable: Vec<usize> = frame
-            .labels
-            .iter()
-            .enumerate()
-            .filter(|(_, l)| ringaug_freespace::is_movable(l.class))
-            .map(|(i, _)| i)
-            .collect();
+        let movable: Vec<usize> =
+            frame.labels.iter().enumerate().filter(|(_, l)| l.class.is_movable()).map(|(i, _)| i).collect();
         let in_db: Vec<usize> = f.products[fi].objects.iter().map(|o| o.label).collect();
         for (ci, c) in f.products[fi].cameras.iter().enumerate() {
             let t = truth(f, fi, ci, true);
@@ -335,13 +330,13 @@ fn database_is_written_resumable_and_summarised() {
     );
     assert!(ringaug_decompose::already_built(&db, &f.tfrecord).unwrap());
     // Every blob reads back with a valid checksum; the first camera's depth decodes as a PNG.
-    let index: ringaug_decompose::build::SceneIndex =
-        ringaug_decompose::db::read_json(&db.join("scenes").join(format!("{}.json", entry.segment))).unwrap();
+    let index: ringaug_db::records::SceneIndex =
+        ringaug_db::read_json(&db.join("scenes").join(format!("{}.json", entry.segment))).unwrap();
     let pack = db.join("scenes").join(format!("{}.pack", entry.segment));
     for fr in &index.frames {
         for c in &fr.cameras {
             for b in [&c.rgb, &c.depth, &c.mask] {
-                ringaug_decompose::db::read_blob(&pack, b).unwrap();
+                ringaug_db::read_blob(&pack, b).unwrap();
             }
         }
     }
@@ -363,7 +358,7 @@ fn database_is_written_resumable_and_summarised() {
         kinds[3] / 2,
         kinds[4] / 2
     );
-    let png = ringaug_decompose::db::read_blob(&pack, &index.frames[0].cameras[0].depth).unwrap();
+    let png = ringaug_db::read_blob(&pack, &index.frames[0].cameras[0].depth).unwrap();
     let img = image::load_from_memory(&png).unwrap().into_luma16();
     assert_eq!(img.width(), 800);
     // A flipped byte is caught.
@@ -371,7 +366,7 @@ fn database_is_written_resumable_and_summarised() {
     let b = &index.frames[0].cameras[0].rgb;
     bytes[b.offset as usize + 100] ^= 0xff;
     std::fs::write(&pack, &bytes).unwrap();
-    assert!(ringaug_decompose::db::read_blob(&pack, b).is_err());
+    assert!(ringaug_db::read_blob(&pack, b).is_err());
 }
 
 #[test]

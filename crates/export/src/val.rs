@@ -11,7 +11,6 @@ use crate::views::{ViewOptions, ViewSource};
 use rayon::prelude::*;
 use ringaug_decode::ObjectClass;
 use ringaug_eval::Visibility;
-use ringaug_freespace::is_movable;
 use ringaug_geometry::{Box3, PinholeCamera};
 use ringaug_recompose::Database;
 use ringaug_recompose::store::pinhole_of;
@@ -110,7 +109,7 @@ fn export_frame(
             record
                 .labels
                 .iter()
-                .find(|l| &l.id == id && ObjectClass::parse(&l.class).is_some_and(is_movable))
+                .find(|l| &l.id == id && ObjectClass::parse(&l.class).is_some_and(ObjectClass::is_movable))
                 .and_then(|l| l.num_lidar_points_in_box.map(i64::from))
         })
         .collect();

@@ -110,16 +110,10 @@ pub use map::{
 };
 pub use png::{RENDER_PX_PER_CELL, render_png, render_png_bytes, render_png_scaled, state_colour};
 
-use ringaug_decode::{Label3d, ObjectClass};
+use ringaug_decode::Label3d;
 use ringaug_geometry::{Box3, Vehicle};
 
-/// Whether objects of `class` move (and are removed from empty scenes): vehicles, pedestrians
-/// and cyclists. Signs and unknown objects stay part of the static scene.
-pub fn is_movable(class: ObjectClass) -> bool {
-    matches!(class, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
-}
-
-/// The boxes of the movable labels ([`is_movable`]) with valid geometry.
+/// The boxes of the movable labels ([`ringaug_decode::ObjectClass::is_movable`]) with valid geometry.
 pub fn movable_boxes(labels: &[Label3d]) -> Vec<Box3<Vehicle>> {
-    labels.iter().filter(|l| is_movable(l.class) && l.box3.is_valid()).map(|l| l.box3).collect()
+    labels.iter().filter(|l| l.class.is_movable() && l.box3.is_valid()).map(|l| l.box3).collect()
 }

@@ -167,7 +167,7 @@ fn decode_depth_pngs(b: Bencher) {
     let (seg, rec) = db.frame_record(1).unwrap();
     let pack = db.root().join("scenes").join(format!("{}.pack", seg.name));
     let blobs: Vec<Vec<u8>> =
-        rec.cameras.iter().map(|c| ringaug_decompose::db::read_blob(&pack, &c.depth).unwrap()).collect();
+        rec.cameras.iter().map(|c| ringaug_db::read_blob(&pack, &c.depth).unwrap()).collect();
     b.bench(|| {
         for bytes in &blobs {
             black_box(image::load_from_memory_with_format(bytes, image::ImageFormat::Png).unwrap());
@@ -183,7 +183,7 @@ fn decode_jpegs(b: Bencher) {
     let (seg, rec) = db.frame_record(1).unwrap();
     let pack = db.root().join("scenes").join(format!("{}.pack", seg.name));
     let blobs: Vec<Vec<u8>> =
-        rec.cameras.iter().map(|c| ringaug_decompose::db::read_blob(&pack, &c.rgb).unwrap()).collect();
+        rec.cameras.iter().map(|c| ringaug_db::read_blob(&pack, &c.rgb).unwrap()).collect();
     b.bench(|| {
         for bytes in &blobs {
             black_box(ringaug_decode::jpeg::decode(bytes).unwrap());

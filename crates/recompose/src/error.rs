@@ -8,7 +8,7 @@ use std::path::PathBuf;
 pub enum RecomposeError {
     /// Reading the database failed (I/O, JSON, CRC, format version).
     #[error(transparent)]
-    Db(#[from] ringaug_decompose::db::DbError),
+    Db(#[from] ringaug_db::DbError),
     /// The folder is not a database.
     #[error("{path}: not a ringaug database (no db.json); build one with `ringaug build`", path = path.display())]
     NotADatabase {

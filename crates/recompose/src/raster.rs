@@ -14,7 +14,7 @@
 //! The paper's recipe (1-px splat without a z-test, then a 3×3 dilation that copies the nearest
 //! splatted pixel) is kept as [`render_object_reference`] so tests can measure against it.
 
-use ringaug_decompose::objects::ObjectModel;
+use ringaug_db::ObjectModel;
 use ringaug_geometry::{Box3, BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
 
 /// Rasterizer settings.
@@ -694,8 +694,7 @@ mod tests {
             }
         }
         let index: Vec<u32> = (0..(n * n) as u32).collect();
-        m.triangles =
-            ringaug_decompose::objects::grid_triangles(&index, &vec![10.0; n * n], n, &Default::default());
+        m.triangles = ringaug_db::model::grid_triangles(&index, &vec![10.0; n * n], n, &Default::default());
         m
     }
 

@@ -34,7 +34,7 @@ use crate::raster::{
 };
 use crate::rig::RigMotion;
 use rayon::prelude::*;
-use ringaug_decompose::objects::full_grid_triangles;
+use ringaug_db::model::full_grid_triangles;
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, BoxFrame, DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use serde::Serialize;

@@ -9,14 +9,15 @@ use crate::error::RecomposeError;
 use crate::raster::{LOD_STRIDES, box_pixel_range};
 use image::ImageFormat;
 use rayon::prelude::*;
-use ringaug_decode::{CameraName, ObjectClass};
-use ringaug_decompose::build::REMOVAL_DILATION_PX;
-use ringaug_decompose::build::{
-    CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, SceneIndex,
+use ringaug_core::grid::{Grid, dilate_mask};
+use ringaug_db::Manifest;
+use ringaug_db::model::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
+use ringaug_db::pack::{Blob, parse_npy, read_blob, read_json};
+use ringaug_db::records::{
+    CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, REMOVAL_DILATION_PX, SceneIndex,
+    sparse_label_frames,
 };
-use ringaug_decompose::db::{Blob, Manifest, parse_npy, read_blob, read_json};
-use ringaug_decompose::grid::{Grid, dilate_mask};
-use ringaug_decompose::objects::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
+use ringaug_decode::{CameraName, ObjectClass};
 use ringaug_freespace::{FreespaceMap, GroundPlane};
 use ringaug_geometry::{Box3, Global, PinholeCamera, PinholeIntrinsics, Pixel, Rigid3, Vehicle};
 use std::collections::BTreeMap;
@@ -127,7 +128,7 @@ pub struct DbSegment {
     /// Whether the segment keeps all its annotations (sparse supervision).
     pub fully_annotated: bool,
     /// A sparsely annotated segment's annotations (track id → the one frame it is labelled in,
-    /// `ringaug_decompose::build::sparse_label_frames`); `None` when every label is one.
+    /// [`sparse_label_frames`]); `None` when every label is one.
     pub sparse_labels: Option<BTreeMap<String, usize>>,
     /// How its object meshes are rebuilt.
     pub mesh: ModelParams,
@@ -244,7 +245,7 @@ impl Database {
             for record in index.objects {
                 let box3 = Box3::from_waymo_array(record.box_waymo);
                 let class = parse_class(&record.class);
-                if !box3.is_valid() || !ringaug_freespace::is_movable(class) {
+                if !box3.is_valid() || !class.is_movable() {
                     return Err(RecomposeError::Corrupt {
                         path: file("objects", "json"),
                         segment: entry.segment.clone(),
@@ -264,8 +265,7 @@ impl Database {
             }
             let mesh =
                 ModelParams { max_depth_step: index.mesh_max_depth_step as f32, ..ModelParams::default() };
-            let sparse_labels = (!index.fully_annotated)
-                .then(|| ringaug_decompose::build::sparse_label_frames(&scenes.frames));
+            let sparse_labels = (!index.fully_annotated).then(|| sparse_label_frames(&scenes.frames));
             segments.push(DbSegment {
                 name: entry.segment.clone(),
                 scenes,
@@ -628,7 +628,7 @@ pub fn movable_labels(labels: &[LabelRecord]) -> Vec<(ObjectClass, Box3, String)
     labels
         .iter()
         .map(|l| (parse_class(&l.class), Box3::from_waymo_array(l.box_waymo), l.id.clone()))
-        .filter(|(c, _, _)| ringaug_freespace::is_movable(*c))
+        .filter(|(c, _, _)| c.is_movable())
         .collect()
 }
 

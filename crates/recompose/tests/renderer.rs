@@ -7,8 +7,9 @@
 mod common;
 
 use common::*;
-use ringaug_decompose::grid::Grid;
-use ringaug_decompose::objects::{CameraContribution, ModelParams, ObjectModel, build_model};
+use ringaug_core::Grid;
+use ringaug_db::{ModelParams, ObjectModel};
+use ringaug_decompose::objects::{CameraContribution, build_model};
 use ringaug_geometry::{Box3, DVec3, Point3, Rigid3, Vehicle, World as WorldFrame, normalize_angle};
 use ringaug_recompose::raster::{
     LOD_MAX_FOOTPRINT_PX, RasterParams, render_object, render_object_lod, render_object_reference,

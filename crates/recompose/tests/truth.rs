@@ -467,7 +467,7 @@ fn an_older_databases_empty_patch_is_pasted_over_the_raw_scene() {
     let depth: Vec<f32> = (0..ph).flat_map(|r| e.depth[rows(r)..rows(r) + pw].to_vec()).collect();
     let pack = old.join("scenes").join(format!("{seg}.pack"));
     let bytes = std::fs::read(&pack).unwrap();
-    let mut writer = ringaug_decompose::db::PackWriter::create(&pack).unwrap();
+    let mut writer = ringaug_db::PackWriter::create(&pack).unwrap();
     // The old pack first, so that its blobs keep their offsets.
     writer.put(&bytes, "application/octet-stream").unwrap();
     let rgb_blob = writer.put(&jpeg_rgb(pw as u32, ph as u32, &rgb, 100).unwrap(), "image/jpeg").unwrap();
