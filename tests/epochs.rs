@@ -222,12 +222,19 @@ fn shards_join_into_the_single_run_tree() {
     assert_eq!(m["shards"]["1/2"]["finished"], 3);
 }
 
-#[test]
-fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
-    let dir = tempfile::tempdir().unwrap();
-    let (db, config) = small_db(dir.path());
-    let val = dir.path().join("val");
-    ok(&ringaug(&["--config", s(&config), "export", "--db", s(&db), "--out", s(&val), "--size", SIZE]));
+/// `ringaug export` of `db` into `val` with `extra` arguments, a perfect detector's predictions of
+/// it written as an mmdet3d dump (`dump_path`) and converted (`pred`); NDS* = 1 with and without
+/// the export's rig. The instances scored.
+fn perfect_predictions_score_one(
+    dir: &Path,
+    db: &Path,
+    config: &Path,
+    extra: &[&str],
+) -> (PathBuf, PathBuf, PathBuf, usize) {
+    let val = dir.join(format!("val{}", extra.join("_")));
+    let mut args = vec!["--config", s(config), "export", "--db", s(db), "--out", s(&val), "--size", SIZE];
+    args.extend(extra);
+    ok(&ringaug(&args));
     let infos: serde_json::Value =
         serde_json::from_slice(&std::fs::read(val.join("infos/val.json")).unwrap()).unwrap();
     let list = infos["data_list"].as_array().unwrap();
@@ -249,10 +256,9 @@ fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
         })
         .collect();
     let n: usize = list.iter().map(|s| s["instances"].as_array().unwrap().len()).sum();
-    assert!(n > 20, "{n} instances");
-    let dump_path = dir.path().join("perfect.json");
+    let dump_path = dir.join("perfect.json");
     std::fs::write(&dump_path, serde_json::to_vec(&dump).unwrap()).unwrap();
-    let pred = dir.path().join("pred.json");
+    let pred = dir.join("pred.json");
     ok(&ringaug(&[
         "export-preds",
         "--infos",
@@ -276,6 +282,15 @@ fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
             assert!((v - want).abs() < 1e-9, "{k} = {v} (rig {rig:?})");
         }
     }
+    (val, dump_path, pred, n)
+}
+
+#[test]
+fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let (val, dump_path, pred, n) = perfect_predictions_score_one(dir.path(), &db, &config, &[]);
+    assert!(n > 20, "{n} instances");
     // An unknown class index, a frame the infos lack, a box of 6 numbers: named errors.
     for (bad, says) in [
         (
@@ -305,6 +320,38 @@ fn export_then_perfect_predictions_score_one_and_bad_predictions_are_named() {
         let e = String::from_utf8_lossy(&o.stderr);
         assert!(e.contains(says) && e.contains("perfect.json"), "{e}");
     }
+}
+
+/// The paper's Waymo-Mono setting: the FRONT camera's export holds one view, its ground truth
+/// the objects in FRONT's field of view (fewer than the ring's), its rig one camera, and a perfect
+/// detector of it scores NDS* = 1 with that rig; its epochs hold one view per sample.
+#[test]
+fn a_front_only_export_scores_one_and_its_epochs_hold_one_view() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let (val, _, _, n) = perfect_predictions_score_one(dir.path(), &db, &config, &["--cameras", "FRONT"]);
+    let (_, _, _, ring) = perfect_predictions_score_one(dir.path(), &db, &config, &[]);
+    assert!(n > 0 && n < ring, "FRONT {n} instances, the ring {ring}");
+    let rig: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(val.join("rig.json")).unwrap()).unwrap();
+    assert_eq!(rig["cameras"].as_array().map(Vec::len), Some(1), "{rig}");
+    let infos: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(val.join("infos/val.json")).unwrap()).unwrap();
+    for f in infos["data_list"].as_array().unwrap() {
+        assert_eq!(f["images"].as_object().unwrap().keys().collect::<Vec<_>>(), ["CAM_FRONT"]);
+    }
+    let ep = dir.path().join("mono_epochs");
+    let mut c = epochs_cmd(&config, &db, &ep, "2");
+    c.args(["--cameras", "FRONT"]);
+    ok(&c.output().unwrap());
+    let t = tree(&ep);
+    assert_eq!(t.keys().filter(|k| k.ends_with(".jpg")).count(), 4 * 3, "one view per sample");
+    let all: serde_json::Value = serde_json::from_slice(&t["infos/all_epochs.json"]).unwrap();
+    let cams = &all["metainfo"]["ringaug"]["config"]["cameras"];
+    assert_eq!(cams, &serde_json::json!(["FRONT"]), "the run's settings record the rig");
+    let bad = ringaug(&["export", "--db", s(&db), "--out", s(&dir.path().join("x")), "--cameras", "REAR"]);
+    assert_eq!(bad.status.code(), Some(2), "{}", String::from_utf8_lossy(&bad.stderr));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("unknown camera \"REAR\""));
 }
 
 #[test]

@@ -47,6 +47,18 @@ val ...` wrote (docs/formats.md). The checks, each runnable alone with `--checks
      and drops. ringaug's Python files are taken from this tree (crates/python/python) over the
      installed native module.
 
+  m  the paper's Waymo-Mono setting (run only when asked), given `--mono-epochs DIR --mono-val DIR`
+     (what `ringaug epochs --cameras FRONT --ids` and `ringaug export --cameras FRONT` wrote): the
+     one-view infos through mmdet3d's monocular loading, WaymoDataset with
+     load_type='fov_image_based', default_cam_key='CAM_FRONT', box_type_3d='Camera' and the
+     pipeline of its FCOS3D / PGD Waymo configs (LoadImageFromFileMono3D, LoadAnnotations3D with 2D
+     boxes and depths, Pack3DDetInputs): images equal to the JPEGs; the camera boxes converted back
+     by mmdet3d's Box3DMode (correct_yaw) equal to the frame's LiDAR-frame instances within 1e-4
+     (mmdet3d's boxes are float32);
+     centers_2d and depths within 0.01 px / m of the gravity centres projected by points_cam2img; every object
+     with ids pixels in the view is a cam_instance, and the 2D boxes enclose >= 99% of those pixels;
+     the FRONT-only validation export loads in test mode.
+
 Exit status 0 only when every check run passes; the last lines are one summary line per check.
 
 `--make-fixture DIR` writes a small hand-made DIR/epochs and DIR/val in the same formats (five
@@ -274,7 +286,8 @@ def check_a(cfg, epochs: Path, max_samples: int | None, verbose: bool) -> Check:
     info_path = epochs / "infos" / "all_epochs.json"
     info = load_json(info_path)
     raw = info["data_list"]
-    # all_epochs.json = epoch_000.json + epoch_001.json + ... (option A of the spec, epoch-major).
+    # all_epochs.json = epoch_000.json + epoch_001.json + ..., epoch-major (option A of
+    # docs/mmdet3d.md#epochs).
     parts = sorted((epochs / "infos").glob("epoch_[0-9][0-9][0-9].json"))
     if parts:
         joined, metas = [], []
@@ -1192,6 +1205,145 @@ def make_fixture(root: Path, seed: int = 7) -> None:
 # ---------------------------------------------------------------------------------------------
 
 
+# ---------------------------------------------------------------------------------------------
+# (m): the paper's Waymo-Mono setting, through mmdet3d's monocular loading
+# ---------------------------------------------------------------------------------------------
+
+MONO_TOL = 1e-4  # m / rad: mmdet3d's float32 camera boxes converted back, against the float64 infos
+MONO_PIPELINE = [
+    dict(type="LoadImageFromFileMono3D", backend_args=None),
+    dict(type="LoadAnnotations3D", with_bbox=True, with_label=True, with_attr_label=False, with_bbox_3d=True,
+         with_label_3d=True, with_bbox_depth=True),
+    dict(type="Pack3DDetInputs",
+         keys=["img", "gt_bboxes", "gt_bboxes_labels", "gt_bboxes_3d", "gt_labels_3d", "centers_2d", "depths"]),
+]
+
+
+MONO_TEST_PIPELINE = [
+    dict(type="LoadImageFromFileMono3D", backend_args=None),
+    dict(type="Pack3DDetInputs", keys=["img"]),
+]
+
+
+def mono_dataset(root: Path, ann_file: str, test_mode: bool):
+    """mmdet3d's WaymoDataset as its monocular configs build it (FCOS3D / PGD on Waymo:
+    `load_type='fov_image_based'`, camera boxes), over one view: CAM_FRONT."""
+    from mmdet3d.registry import DATASETS
+    from mmdet3d.utils import register_all_modules
+
+    register_all_modules()
+    return DATASETS.build(dict(
+        type="WaymoDataset", data_root=str(root).rstrip("/") + "/", ann_file=ann_file,
+        data_prefix=dict(pts="", CAM_FRONT=""), pipeline=MONO_TEST_PIPELINE if test_mode else MONO_PIPELINE, modality=dict(use_lidar=False, use_camera=True),
+        load_type="fov_image_based", default_cam_key="CAM_FRONT", box_type_3d="Camera", test_mode=test_mode,
+        filter_empty_gt=False, metainfo=dict(classes=("Car", "Pedestrian", "Cyclist"))))
+
+
+def check_m(epochs: Path, val: Path, max_samples: int | None) -> Check:
+    """FRONT-only epochs (with --ids) and a FRONT-only validation export through mmdet3d's monocular
+    loading: every frame one CAM_FRONT sample, its image the JPEG, its camera boxes (mmdet3d's
+    CameraInstance3DBoxes, converted back by mmdet3d's Box3DMode with correct_yaw) the frame's
+    LiDAR-frame instances, centers_2d and depths the gravity centres projected by cam2img, every
+    2D box enclosing the ids pixels of its object, every object with pixels in the view present."""
+    import cv2
+    import torch
+    from mmdet3d.structures import Box3DMode, CameraInstance3DBoxes, points_cam2img
+
+    chk = Check("m (Waymo-Mono: one view through mmdet3d's monocular loading)")
+    raw = load_json(epochs / "infos" / "all_epochs.json")["data_list"]
+    ds = mono_dataset(epochs, "infos/all_epochs.json", test_mode=False)
+    if len(ds) != len(raw):
+        chk.fail(f"dataset has {len(ds)} samples, the infos {len(raw)} frames")
+        return chk
+    n = min(len(raw), max_samples or len(raw))
+    boxes = px_total = px_in = 0
+    worst_box = worst_centre = 0.0
+    for i in range(n):
+        s, out = raw[i], ds[i]
+        where = f"sample {i}"
+        if list(s["images"]) != ["CAM_FRONT"]:
+            chk.fail(f"{where}: images {list(s['images'])}, expected CAM_FRONT alone")
+            continue
+        v = s["images"]["CAM_FRONT"]
+        img = out["inputs"]["img"]
+        ref = cv2.imread(str(epochs / v["img_path"]), cv2.IMREAD_UNCHANGED)
+        if tuple(img.shape) != (3, v["height"], v["width"]) or not np.array_equal(img.permute(1, 2, 0).numpy(), ref):
+            chk.fail(f"{where}: img {tuple(img.shape)} is not the pixels of {v['img_path']}")
+        d = out["data_samples"]
+        gt3d = d.gt_instances_3d.bboxes_3d
+        if not isinstance(gt3d, CameraInstance3DBoxes):
+            chk.fail(f"{where}: gt_bboxes_3d is {type(gt3d).__name__}, expected CameraInstance3DBoxes")
+            continue
+        cam = s["cam_instances"]["CAM_FRONT"]
+        if len(gt3d) != len(cam):
+            chk.fail(f"{where}: {len(gt3d)} camera boxes for {len(cam)} cam_instances")
+            continue
+        lidar2cam = np.asarray(v["lidar2cam"], dtype=np.float64)
+        cam2img = np.asarray(v["cam2img"], dtype=np.float64)
+        frame_boxes = np.asarray([x["bbox_3d"] for x in s["instances"]], dtype=np.float64).reshape(-1, 7)
+        cam_t = CameraInstance3DBoxes(torch.tensor([c["bbox_3d"] for c in cam], dtype=torch.float64).reshape(-1, 7))
+        # (mmdet3d holds boxes in float32.)
+        rt = torch.tensor(np.linalg.inv(lidar2cam), dtype=cam_t.tensor.dtype)
+        back = cam_t.convert_to(Box3DMode.LIDAR, rt_mat=rt, correct_yaw=True)
+        back = back.tensor.numpy()
+        match = []
+        for k, b in enumerate(back):
+            dist = np.abs(frame_boxes[:, :6] - b[:6]).max(axis=1) if len(frame_boxes) else np.zeros(0)
+            yaw = np.abs(wrap_angle(frame_boxes[:, 6] - b[6])) if len(frame_boxes) else np.zeros(0)
+            j = int(np.argmin(dist + yaw)) if len(dist) else -1
+            err = float(dist[j] + yaw[j]) if j >= 0 else float("inf")
+            worst_box = max(worst_box, err)
+            if err > MONO_TOL:
+                chk.fail(f"{where} cam_instance {k}: mmdet3d's conversion back is {b.tolist()}, no instance within {MONO_TOL} (nearest {err:.3g})")
+            match.append(j)
+        # Centres and depths: the gravity centres projected by mmdet3d's points_cam2img.
+        if len(cam):
+            proj = points_cam2img(cam_t.gravity_center, torch.tensor(cam2img[:3, :3], dtype=cam_t.tensor.dtype),
+                                  with_depth=True).numpy()
+            c2d = d.gt_instances_3d.centers_2d.numpy() if hasattr(d.gt_instances_3d, "centers_2d") else None
+            dep = d.gt_instances_3d.depths.numpy() if hasattr(d.gt_instances_3d, "depths") else None
+            if c2d is None or dep is None:
+                chk.fail(f"{where}: packed sample lacks centers_2d / depths")
+            else:
+                e = max(float(np.abs(c2d - proj[:, :2]).max()), float(np.abs(dep - proj[:, 2]).max()))
+                worst_centre = max(worst_centre, e)
+                if e > 1e-2:
+                    chk.fail(f"{where}: centers_2d / depths off the projected gravity centres by {e:.3g}")
+        # The ids layer: every object shown is a cam_instance, and its 2D box encloses its pixels.
+        if v.get("ids_path"):
+            ids = cv2.imread(str(epochs / v["ids_path"]), cv2.IMREAD_UNCHANGED)
+            shown = sorted(set(int(x) - 1 for x in np.unique(ids) if x > 0))
+            if shown != sorted(match):
+                chk.fail(f"{where}: objects with pixels {shown}, cam_instances of {sorted(match)}")
+            b2d = d.gt_instances_3d.bboxes.numpy() if hasattr(d.gt_instances_3d, "bboxes") else d.gt_instances.bboxes.numpy()
+            for k, j in enumerate(match):
+                ys, xs = np.nonzero(ids == j + 1)
+                x0, y0, x1, y1 = b2d[k]
+                inside = (xs + 0.5 >= x0 - 1e-3) & (xs + 0.5 <= x1 + 1e-3) & (ys + 0.5 >= y0 - 1e-3) & (ys + 0.5 <= y1 + 1e-3)
+                px_total += len(xs)
+                px_in += int(inside.sum())
+        boxes += len(cam)
+    share = px_in / max(px_total, 1)
+    if px_total == 0:
+        chk.fail("no ids pixels were checked (write the epochs with --ids)")
+    elif share < MIN_SHARE:
+        chk.fail(f"2D boxes enclose {share:.4f} of their objects' pixels (< {MIN_SHARE})")
+    # The FRONT-only validation export loads in test mode with its camera annotations.
+    vds = mono_dataset(val, "infos/val.json", test_mode=True)
+    vraw = load_json(val / "infos" / "val.json")["data_list"]
+    if len(vds) != len(vraw) or any(list(f["images"]) != ["CAM_FRONT"] for f in vraw):
+        chk.fail(f"val: {len(vds)} samples for {len(vraw)} frames, or a frame with more than CAM_FRONT")
+    for i in range(min(len(vds), len(vraw))):
+        ev = vds[i]["data_samples"].eval_ann_info
+        want = len(vraw[i]["cam_instances"]["CAM_FRONT"])
+        if ev is None or len(ev["gt_bboxes_3d"]) != want:
+            chk.fail(f"val sample {i}: eval annotations {None if ev is None else len(ev['gt_bboxes_3d'])}, "
+                     f"cam_instances {want}")
+    chk.summary = (f"{n} samples, {boxes} camera boxes back to the frame's boxes within {worst_box:.2g}, "
+                   f"centres within {worst_centre:.2g} px/m, 2D boxes enclose {100 * share:.2f}% of "
+                   f"{px_total} pixels; val {len(vds)} samples")
+    return chk
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__.split("\n\n", 1)[1])
@@ -1200,7 +1352,9 @@ def main() -> int:
     ap.add_argument("--bin", help="the ringaug binary (export-preds, eval)")
     ap.add_argument("--train-db", type=Path, help="the database the train export was made from (e)")
     ap.add_argument("--train-info", type=Path, help="ringaug export --split train --db TRAIN_DB output (e)")
-    ap.add_argument("--checks", default="a,b,c,d", help="which checks to run (default: a,b,c,d; e on request)")
+    ap.add_argument("--checks", default="a,b,c,d", help="which checks to run (default: a,b,c,d; e and m on request)")
+    ap.add_argument("--mono-epochs", type=Path, help="ringaug epochs --cameras FRONT --ids output (m)")
+    ap.add_argument("--mono-val", type=Path, help="ringaug export --cameras FRONT output (m)")
     ap.add_argument("--max-samples", type=int, help="at most this many samples per set in a, b, c")
     ap.add_argument("--work", type=Path, help="folder for the prediction files (default: a temporary one)")
     ap.add_argument("--seed", type=int, default=1, help="seed of the jitter (d)")
@@ -1215,8 +1369,10 @@ def main() -> int:
         make_fixture(args.make_fixture)
         return 0
     checks = set(args.checks.replace(" ", "").split(","))
-    if not checks <= set("abcde"):
-        ap.error(f"--checks: unknown {sorted(checks - set('abcde'))}")
+    if not checks <= set("abcdem"):
+        ap.error(f"--checks: unknown {sorted(checks - set('abcdem'))}")
+    if "m" in checks and not (args.mono_epochs and args.mono_val):
+        ap.error("check m needs --mono-epochs and --mono-val")
     if "e" in checks and not (args.train_db and args.train_info):
         ap.error("check e needs --train-db and --train-info")
     if checks & {"a", "b"} and not args.epochs:
@@ -1277,6 +1433,9 @@ def main() -> int:
         print(f"[e] on-line transform: {ONLINE_CONFIG.relative_to(REPO)}, database {args.train_db}, "
               f"train export {args.train_info}")
         done.append(check_e(cfg_online, args.train_db, args.train_info, args.max_samples, args.verbose))
+    if "m" in checks:
+        print(f"[m] Waymo-Mono: {args.mono_epochs}, {args.mono_val}")
+        done.append(check_m(args.mono_epochs, args.mono_val, args.max_samples))
     print()
     for chk in done:
         for note in chk.notes:

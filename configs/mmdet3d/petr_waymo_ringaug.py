@@ -3,7 +3,7 @@
 #
 # Learnt from projects/PETR/configs/petr_vovnet_gridmask_p4_800x320.py (called "the original"
 # below) and the bases it inherits (configs/_base_/datasets/nus-3d.py, default_runtime.py,
-# schedules/cyclic-20e.py); shared/spec/petr-mmdet3d.md §2.7 and §3.2 (option A) say why each
+# schedules/cyclic-20e.py); docs/mmdet3d.md (#config, and #epochs for option A) says why each
 # setting is what it is. Lines marked "Deviation:" differ from the original, with the reason.
 #
 # Data (what `ringaug epochs` / `ringaug export --split val` write, docs/formats.md):
@@ -40,11 +40,12 @@ val_root = 'out/val/'  # `ringaug export --split val --out`
 img_h, img_w = 352, 800
 num_epochs_cached = 24  # epochs in all_epochs.json (the original trains 24 epochs)
 samples_per_epoch = 1000  # samples of one cached epoch
-batch_size = 1  # per GPU, as the original (PETR's batch > 1 path is little used, spec §2.6)
+batch_size = 1  # per GPU, as the original (batch > 1 is little used: docs/mmdet3d.md#petr-port-bugs)
 num_gpus = 8  # the original's lr (2e-4) is for 8 GPUs x 1 sample
 pred_file = 'out/petr/pred_val.pkl'  # where DumpResults writes the val/test predictions
 
-# Option A of spec §3.2: one pass over all cached epochs, in file order, is the whole training.
+# Option A of docs/mmdet3d.md#epochs: one pass over all cached epochs, in file order, is the
+# whole training.
 iters_per_epoch = samples_per_epoch // (batch_size * num_gpus)
 max_iters = num_epochs_cached * iters_per_epoch
 warmup_iters = min(500, max(max_iters // 2, 1))  # 500 as the original; less only for toy runs
@@ -99,7 +100,8 @@ class_names = ['Car', 'Pedestrian', 'Cyclist']
 metainfo = dict(classes=class_names)
 input_modality = dict(use_lidar=False, use_camera=True)
 # Deviation: 8 box codes (cx, cy, log l, log w, cz, log h, sin, cos), no velocity: Waymo infos
-# carry 7-column boxes (spec §1.4, §2.3); the original's 10 codes fail on the L1 loss.
+# carry 7-column boxes (docs/mmdet3d.md#info-schema, #petr-inputs); the original's 10 codes fail
+# on the L1 loss.
 code_size = 8
 code_weights = [1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
 
@@ -197,7 +199,7 @@ model = dict(
 dataset_type = 'WaymoDataset'  # Deviation: Waymo (NuScenesDataset in the original)
 backend_args = None
 # Deviation: every prefix empty: img_path in ringaug's infos is relative to data_root (with no
-# CAM_* key, WaymoDataset's defaults 'image_0'... would be prepended; spec §1.3).
+# CAM_* key, WaymoDataset's defaults 'image_0'... would be prepended; docs/mmdet3d.md#loading).
 data_prefix = dict(
     pts='',
     CAM_FRONT='',
@@ -208,7 +210,8 @@ data_prefix = dict(
 
 # Deviation: no ResizeCropFlipImage / GlobalRotScaleTransImage: ringaug wrote every view already
 # augmented at its final size, with cam2img / lidar2cam / bbox_3d already transformed (and the
-# port's GlobalRotScaleTransImage is wrong and needs 9-column boxes, spec §2.6).
+# port's GlobalRotScaleTransImage is wrong and needs 9-column boxes:
+# docs/mmdet3d.md#petr-port-bugs).
 train_pipeline = [
     # Deviation: uint8 until the data preprocessor (to_float32=True in the original): 4x less
     # worker IPC; num_views=5 (Waymo's ring; the loader's default, written out).
@@ -248,14 +251,14 @@ test_pipeline = [
         num_views=5,
         backend_args=backend_args),
     # Deviation: context_name and timestamp in the meta, so DumpResults records the frame key
-    # (sample_idx is only the dataset position, spec §1.1, §4.3).
+    # (sample_idx is only the dataset position, docs/mmdet3d.md#loading, #predictions).
     dict(
         type='Pack3DDetInputs',
         keys=['img'],
         meta_keys=default_meta_keys + ('context_name', 'timestamp'))
 ]
 
-# Dataset settings common to train and val/test (spec §2.7).
+# Dataset settings common to train and val/test (docs/mmdet3d.md#config).
 waymo_dataset = dict(
     type=dataset_type,
     data_prefix=data_prefix,

@@ -58,6 +58,7 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
         epoch: 0,
         seed: args.seed,
         no_rig: false,
+        cameras: None,
         png: Some(args.out.join("sample")),
         json: false,
         gpu: false,

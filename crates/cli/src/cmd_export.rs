@@ -30,6 +30,10 @@ pub struct LayerArgs {
     /// Worker threads (default: all cores).
     #[arg(long, value_name = "N")]
     pub jobs: Option<usize>,
+    /// The views' cameras, comma-separated (e.g. FRONT: the paper's Waymo-Mono setting);
+    /// default `[recompose] cameras`, all five.
+    #[arg(long, value_name = "NAMES")]
+    pub cameras: Option<String>,
 }
 
 impl LayerArgs {
@@ -111,7 +115,7 @@ pub fn run_epochs(args: &EpochsArgs, settings: &Settings) -> anyhow::Result<()> 
         StageArg::Pretrain => Stage::Pretrain,
         StageArg::Finetune => Stage::Finetune,
     };
-    let mut cfg = settings.recompose.clone();
+    let mut cfg = crate::settings::with_cameras(&settings.recompose, args.layers.cameras.as_deref())?;
     stage.apply(&mut cfg, db.manifest().sparse)?;
     let recomposer = Recomposer::new(db, cfg)?;
     let shard: Shard = args.shard.parse()?;
@@ -173,7 +177,15 @@ pub struct ExportArgs {
 pub fn run_export(args: &ExportArgs, settings: &Settings) -> anyhow::Result<()> {
     let db = Database::open(&args.db)?;
     let views = args.layers.views(settings)?;
-    let r = ringaug_export::export_split(&db, &args.out, &args.split, &views, args.layers.jobs()?)?;
+    let cfg = crate::settings::with_cameras(&settings.recompose, args.layers.cameras.as_deref())?;
+    let r = ringaug_export::export_split(
+        &db,
+        &args.out,
+        &args.split,
+        &views,
+        cfg.camera_subset(),
+        args.layers.jobs()?,
+    )?;
     eprintln!(
         "{} frames, {} labels in {}, {} ground-truth boxes in {} (score with `ringaug eval --gt {} --rig {}`)",
         r.frames,

@@ -27,6 +27,10 @@ pub struct SampleArgs {
     /// No rig perturbation (the rig block stays zero), whatever `[recompose.rig]` says.
     #[arg(long)]
     pub no_rig: bool,
+    /// The sample's cameras, comma-separated (e.g. FRONT: the paper's Waymo-Mono setting);
+    /// default `[recompose] cameras`, all five.
+    #[arg(long, value_name = "NAMES")]
+    pub cameras: Option<String>,
     /// Write per camera NAME.png, NAME_ids.png, NAME_depth.png, NAME_observed.png, plus
     /// montage.png and bev.png.
     #[arg(long, value_name = "DIR")]
@@ -80,7 +84,7 @@ fn with_device(r: Recomposer, gpu: bool) -> Recomposer {
 /// Run `ringaug sample`.
 pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
     let db = Database::open(&args.db)?;
-    let mut cfg = settings.recompose.clone();
+    let mut cfg = crate::settings::with_cameras(&settings.recompose, args.cameras.as_deref())?;
     if args.no_rig {
         cfg.rig.enabled = false;
     }

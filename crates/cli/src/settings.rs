@@ -64,6 +64,28 @@ pub struct Settings {
     pub export: ExportSettings,
 }
 
+/// The recomposition settings with `--cameras` applied: a comma-separated list of Waymo camera
+/// names (`FRONT`, `FRONT_LEFT`, `FRONT_RIGHT`, `SIDE_LEFT`, `SIDE_RIGHT`), validated.
+pub fn with_cameras(
+    recompose: &ringaug_recompose::RecomposeConfig,
+    cameras: Option<&str>,
+) -> anyhow::Result<ringaug_recompose::RecomposeConfig> {
+    let mut cfg = recompose.clone();
+    if let Some(list) = cameras {
+        cfg.cameras = list
+            .split(',')
+            .map(|n| {
+                let n = n.trim();
+                ringaug_decode::CameraName::parse(n).with_context(|| {
+                    format!("--cameras: unknown camera {n:?} (FRONT, FRONT_LEFT, FRONT_RIGHT, SIDE_LEFT, SIDE_RIGHT)")
+                })
+            })
+            .collect::<anyhow::Result<_>>()?;
+        cfg.validate().context("--cameras")?;
+    }
+    Ok(cfg)
+}
+
 impl Settings {
     /// The defaults, overridden by `path` if given.
     pub fn resolve(path: Option<&Path>) -> anyhow::Result<Self> {

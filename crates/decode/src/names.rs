@@ -1,9 +1,9 @@
 //! Sensor and class names, keyed by Waymo's enum values (never by list position).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// One of the five ring cameras.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize, Deserialize)]
 #[serde(rename_all = "SCREAMING_SNAKE_CASE")]
 pub enum CameraName {
     /// `CameraName.FRONT` = 1.

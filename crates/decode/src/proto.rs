@@ -2,8 +2,9 @@
 //! needs, written by hand as prost messages with Waymo's field numbers and scalar types.
 //!
 //! No `protoc` and no build script: these definitions are the schema. Field numbers and types
-//! follow `dataset.proto`, `label.proto` and `protos/vector.proto` (see `shared/spec/waymo-v1.md`
-//! §2). Unknown fields (map features, keypoints, flow, …) are skipped by prost on decode.
+//! follow `dataset.proto`, `label.proto` and `protos/vector.proto` (what each field means:
+//! docs/waymo.md#messages). Unknown fields (map features, keypoints, flow, …) are skipped by
+//! prost on decode.
 //! Repeated doubles that Waymo writes unpacked (`Transform.transform`, `intrinsic`,
 //! `beam_inclinations`) are declared unpacked so that our writer emits the same bytes; prost
 //! accepts both encodings when reading.

@@ -37,25 +37,9 @@ pub fn projected_hull(cam: &PinholeCamera, b: &Box3) -> Option<Vec<(f64, f64)>> 
     let mut pts = Vec::with_capacity(8);
     for c in b.corners() {
         let p = cam.project_camera_point(cfv * c).filter(|_| (cfv * c).z() > 0.1)?;
-        pts.push((p.u, p.v));
+        pts.push(ringaug_geometry::DVec2::new(p.u, p.v));
     }
-    pts.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.total_cmp(&b.1)));
-    let cross =
-        |o: (f64, f64), a: (f64, f64), b: (f64, f64)| (a.0 - o.0) * (b.1 - o.1) - (a.1 - o.1) * (b.0 - o.0);
-    let mut hull: Vec<(f64, f64)> = Vec::new();
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &(f64, f64)>> =
-            if pass == 0 { Box::new(pts.iter()) } else { Box::new(pts.iter().rev()) };
-        for &p in iter {
-            while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], p) <= 0.0 {
-                hull.pop();
-            }
-            hull.push(p);
-        }
-        hull.pop();
-    }
-    Some(hull)
+    Some(ringaug_geometry::convex_hull(&pts).into_iter().map(|p| (p.x, p.y)).collect())
 }
 
 /// Whether (x, y) lies in the counter-clockwise convex polygon `hull` (or on its edge).

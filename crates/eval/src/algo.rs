@@ -1,5 +1,5 @@
 //! The devkit's per-class algorithm: global sort, greedy matching, 101-point resampling, AP and
-//! TP errors. Implemented from `shared/spec/nds-metric.md`, sections 4 to 6.
+//! TP errors. Specified in `docs/nds.md` (#matching, #precision-recall-and-ap, #tp-errors).
 
 use std::f64::consts::PI;
 
@@ -394,7 +394,7 @@ mod tests {
 
     #[test]
     fn scale_error_compares_axes_elementwise() {
-        // Spec probe 11: 2x4 against 4x2 footprints give IoU 1/3.
+        // docs/nds.md#tp-errors: 2x4 against 4x2 footprints give IoU 1/3.
         let e = scale_err(&[2.0, 4.0, 1.0], &[4.0, 2.0, 1.0]);
         assert!((e - 2.0 / 3.0).abs() < 1e-15, "{e}");
         assert_eq!(scale_err(&[1.0, 2.0, 3.0], &[1.0, 2.0, 3.0]), 0.0);

@@ -23,7 +23,7 @@
 //!   means. The clip `min(1, ·)` applies to the class **means**, not per class.
 //!
 //! The exact rules, with the traps (numpy's `interp` and `linspace`, tie order, strict
-//! thresholds) are in `shared/spec/nds-metric.md`; `tools/nds_check.py` checks every term against
+//! thresholds) are in `docs/nds.md`; `tools/nds_check.py` checks every term against
 //! the devkit's own `accumulate`, `calc_ap` and `calc_tp` within 1e-9.
 //!
 //! # Inputs and frames

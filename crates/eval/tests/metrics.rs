@@ -119,7 +119,7 @@ fn equal_scores_later_prediction_goes_first() {
 
 #[test]
 fn tp_errors_weight_high_scores() {
-    // Errors [1, 0, 0, 0] in score order: ATE ~0.568, not 0.25 (spec probe 12).
+    // Errors [1, 0, 0, 0] in score order: ATE ~0.568, not 0.25 (docs/nds.md#tp-errors).
     let g =
         set(BoxKind::GroundTruth, vec![("s", (0..4).map(|i| gt(Vehicle, 10.0 * i as f64, 0.0)).collect())]);
     let p = set(
@@ -232,7 +232,7 @@ fn example_rig_loads() {
 
 #[test]
 fn score_zero_counts_for_ap_not_for_tp_errors() {
-    // Spec probe 8: one perfect match with score 0 gives AP 1 but ATE 1 (confidence 0 is "no
+    // docs/nds.md#edge-cases: one perfect match with score 0 gives AP 1 but ATE 1 (confidence 0 is "no
     // recall" for the TP range).
     let g = set(BoxKind::GroundTruth, vec![("s", vec![gt(Vehicle, 10.0, 0.0)])]);
     let p = set(BoxKind::Prediction, vec![("s", vec![pred(Vehicle, 10.0, 0.0, 0.0)])]);

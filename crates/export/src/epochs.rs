@@ -13,7 +13,7 @@
 //! its key; the order in an info file is drawn from (seed, epoch)).
 
 use crate::error::{ExportError, io};
-use crate::infos::{Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta};
+use crate::infos::{CamInstance, CameraMap, Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta};
 use crate::layout::{Size, ViewLayout};
 use crate::views::{LaidView, ViewOptions, ViewSource, lay_out_view, write_view};
 use rand::seq::SliceRandom;
@@ -377,6 +377,8 @@ pub fn write_sample(
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     let laid = lay_out_sample(&sample, job.views.size);
     let images = write_frame(&job.out, &format!("images/epoch_{epoch:03}/{index:06}"), &laid, &job.views)?;
+    let cam_instances =
+        laid.cam_instances().ok_or_else(|| ExportError::Invalid("a sample without views".into()))?;
     let instances = laid.instances;
     let timestamp = recomposer
         .database()
@@ -390,6 +392,7 @@ pub fn write_sample(
         timestamp,
         images,
         instances,
+        cam_instances,
         ringaug: SampleMeta {
             epoch: Some(epoch),
             index,
@@ -423,6 +426,17 @@ pub struct LaidFrame {
     pub instances: Vec<Instance>,
     /// For each instance, the index of its label in the caller's list.
     pub label_of_instance: Vec<usize>,
+    /// Per view, the instances some pixel of it shows, in its camera's frame.
+    pub cam_instances: Vec<Vec<CamInstance>>,
+}
+
+impl LaidFrame {
+    /// The views' instances keyed by camera (the info file's `cam_instances`).
+    pub fn cam_instances(&self) -> Option<CameraMap<Vec<CamInstance>>> {
+        CameraMap::from_views(
+            self.views.iter().map(|v| v.name).zip(self.cam_instances.iter().cloned()).collect(),
+        )
+    }
 }
 
 /// Lay out a frame's five views at `size` and choose its instances by `keep`; the ids layers
@@ -461,8 +475,24 @@ pub(crate) fn lay_out_frame(
             renumber[k + 1] = u16::try_from(instances.len()).unwrap_or(u16::MAX);
         }
     }
-    let views = sources.iter().zip(&layouts).map(|(s, l)| lay_out_view(s, l, &renumber)).collect();
-    LaidFrame { views, instances, label_of_instance }
+    let views: Vec<LaidView> =
+        sources.iter().zip(&layouts).map(|(s, l)| lay_out_view(s, l, &renumber)).collect();
+    let cam_instances = views
+        .iter()
+        .map(|v| {
+            let mut shown = vec![false; instances.len() + 1];
+            for &id in &v.ids {
+                if let Some(s) = shown.get_mut(usize::from(id)) {
+                    *s = true;
+                }
+            }
+            (0..instances.len())
+                .filter(|j| shown[j + 1])
+                .filter_map(|j| CamInstance::new(&instances[j], &labels[label_of_instance[j]].1, &v.camera))
+                .collect()
+        })
+        .collect();
+    LaidFrame { views, instances, label_of_instance, cam_instances }
 }
 
 /// Whether the centre of `b` lies inside the written view `l` of `s` on an observed pixel.
@@ -507,8 +537,12 @@ pub(crate) fn write_frame(
     frame: &LaidFrame,
     opts: &ViewOptions,
 ) -> Result<Images, ExportError> {
-    let views = frame.views.iter().map(|v| write_view(root, stem, v, opts)).collect::<Result<Vec<_>, _>>()?;
-    Images::from_views(views).ok_or_else(|| ExportError::Invalid(format!("{stem}: not five cameras")))
+    let views = frame
+        .views
+        .iter()
+        .map(|v| Ok((v.name, write_view(root, stem, v, opts)?)))
+        .collect::<Result<Vec<_>, ExportError>>()?;
+    Images::from_views(views).ok_or_else(|| ExportError::Invalid(format!("{stem}: no camera, or one twice")))
 }
 
 /// Read every part in each epoch's order and write `infos/epoch_EEE.json` and

@@ -1,8 +1,8 @@
 //! mmdet3d 1.x info files (`WaymoDataset`, camera-only, `frame_based`): the keys and
-//! conventions of petr-mmdet3d.md §6.1, written as JSON (mmengine loads `.json` infos).
+//! conventions of docs/mmdet3d.md#info-schema, written as JSON (mmengine loads `.json` infos).
 //!
-//! * `images` in mmdet3d's view order FRONT, FRONT_LEFT, FRONT_RIGHT, SIDE_LEFT, SIDE_RIGHT (a
-//!   struct, so the order is fixed); `cam2img`, `lidar2cam`, `lidar2img` 4×4 with last row
+//! * `images` in mmdet3d's view order FRONT, FRONT_LEFT, FRONT_RIGHT, SIDE_LEFT, SIDE_RIGHT (the
+//!   five, or the subset a rig of fewer cameras has); `cam2img`, `lidar2cam`, `lidar2img` 4×4 with last row
 //!   (0, 0, 0, 1), `lidar2img = cam2img · lidar2cam`; "lidar" is the Waymo vehicle frame.
 //! * `instances`: `bbox_3d` = [x, y, z_bottom, l, w, h, yaw] (mmdet3d's LiDAR box, bottom
 //!   centre), `bbox_label_3d` ∈ {0 Car, 1 Pedestrian, 2 Cyclist}; the same keys in every
@@ -92,54 +92,82 @@ pub struct InfoSample {
     pub context_name: String,
     /// `Frame.timestamp_micros` of the scene.
     pub timestamp: i64,
-    /// The five views.
+    /// The views (five, or the cameras of a subset rig).
     pub images: Images,
     /// The labels.
     pub instances: Vec<Instance>,
+    /// Per view, the labels it shows, in its camera's frame (what mmdet3d's monocular
+    /// pipelines read: `WaymoDataset(load_type='fov_image_based' | 'mv_image_based')`).
+    pub cam_instances: CameraMap<Vec<CamInstance>>,
     /// Where the sample came from.
     pub ringaug: SampleMeta,
 }
 
-/// The views, in mmdet3d's order.
-#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
-#[allow(non_snake_case, missing_docs)]
-pub struct Images {
-    pub CAM_FRONT: InfoCamera,
-    pub CAM_FRONT_LEFT: InfoCamera,
-    pub CAM_FRONT_RIGHT: InfoCamera,
-    pub CAM_SIDE_LEFT: InfoCamera,
-    pub CAM_SIDE_RIGHT: InfoCamera,
-}
+/// One value per view, keyed by mmdet3d's camera names (`CAM_FRONT`, …), in Waymo's (=
+/// mmdet3d's) order: the five of the ring, or any subset of them (one, `CAM_FRONT`, for
+/// Waymo-Mono). A JSON object in that order.
+#[derive(Clone, Debug, PartialEq)]
+pub struct CameraMap<T>(Vec<(CameraName, T)>);
 
-impl Images {
-    /// From five views in Waymo's camera order.
-    pub fn from_views(mut v: Vec<InfoCamera>) -> Option<Self> {
-        if v.len() != 5 {
-            return None;
-        }
-        let right = v.pop()?;
-        let left = v.pop()?;
-        let front_right = v.pop()?;
-        let front_left = v.pop()?;
-        let front = v.pop()?;
-        Some(Self {
-            CAM_FRONT: front,
-            CAM_FRONT_LEFT: front_left,
-            CAM_FRONT_RIGHT: front_right,
-            CAM_SIDE_LEFT: left,
-            CAM_SIDE_RIGHT: right,
-        })
+/// The views of a sample.
+pub type Images = CameraMap<InfoCamera>;
+
+impl<T> CameraMap<T> {
+    /// From values of distinct cameras (sorted into Waymo's order); `None` when there is none
+    /// or a camera comes twice.
+    pub fn from_views(views: Vec<(CameraName, T)>) -> Option<Self> {
+        let mut v = views;
+        v.sort_by_key(|(n, _)| n.index());
+        let distinct = v.windows(2).all(|w| w[0].0 != w[1].0);
+        (!v.is_empty() && distinct).then_some(Self(v))
     }
 
-    /// The views in Waymo's (= mmdet3d's) order.
-    pub fn views(&self) -> [&InfoCamera; 5] {
-        [
-            &self.CAM_FRONT,
-            &self.CAM_FRONT_LEFT,
-            &self.CAM_FRONT_RIGHT,
-            &self.CAM_SIDE_LEFT,
-            &self.CAM_SIDE_RIGHT,
-        ]
+    /// The values in Waymo's (= mmdet3d's) order.
+    pub fn views(&self) -> impl Iterator<Item = &T> {
+        self.0.iter().map(|(_, v)| v)
+    }
+
+    /// The cameras, in order.
+    pub fn cameras(&self) -> impl Iterator<Item = CameraName> + '_ {
+        self.0.iter().map(|(n, _)| *n)
+    }
+
+    /// How many views.
+    pub fn len(&self) -> usize {
+        self.0.len()
+    }
+
+    /// Whether there is none (never, for a map from [`CameraMap::from_views`]).
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+}
+
+impl<T: Serialize> Serialize for CameraMap<T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(self.0.len()))?;
+        for (name, view) in &self.0 {
+            m.serialize_entry(camera_key(*name), view)?;
+        }
+        m.end()
+    }
+}
+
+impl<'de, T: Deserialize<'de>> Deserialize<'de> for CameraMap<T> {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        let map = std::collections::BTreeMap::<String, T>::deserialize(d)?;
+        let views = map
+            .into_iter()
+            .map(|(key, view)| {
+                CameraName::ALL
+                    .into_iter()
+                    .find(|n| camera_key(*n) == key)
+                    .map(|n| (n, view))
+                    .ok_or_else(|| serde::de::Error::custom(format!("unknown camera key {key:?}")))
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Self::from_views(views).ok_or_else(|| serde::de::Error::custom("no camera"))
     }
 }
 
@@ -215,6 +243,114 @@ impl Instance {
     pub fn new(class: ObjectClass, box3: &Box3, inserted: bool) -> Option<Self> {
         Some(Self { bbox_3d: MmdetBox::from(box3).to_array(), bbox_label_3d: label_of(class)?, inserted })
     }
+}
+
+/// One label as one view shows it (mmdet3d's `cam_instances` entry; the conventions of its
+/// Waymo and nuScenes converters): a label goes to every view in which some pixel shows it.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct CamInstance {
+    /// 2D box [x1, y1, x2, y2] (px of the written view): the label's 3D box, clipped at 0.1 m in
+    /// front of the camera, projected, its convex hull clipped to the image.
+    pub bbox: [f64; 4],
+    /// The class of the 2D box (= `bbox_label_3d`).
+    pub bbox_label: i64,
+    /// [x, y, z, l, h, w, yaw] in the OpenCV camera frame: the bottom centre, the sizes along
+    /// the box's length, height and width, the yaw about the camera's y axis
+    /// (`CameraInstance3DBoxes`, as `Box3DMode.convert` with `correct_yaw` makes it).
+    pub bbox_3d: [f64; 7],
+    /// Always true.
+    pub bbox_3d_isvalid: bool,
+    /// 0 Car, 1 Pedestrian, 2 Cyclist.
+    pub bbox_label_3d: i64,
+    /// The centre of `bbox_3d` as mmdet3d takes it (`gravity_center`: half the height above the
+    /// bottom along the camera's −y) projected [u, v] (px; outside the image for a truncated
+    /// object).
+    pub center_2d: [f64; 2],
+    /// Depth of that centre along the optical axis (m).
+    pub depth: f64,
+}
+
+/// Corners of a box closer to the camera than this are clipped away before projection (m).
+pub const NEAR_M: f64 = 0.1;
+
+impl CamInstance {
+    /// `instance` (of `box3`, vehicle frame) as `cam` shows it; `None` when its box has no part
+    /// in front of the camera inside the image, or its centre lies behind the camera.
+    pub fn new(instance: &Instance, box3: &Box3, cam: &PinholeCamera) -> Option<Self> {
+        let cfv = cam.camera_from_vehicle();
+        let bottom = cfv
+            * ringaug_geometry::Point3::from_coords(
+                box3.center.coords - ringaug_geometry::DVec3::Z * (box3.height / 2.0),
+            );
+        // The centre as mmdet3d takes it from a camera box (`gravity_center`): half the height
+        // above the bottom along the camera's −y, so that a monocular head's centre and depth
+        // lift back to this box.
+        let centre = ringaug_geometry::Point3::<ringaug_geometry::OpenCvCamera>::from_coords(
+            bottom.coords - ringaug_geometry::DVec3::Y * (box3.height / 2.0),
+        );
+        if centre.z() <= NEAR_M {
+            return None;
+        }
+        let c2d = cam.project_camera_point(centre)?;
+        let bbox = clipped_box_2d(box3, cam)?;
+        let heading =
+            cfv.rotation() * ringaug_geometry::DVec3::new(box3.heading.cos(), box3.heading.sin(), 0.0);
+        let yaw = -heading.z.atan2(heading.x);
+        Some(Self {
+            bbox,
+            bbox_label: instance.bbox_label_3d,
+            bbox_3d: [bottom.x(), bottom.y(), bottom.z(), box3.length, box3.height, box3.width, yaw],
+            bbox_3d_isvalid: true,
+            bbox_label_3d: instance.bbox_label_3d,
+            center_2d: [c2d.u, c2d.v],
+            depth: centre.z(),
+        })
+    }
+}
+
+/// The 2D box of `b` in `cam`: its 12 edges clipped at [`NEAR_M`], projected, the convex hull
+/// of those points clipped to the image [0, W] × [0, H]; `None` when nothing is left.
+fn clipped_box_2d(b: &Box3, cam: &PinholeCamera) -> Option<[f64; 4]> {
+    use ringaug_geometry::DVec2;
+    let cfv = cam.camera_from_vehicle();
+    let corners = b.corners().map(|c| cfv * c);
+    const EDGES: [(usize, usize); 12] =
+        [(0, 1), (1, 2), (2, 3), (3, 0), (4, 5), (5, 6), (6, 7), (7, 4), (0, 4), (1, 5), (2, 6), (3, 7)];
+    let mut pts: Vec<DVec2> = Vec::new();
+    let mut push = |p: ringaug_geometry::Point3<ringaug_geometry::OpenCvCamera>| {
+        if let Some(px) = cam.project_camera_point(p) {
+            pts.push(DVec2::new(px.u, px.v));
+        }
+    };
+    for (i, j) in EDGES {
+        let (a, c) = (corners[i], corners[j]);
+        match (a.z() > NEAR_M, c.z() > NEAR_M) {
+            (true, true) => {
+                push(a);
+                push(c);
+            }
+            (true, false) | (false, true) => {
+                let t = (NEAR_M - a.z()) / (c.z() - a.z());
+                push(a);
+                push(c);
+                push(ringaug_geometry::Point3::from_coords(a.coords + (c.coords - a.coords) * t));
+            }
+            (false, false) => {}
+        }
+    }
+    pts.retain(|p| p.is_finite());
+    let hull = ringaug_geometry::convex_hull(&pts);
+    let (w, h) = (f64::from(cam.width_px), f64::from(cam.height_px));
+    let image = [DVec2::new(0.0, 0.0), DVec2::new(w, 0.0), DVec2::new(w, h), DVec2::new(0.0, h)];
+    let clipped = ringaug_geometry::convex_clip(&hull, &image);
+    if clipped.len() < 3 {
+        return None;
+    }
+    let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
+    for p in &clipped {
+        (x0, y0, x1, y1) = (x0.min(p.x), y0.min(p.y), x1.max(p.x), y1.max(p.y));
+    }
+    Some([x0, y0, x1, y1])
 }
 
 /// Provenance of a sample.

@@ -5,7 +5,7 @@
 //! Pixel coordinates put (0, 0) at the top-left corner of the first pixel, so scaling the image
 //! by `s` scales every image coordinate by `s` exactly; the crop shifts `c_y` by whole pixels.
 //! The crop window is centred on the camera's own principal point (clamped inside the image),
-//! so each view keeps its horizon band (petr-mmdet3d.md §2.5); a view shorter than the output
+//! so each view keeps its horizon band (docs/mmdet3d.md#view-layout); a view shorter than the output
 //! is padded with black at the bottom, where the principal point stays valid.
 
 use crate::error::ExportError;

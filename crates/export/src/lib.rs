@@ -8,7 +8,7 @@
 //!   truth and the camera rig `ringaug eval` reads;
 //! * [`nuscenes`]: the nuScenes detection results format, and mmdet3d prediction dumps → it;
 //! * [`layout`]: one output size for all five views, intrinsics updated per camera;
-//! * [`infos`]: the info-file schema (petr-mmdet3d.md §6.1).
+//! * [`infos`]: the info-file schema (docs/mmdet3d.md#info-schema).
 //!
 //! Sampling stays in `ringaug-recompose`; this crate only lays out and writes.
 

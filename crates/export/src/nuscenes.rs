@@ -1,6 +1,6 @@
 //! NDS* inputs in the nuScenes detection results format, in each sample's vehicle frame (what
 //! `ringaug eval` reads): the ground truth of a validation export, its camera rig, and PETR's
-//! predictions converted from mmdet3d's dumps (petr-mmdet3d.md §4.3).
+//! predictions converted from mmdet3d's dumps (docs/mmdet3d.md#predictions).
 //!
 //! Per box: `translation` = the box centre (mmdet3d's bottom z + h/2), `size` = [w, l, h],
 //! `rotation` = [cos(yaw/2), 0, 0, sin(yaw/2)], `velocity` = [0, 0], `attribute_name` = "".

@@ -9,7 +9,7 @@ use crate::layout::ViewLayout;
 use crate::nuscenes::{ResultBox, results_json, rig_json, rig_visibility, token};
 use crate::views::{ViewOptions, ViewSource};
 use rayon::prelude::*;
-use ringaug_decode::ObjectClass;
+use ringaug_decode::{CameraName, ObjectClass};
 use ringaug_eval::Visibility;
 use ringaug_geometry::{Box3, PinholeCamera};
 use ringaug_recompose::Database;
@@ -29,12 +29,14 @@ pub struct ValReport {
     pub gt_boxes: usize,
 }
 
-/// Export every frame of `db` as split `split` into `out`.
+/// Export every frame of `db` as split `split` into `out`, with the views of `cameras` (all the
+/// database has when `None`): its info file, ground truth and rig hold those cameras only.
 pub fn export_split(
     db: &Database,
     out: &Path,
     split: &str,
     opts: &ViewOptions,
+    cameras: Option<&[CameraName]>,
     jobs: usize,
 ) -> Result<ValReport, ExportError> {
     if split.is_empty() || !split.chars().all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-') {
@@ -46,13 +48,13 @@ pub fn export_split(
         .num_threads(jobs.max(1))
         .build()
         .map_err(|e| ExportError::Invalid(format!("thread pool: {e}")))?;
-    let cams = rig_of(db, opts)?;
+    let cams = rig_of(db, opts, cameras)?;
     let rig = rig_json(&cams);
     let seen = rig_visibility(&cams)?;
     let frames: Vec<(InfoSample, Vec<ResultBox>)> = pool.install(|| {
         (0..db.frames().len())
             .into_par_iter()
-            .map(|i| export_frame(db, out, split, i, opts, &seen))
+            .map(|i| export_frame(db, out, split, i, opts, cameras, &seen))
             .collect::<Result<Vec<_>, _>>()
     })?;
     let meta = MetaInfo::new(serde_json::json!({ "format": "ringaug-val-1", "split": split, "views": opts }));
@@ -76,9 +78,11 @@ fn export_frame(
     split: &str,
     index: usize,
     opts: &ViewOptions,
+    cameras: Option<&[CameraName]>,
     seen: &dyn Visibility,
 ) -> Result<(InfoSample, Vec<ResultBox>), ExportError> {
-    let scene = db.load_scene(index, false).map_err(|source| ExportError::Frame { index, source })?;
+    let scene =
+        db.load_scene_of(index, false, cameras).map_err(|source| ExportError::Frame { index, source })?;
     let (_, record) = db
         .frame_record(index)
         .ok_or_else(|| ExportError::Invalid(format!("database frame {index} has no record")))?;
@@ -125,6 +129,9 @@ fn export_frame(
     let stem = format!("images/{split}/{index:06}");
     let laid = lay_out_frame(&sources, &labels, Keep::Flagged(&keep), opts.size);
     let images = write_frame(out, &stem, &laid, opts)?;
+    let cam_instances = laid
+        .cam_instances()
+        .ok_or_else(|| ExportError::Invalid(format!("database frame {index} has no camera")))?;
     let instances = laid.instances;
     let tok = token(&scene.segment, record.timestamp_micros);
     let gt = labels
@@ -140,6 +147,7 @@ fn export_frame(
         timestamp: record.timestamp_micros,
         images,
         instances,
+        cam_instances,
         ringaug: SampleMeta {
             epoch: None,
             index: index as u64,
@@ -156,14 +164,21 @@ fn scored_class(class: ObjectClass) -> bool {
     matches!(class, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
 }
 
-/// The cameras of the first frame's written views (Waymo's calibrations differ by millimetres
-/// between vehicles; the azimuth rule is insensitive to them).
-fn rig_of<'a>(db: &'a Database, opts: &ViewOptions) -> Result<Vec<(&'a str, PinholeCamera)>, ExportError> {
+/// The cameras of the first frame's written views, those of `cameras` (all when `None`)
+/// (Waymo's calibrations differ by millimetres between vehicles; the azimuth rule is insensitive
+/// to them).
+fn rig_of<'a>(
+    db: &'a Database,
+    opts: &ViewOptions,
+    cameras: Option<&[CameraName]>,
+) -> Result<Vec<(&'a str, PinholeCamera)>, ExportError> {
     let (_, record) =
         db.frame_record(0).ok_or_else(|| ExportError::Invalid("the database has no frame".into()))?;
+    let wanted = |name: &str| cameras.is_none_or(|only| only.iter().any(|n| n.as_str() == name));
     let cams = record
         .cameras
         .iter()
+        .filter(|c| wanted(&c.name))
         .map(|c| {
             let cam =
                 pinhole_of(c).map_err(|e| ExportError::Invalid(format!("frame 0 camera {}: {e}", c.name)))?;

@@ -44,7 +44,7 @@ pub use frame::{
     BoxFrame, Frame, Global, LidarSensor, MovedVehicle, OpenCvCamera, Vehicle, WaymoCamera, World,
 };
 pub use point::{Point3, Vector3};
-pub use polygon::{convex_intersection_area, polygon_area};
+pub use polygon::{convex_clip, convex_hull, convex_intersection_area, polygon_area};
 pub use transform::{Rigid3, TransformError};
 
 /// Re-exported so callers can build rotations without naming glam themselves.

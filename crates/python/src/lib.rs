@@ -1,5 +1,5 @@
 //! `ringaug._native`: the recomposed ring samples of `ringaug-recompose`, laid out as
-//! `ringaug epochs` writes them, returned as numpy arrays (python-dataloader.md's design).
+//! `ringaug epochs` writes them, returned as numpy arrays (the design: docs/dataloader.md).
 //!
 //! * Every heavy call releases the GIL and runs inside one process-local rayon pool
 //!   ([`pool::with_pool`]), rebuilt after a fork (the pid changed) and dropped before one
@@ -42,6 +42,8 @@ struct Augmenter {
     num_threads: Option<usize>,
     size: Size,
     recomposer: Recomposer,
+    /// The cameras of every sample, in order (`[recompose] cameras`, or the database's).
+    cameras: Vec<String>,
 }
 
 fn value_error(e: impl std::fmt::Display) -> PyErr {
@@ -98,8 +100,15 @@ impl Augmenter {
         let resolved = settings::resolve(config.as_deref()).map_err(value_error)?;
         let size: Size = size.as_deref().unwrap_or(&resolved.size).parse().map_err(value_error)?;
         let database = Database::open(&db).map_err(recompose_error)?;
+        let cameras: Vec<String> = match resolved.recompose.camera_subset() {
+            Some(only) => only.iter().map(|c| c.as_str().to_string()).collect(),
+            None => database
+                .frame_record(0)
+                .map(|(_, f)| f.cameras.iter().map(|c| c.name.clone()).collect())
+                .unwrap_or_default(),
+        };
         let recomposer = Recomposer::new(database, resolved.recompose).map_err(recompose_error)?;
-        Ok(Self { db, config, num_threads, size, recomposer })
+        Ok(Self { db, config, num_threads, size, recomposer, cameras })
     }
 
     /// Samples per epoch (the scene database's frames).
@@ -111,6 +120,13 @@ impl Augmenter {
     #[getter]
     fn size(&self) -> (u32, u32) {
         (self.size.height_px, self.size.width_px)
+    }
+
+    /// The cameras of every sample, in order: the first axis of `img`, `cam2img`, … (the five
+    /// of the ring, or `[recompose] cameras`, e.g. `["FRONT"]`).
+    #[getter]
+    fn cameras(&self) -> Vec<String> {
+        self.cameras.clone()
     }
 
     /// (context_name, timestamp) of every index: the frame key of mmdet3d's infos.
@@ -160,13 +176,13 @@ impl Augmenter {
             .map_err(recompose_error)?;
         let d = to_dict(py, &laid, depth, observed)?;
         let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
-        let img = Array4::from_shape_vec((5, h, w, 3), img).map_err(value_error)?;
+        let img = Array4::from_shape_vec((laid.frame.views.len(), h, w, 3), img).map_err(value_error)?;
         d.set_item("img", img.into_pyarray(py))?;
         Ok(d)
     }
 
-    /// As `sample`, with the images written into `out`, a writable C-contiguous (5, H, W, 3)
-    /// uint8 array (e.g. a slot of a preallocated batch); the dict holds everything else.
+    /// As `sample`, with the images written into `out`, a writable C-contiguous (N, H, W, 3)
+    /// uint8 array (N: `len(cameras)`) (e.g. a slot of a preallocated batch); the dict holds everything else.
     #[pyo3(signature = (out, index, epoch=0, seed=0, *, bgr=false, depth=false, observed=false, num_threads=None))]
     #[allow(clippy::too_many_arguments)]
     fn sample_into<'py>(
@@ -182,22 +198,31 @@ impl Augmenter {
         num_threads: Option<usize>,
     ) -> PyResult<Bound<'py, PyDict>> {
         let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
-        if out.shape() != [5, h, w, 3] {
-            return Err(value_error(format!("out has shape {:?}, expected (5, {h}, {w}, 3)", out.shape())));
+        let n = self.cameras.len();
+        if out.shape() != [n, h, w, 3] {
+            return Err(value_error(format!("out has shape {:?}, expected ({n}, {h}, {w}, 3)", out.shape())));
         }
         let slice = out.as_slice_mut().map_err(|_| value_error("out must be C-contiguous and writable"))?;
         let laid = py
             .detach(|| {
                 let laid = self.laid(index, epoch, seed, num_threads)?;
-                fill_rgb(&laid.frame, bgr, slice);
+                if laid.frame.views.len() == n {
+                    fill_rgb(&laid.frame, bgr, slice);
+                }
                 Ok::<_, RecomposeError>(laid)
             })
             .map_err(recompose_error)?;
+        if laid.frame.views.len() != n {
+            return Err(value_error(format!(
+                "sample {index} has {} views, not the {n} of `cameras` (a database frame without some camera)",
+                laid.frame.views.len()
+            )));
+        }
         to_dict(py, &laid, depth, observed)
     }
 }
 
-/// The five views' RGB as one (5, H, W, 3) buffer.
+/// The views' RGB as one (N, H, W, 3) buffer.
 fn stack_rgb(frame: &LaidFrame, bgr: bool) -> Vec<u8> {
     let n: usize = frame.views.iter().map(|v| v.rgb.len()).sum();
     let mut out = vec![0u8; n];

@@ -1,4 +1,4 @@
-//! The one chokepoint of parallelism (python-dataloader.md §1): every call runs inside a
+//! The one chokepoint of parallelism (docs/dataloader.md#chokepoint): every call runs inside a
 //! process-local rayon pool, never rayon's global pool, which hangs forever in a forked child
 //! once the parent started it.
 //!

@@ -88,6 +88,31 @@ def test_sample_is_the_cli_sample_laid_out_and_the_epochs_info(db: Path, tmp_pat
             assert not s["img"][k][crop.shape[0]:].any()
 
 
+def test_a_front_only_rig_is_one_view_as_the_cli_writes_it(db: Path, tmp_path: Path) -> None:
+    """The paper's Waymo-Mono setting: `[recompose] cameras = ["FRONT"]` gives (1, H, W, 3) samples
+    whose numbers are those of `ringaug epochs --cameras FRONT`'s one-view infos."""
+    mono = tmp_path / "mono.toml"
+    mono.write_text('[recompose]\ncameras = ["FRONT"]\n')
+    aug = ringaug.Augmenter(db, config=mono, size=SIZE)
+    assert aug.cameras == ["FRONT"] and ringaug.Augmenter(db, size=SIZE).cameras == CAMS
+    run("epochs", "--db", str(db), "--out", str(tmp_path / "ep"), "--epochs", "1", "--seed", "7", "--size", SIZE,
+        "--cameras", "FRONT")
+    infos = json.loads((tmp_path / "ep/infos/all_epochs.json").read_text())["data_list"]
+    assert infos
+    for info in infos:
+        assert list(info["images"]) == ["CAM_FRONT"]
+        s = aug.sample(info["ringaug"]["index"], epoch=0, seed=7, depth=True)
+        assert s["img"].shape == (1, 160, 320, 3) and s["depth"].shape == (1, 160, 320)
+        for m in ("cam2img", "lidar2cam", "lidar2img"):
+            assert s[m].shape == (1, 4, 4) and np.array_equal(s[m][0], np.array(info["images"]["CAM_FRONT"][m]))
+        assert np.array_equal(s["gt_bboxes_3d"], np.array([x["bbox_3d"] for x in info["instances"]]).reshape(-1, 7))
+    out = np.zeros((1, 160, 320, 3), np.uint8)
+    aug.sample_into(out, 0, seed=7)
+    assert np.array_equal(out, aug.sample(0, seed=7)["img"])
+    with pytest.raises(ValueError, match=r"expected \(1, 160, 320, 3\)"):
+        aug.sample_into(np.zeros((5, 160, 320, 3), np.uint8), 0)
+
+
 def test_options_sample_into_bgr_pickle_and_errors(db: Path, tmp_path: Path) -> None:
     aug = ringaug.Augmenter(db, size=SIZE, num_threads=2)
     s = aug.sample(1, epoch=2, seed=3, depth=True, observed=True)

@@ -1,6 +1,7 @@
 //! `[recompose]` settings: the paper's Waymo-Ring defaults, validated on load.
 
 use crate::raster::MAX_TRIANGLE_PX;
+use ringaug_decode::CameraName;
 use serde::{Deserialize, Serialize};
 
 /// How a database object is matched to a sampled position.
@@ -9,7 +10,7 @@ use serde::{Deserialize, Serialize};
 pub enum ViewRule {
     /// Rotate the object about the vehicle z axis from its source bearing to the target bearing
     /// and add the same angle to its yaw, so the ego sees the side its source camera saw
-    /// (DESIGN 5). Distance rule `r_target > r_source · (1 − d_r)`.
+    /// (docs/design.md#view-consistent-placement). Distance rule `r_target > r_source · (1 − d_r)`.
     Consistent,
     /// The paper's rule: keep the yaw, same lateral side (`y_source · y_target > 0` in the
     /// vehicle frame), and the same distance rule.
@@ -93,8 +94,23 @@ pub struct RecomposeConfig {
     pub max_triangle_px: f64,
     /// Largest side of a point's footprint splat (px).
     pub max_footprint_px: f64,
+    /// The cameras of the sample's rig, any non-empty subset of the database's, e.g.
+    /// `["FRONT"]` (the paper's Waymo-Mono setting): a sample holds these cameras only, in
+    /// Waymo's order, objects are placed where one of them sees the ground, labelled from their
+    /// pixels, and a moved rig is re-rendered from their views alone. Default: all five (then
+    /// absent from the resolved settings a run records).
+    #[serde(default = "all_cameras", skip_serializing_if = "is_all_cameras")]
+    pub cameras: Vec<CameraName>,
     /// Rig perturbation (`[recompose.rig]`).
     pub rig: crate::rig::RigConfig,
+}
+
+fn all_cameras() -> Vec<CameraName> {
+    CameraName::ALL.to_vec()
+}
+
+fn is_all_cameras(cameras: &[CameraName]) -> bool {
+    cameras == CameraName::ALL
 }
 
 impl Default for RecomposeConfig {
@@ -120,6 +136,7 @@ impl Default for RecomposeConfig {
             depth_tolerance_ratio: 0.01,
             max_triangle_px: 64.0,
             max_footprint_px: 6.0,
+            cameras: all_cameras(),
             rig: crate::rig::RigConfig::default(),
         }
     }
@@ -136,6 +153,12 @@ pub struct ConfigError {
 }
 
 impl RecomposeConfig {
+    /// The cameras a sample keeps: `None` for the whole ring (every camera the database has),
+    /// else [`RecomposeConfig::cameras`].
+    pub fn camera_subset(&self) -> Option<&[CameraName]> {
+        (!is_all_cameras(&self.cameras)).then_some(self.cameras.as_slice())
+    }
+
     /// Check every value.
     pub fn validate(&self) -> Result<(), ConfigError> {
         let bad = |key: &'static str, message: &str| Err(ConfigError { key, message: message.into() });
@@ -181,6 +204,12 @@ impl RecomposeConfig {
         }
         if !(self.max_footprint_px >= 1.0 && self.max_footprint_px <= 64.0) {
             return bad("max_footprint_px", "must be in [1, 64]");
+        }
+        let mut names = self.cameras.clone();
+        names.sort();
+        names.dedup();
+        if self.cameras.is_empty() || names.len() != self.cameras.len() {
+            return bad("cameras", "must name at least one camera, each once");
         }
         self.rig.validate().map_err(|(key, message)| ConfigError { key, message: message.into() })
     }

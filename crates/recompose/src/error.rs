@@ -60,6 +60,18 @@ pub enum RecomposeError {
         /// Why.
         message: String,
     },
+    /// The settings ask for a camera a frame of the database does not have.
+    #[error("{path}: segment {segment}, frame {frame} has no camera {camera} (recompose.cameras)", path = path.display())]
+    MissingCamera {
+        /// The scene index.
+        path: PathBuf,
+        /// The segment.
+        segment: String,
+        /// The frame.
+        frame: usize,
+        /// The camera asked for.
+        camera: ringaug_decode::CameraName,
+    },
     /// The settings are unusable.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),

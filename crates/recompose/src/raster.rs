@@ -1,5 +1,5 @@
 //! The object rasterizer: a textured point model with its source-pixel mesh, rendered into a
-//! pinhole camera with a z-buffer (DESIGN 6, `rewarp-study.md` §6–7).
+//! pinhole camera with a z-buffer (docs/design.md#one-rasterizer, docs/rig.md#method-study).
 //!
 //! Two passes, both z-buffered on 1/z:
 //! 1. **Mesh**: the model's triangles (two per 2×2 quad of neighbouring source pixels, cut at
@@ -611,7 +611,7 @@ fn fill_cracks(img: &mut ObjectImage) {
     }
 }
 
-/// The paper's object render (`reference-implementation.md` §1.10), for comparison only: every
+/// The paper's object render (docs/design.md#paper-reference-renderers), for comparison only: every
 /// point to its nearest pixel with no z-test (the last point written wins), then one 3×3
 /// dilation whose new pixels copy the nearest splatted pixel (city-block distance; ties to the
 /// first in scan order).

@@ -1,6 +1,6 @@
 //! Rig perturbation, the pixels: every camera of the moved rig re-rendered from the RGB-D of all
-//! five cameras of the sample, then of the static scenes of neighbouring frames (DESIGN 9,
-//! `rewarp-study.md` §7 method C3 and "our fill").
+//! five cameras of the sample, then of the static scenes of neighbouring frames
+//! (docs/design.md#rig-re-render; the study behind it: docs/rig.md#method-study).
 //!
 //! Per target camera, in stages:
 //! 1. **Mesh**: each source camera that can reach the target is a grid mesh of its pixels (two
@@ -246,7 +246,9 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     SourceMesh { width: w, points, triangles, row_start }
 }
 
-/// Whether any of a source's `probes` lands in `target` (grown by a probe step).
+/// Whether any of a source's `probes` lands in `target` (grown by a probe step). (The GPU path's
+/// test; the CPU path runs the same probes inline.)
+#[cfg_attr(not(feature = "gpu"), allow(dead_code))]
 pub(crate) fn reaches(
     probes: &[[f32; 3]],
     target: &PinholeCamera,
@@ -888,7 +890,7 @@ fn propagate(rgb: &mut [u8], z: &mut [f32], w: usize, h: usize, band: f32) -> us
     filled
 }
 
-/// The paper's re-render of one camera (`reference-implementation.md` §1.12), for comparison
+/// The paper's re-render of one camera (docs/design.md#paper-reference-renderers), for comparison
 /// only: the camera's own pixels with depth splatted to their nearest pixel with no z-buffer
 /// (the last write wins), then one 5×5 max-pool per channel into the holes and a 3×3 Gaussian
 /// (σ = 1) of the result written back into the holes. Pixels more than 2 px from any splat stay

@@ -1,5 +1,5 @@
-//! Rig perturbation, the geometry (DESIGN 9): one rigid motion of the whole five-camera rig
-//! per sample, drawn from the key, and what it does to cameras and labels.
+//! Rig perturbation, the geometry (docs/design.md#rig-perturbation): one rigid motion of the
+//! whole five-camera rig per sample, drawn from the key, and what it does to cameras and labels.
 //!
 //! The rig moves as one body about the vehicle origin: `vehicle_from_moved = [R | t]` with
 //! `R = Rz(yaw) · Ry(pitch) · Rx(roll)` (vehicle axes: x forward, y left, z up; a positive pitch

@@ -158,7 +158,7 @@ struct Canvas {
     objects: Vec<SampleObject>,
     /// Per object: pixels it would cover unoccluded, per camera (inserted) or its stored mask
     /// pixels (originals).
-    area: Vec<[usize; 5]>,
+    area: Vec<Vec<usize>>,
     /// Per object: pixels taken from it by later insertions.
     taken: Vec<usize>,
 }
@@ -245,7 +245,7 @@ impl Recomposer {
             .filter(|i| *i < frames)
             .ok_or(RecomposeError::IndexOutOfRange { index: key.index, frames })?;
         let empty = self.is_empty_scene(&key) || !self.raw_allowed(index);
-        let scene = self.db.load_scene(index, empty)?;
+        let scene = self.db.load_scene_of(index, empty, self.cfg.camera_subset())?;
         let mut stats = Stats {
             occlusion_threshold: *self
                 .cfg
@@ -341,7 +341,8 @@ impl Recomposer {
                 else {
                     continue;
                 };
-                let views = self.db.static_views(j, index, cfg.neighbour_decimation)?;
+                let views =
+                    self.db.static_views_of(j, index, cfg.neighbour_decimation, self.cfg.camera_subset())?;
                 out.extend(views.into_iter().map(|v| (0.0, v)));
             }
         }
@@ -365,7 +366,7 @@ impl Recomposer {
 
     /// The scene's own objects that count towards a sample's object total: those within
     /// `max_range_m` that some camera sees (mask pixels in the stored scene).
-    fn counted_originals(&self, scene: &Scene, area: &[[usize; 5]]) -> usize {
+    fn counted_originals(&self, scene: &Scene, area: &[Vec<usize>]) -> usize {
         scene
             .movable
             .iter()
@@ -386,7 +387,16 @@ impl Recomposer {
             }
             return plans;
         };
-        let cells = sampling_cells(map, &self.cfg);
+        let mut cells = sampling_cells(map, &self.cfg);
+        if self.cfg.camera_subset().is_some() {
+            // A rig of fewer cameras than the map was built for: only where one of them sees the
+            // ground.
+            cells.retain(|&(r, c)| {
+                let (x, y) = map.cell_center(r, c);
+                let p = scene.ground.ground_point(x, y);
+                scene.cameras.iter().any(|k| k.cam.project(p).is_some_and(|px| k.cam.contains(px)))
+            });
+        }
         stats.freespace_cells = cells.len();
         if stats.wanted == 0 {
             return plans;
@@ -511,9 +521,9 @@ impl Recomposer {
         scale: usize,
         tau: f64,
     ) -> Result<Occlusion, &'static str> {
-        let mut t = Occlusion::default();
+        let mut t = Occlusion { own: vec![0; canvas.cameras.len()], ..Occlusion::default() };
         let weight = scale * scale;
-        for (cam, r) in canvas.cameras.iter().zip(renders) {
+        for (k, (cam, r)) in canvas.cameras.iter().zip(renders).enumerate() {
             let Some(r) = r else { continue };
             let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
             let (x0, y0) = (r.x0, r.y0);
@@ -525,7 +535,7 @@ impl Recomposer {
                     }
                     let x = ((x0 + col) * scale + scale / 2).min(w - 1);
                     let i = y * w + x;
-                    t.own[cam.name.index()] += weight;
+                    t.own[k] += weight;
                     if Canvas::nearer(&canvas.objects, cam, i, 1.0 / *iz, &self.cfg) {
                         t.hidden += weight;
                         if scale == 1 {
@@ -564,7 +574,8 @@ const PREVIEW_MARGIN: f64 = 0.15;
 /// The occlusion figures of one candidate.
 #[derive(Default)]
 struct Occlusion {
-    own: [usize; 5],
+    /// Per camera of the canvas.
+    own: Vec<usize>,
     hidden: usize,
     takes: BTreeMap<usize, usize>,
 }
@@ -586,17 +597,17 @@ fn sees_box(cam: &PinholeCamera, b: &Box3) -> bool {
     hull_pixel_rect(&corners, 0.1, cam).is_some_and(|r| overlaps_image(r, cam, 0.0))
 }
 
-/// Per object of the scene, its mask pixels in each camera.
-fn mask_areas(scene: &Scene) -> Vec<[usize; 5]> {
+/// Per object of the scene, its mask pixels in each camera of the scene (in its order).
+fn mask_areas(scene: &Scene) -> Vec<Vec<usize>> {
     let n = scene.movable.len();
-    let mut area = vec![[0usize; 5]; n];
+    let mut area = vec![vec![0usize; scene.cameras.len()]; n];
     if n == 0 {
         return area;
     }
-    for c in &scene.cameras {
+    for (k, c) in scene.cameras.iter().enumerate() {
         for_each_nonzero(&c.mask, |_, m| {
             if usize::from(m) <= n {
-                area[usize::from(m) - 1][c.name.index()] += 1;
+                area[usize::from(m) - 1][k] += 1;
             }
         });
     }
@@ -622,7 +633,7 @@ fn for_each_nonzero(ids: &[u16], mut f: impl FnMut(usize, u16)) {
 
 impl Canvas {
     /// The canvas of `scene`, whose objects' pixels per camera are `area` ([`mask_areas`]).
-    fn new(scene: Scene, area: Vec<[usize; 5]>) -> Self {
+    fn new(scene: Scene, area: Vec<Vec<usize>>) -> Self {
         let n = scene.movable.len();
         let cameras: Vec<SampleCamera> = scene
             .cameras
@@ -687,7 +698,7 @@ impl Canvas {
     fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: &Occlusion) {
         self.objects.push(object);
         let id = u16::try_from(self.objects.len()).unwrap_or(u16::MAX);
-        self.area.push(test.own);
+        self.area.push(test.own.clone());
         self.taken.push(0);
         for (&j, &n) in &test.takes {
             self.taken[j] += n;
@@ -743,13 +754,12 @@ fn unobserved_share(w: &Rewarped) -> f64 {
 }
 
 /// Per object and camera: the final pixels, their 2D box and visible fractions.
-fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &[[usize; 5]]) {
+fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &[Vec<usize>]) {
     let n = objects.len();
-    // Per camera, per object: (x0, y0, x1, y1, pixels).
-    let mut boxes = vec![[(u32::MAX, u32::MAX, 0u32, 0u32, 0usize); 5]; n];
-    for cam in cameras {
+    // Per object, per camera: (x0, y0, x1, y1, pixels).
+    let mut boxes = vec![vec![(u32::MAX, u32::MAX, 0u32, 0u32, 0usize); cameras.len()]; n];
+    for (ci, cam) in cameras.iter().enumerate() {
         let w = cam.cam.width_px as usize;
-        let ci = cam.name.index();
         for (y, row) in cam.ids.chunks_exact(w.max(1)).enumerate() {
             // An object's pixels come in runs along a row: one update a run.
             let mut run: Option<(u16, usize, usize)> = None;
@@ -777,14 +787,15 @@ fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &
         // capped at 1 and a camera without a nominal area takes the overall fraction.
         let visible = if total > 0 { (seen as f64 / total as f64).min(1.0) } else { 0.0 };
         o.visible = visible;
-        o.per_camera = CameraName::ALL
+        o.per_camera = cameras
             .iter()
-            .filter_map(|name| {
-                let (x0, y0, x1, y1, px) = boxes[k][name.index()];
-                let a = area[k][name.index()];
+            .enumerate()
+            .filter_map(|(ci, cam)| {
+                let (x0, y0, x1, y1, px) = boxes[k][ci];
+                let a = area[k][ci];
                 (px > 0).then(|| {
                     (
-                        *name,
+                        cam.name,
                         CameraView {
                             bbox2d: [x0, y0, x1, y1],
                             pixels: px,

@@ -341,15 +341,27 @@ impl Database {
         self.root.join(kind).join(format!("{segment}.pack"))
     }
 
-    /// Load frame `index` of the scene database, raw or empty.
+    /// Load frame `index` of the scene database, raw or empty, with every camera it has.
     pub fn load_scene(&self, index: usize, empty: bool) -> Result<Scene, RecomposeError> {
+        self.load_scene_of(index, empty, None)
+    }
+
+    /// Load frame `index` of the scene database, raw or empty, with the cameras of `only` (in
+    /// the database's order; `None`: all of them). Its labels are the frame's whatever the
+    /// cameras: the masks of the cameras left out are not read.
+    pub fn load_scene_of(
+        &self,
+        index: usize,
+        empty: bool,
+        only: Option<&[CameraName]>,
+    ) -> Result<Scene, RecomposeError> {
         let Some((seg, rec)) = self.frame_record(index) else {
             return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
         };
         let (pack, corrupt) = self.scene_pack(seg);
-        let mut cameras = rec
-            .cameras
-            .par_iter()
+        let mut cameras = self
+            .records_of(seg, rec, only)?
+            .into_par_iter()
             .map(|c| self.load_camera(&pack, &seg.name, rec.index, c, empty))
             .collect::<Result<Vec<_>, _>>()?;
         let [a, b, c, d] = rec.ground_plane;
@@ -382,6 +394,26 @@ impl Database {
             movable,
             unlabelled,
         })
+    }
+
+    /// The camera records of `rec` that `only` names (all when `None`), in stored order; an error
+    /// names a camera the frame lacks.
+    fn records_of<'a>(
+        &self,
+        seg: &DbSegment,
+        rec: &'a FrameRecord,
+        only: Option<&[CameraName]>,
+    ) -> Result<Vec<&'a CameraRecord>, RecomposeError> {
+        let Some(only) = only else { return Ok(rec.cameras.iter().collect()) };
+        if let Some(&camera) = only.iter().find(|n| !rec.cameras.iter().any(|c| c.name == n.as_str())) {
+            return Err(RecomposeError::MissingCamera {
+                path: self.root.join("scenes").join(format!("{}.json", seg.name)),
+                segment: seg.name.clone(),
+                frame: rec.index,
+                camera,
+            });
+        }
+        Ok(rec.cameras.iter().filter(|c| only.iter().any(|n| n.as_str() == c.name)).collect())
     }
 
     fn load_camera(
@@ -454,6 +486,17 @@ impl Database {
         into: usize,
         div: usize,
     ) -> Result<Vec<StaticView>, RecomposeError> {
+        self.static_views_of(index, into, div, None)
+    }
+
+    /// [`Database::static_views`] of the cameras of `only` (all when `None`).
+    pub fn static_views_of(
+        &self,
+        index: usize,
+        into: usize,
+        div: usize,
+        only: Option<&[CameraName]>,
+    ) -> Result<Vec<StaticView>, RecomposeError> {
         let (Some((seg, rec)), Some((into_seg, into_rec))) =
             (self.frame_record(index), self.frame_record(into))
         else {
@@ -475,8 +518,8 @@ impl Database {
         let into_from_this = pose(into_rec)?.inverse().then_from(&pose(rec)?);
         let boxes: Vec<Box3> =
             movable_labels(&rec.labels).into_iter().map(|(_, b, _)| b.grown(STATIC_BOX_MARGIN_M)).collect();
-        rec.cameras
-            .par_iter()
+        self.records_of(seg, rec, only)?
+            .into_par_iter()
             .map(|c| {
                 let mut cam = self.load_camera(&pack, &seg.name, rec.index, c, false)?;
                 cut_movers(&mut cam, &boxes);

@@ -5,7 +5,7 @@ registries (`import ringaug` alone imports neither):
 
 - `RingAugTransform` (TRANSFORMS): takes the place of `LoadMultiViewImageFromFiles`,
   `LoadAnnotations3D`, `ResizeCropFlipImage` and `GlobalRotScaleTransImage` in PETR's train
-  pipeline (shared/spec/petr-mmdet3d.md §6.2). Each frame of the info file is recomposed anew
+  pipeline (docs/mmdet3d.md#online-transform). Each frame of the info file is recomposed anew
   every epoch: the result is `Augmenter.sample(index, epoch, seed)` of the frame's database index,
   the sample `ringaug epochs` would write for that key (before JPEG encoding).
 - `RingAugEpochHook` (HOOKS): hands the runner's epoch to every transform, also inside
@@ -28,15 +28,16 @@ an epoch-based train loop.
 
 **How a frame finds its sample.** The transform keys on the info's (`context_name`,
 `timestamp`), looked up in `Augmenter.keys()`, never on `sample_idx` (the dataset position, which
-changes under ConcatDataset or a refetch; spec §3.3). A frame the database lacks raises a
-KeyError naming it.
+changes under ConcatDataset or a refetch; docs/mmdet3d.md#online-transform). A frame the database
+lacks raises a KeyError naming it.
 
-**How the epoch reaches the workers** (spec §3.3 iv). mmengine calls `set_epoch` only on the
-sampler, and persistent workers (`persistent_workers=True`, PETR's setting) are forked once, so
-no attribute set on the dataset or the transforms in the main process after that fork ever reaches
-them. Instead, importing this module allocates one 64-bit integer in shared memory
-(`multiprocessing.Value`); `custom_imports` imports it in the main process when the config is
-read, before the runner builds the DataLoader, so every worker forked later maps the same memory.
+**How the epoch reaches the workers** (docs/mmdet3d.md#online-transform, the shared-memory
+route). mmengine calls `set_epoch` only on the sampler, and persistent workers
+(`persistent_workers=True`, PETR's setting) are forked once, so no attribute set on the dataset or
+the transforms in the main process after that fork ever reaches them. Instead, importing this
+module allocates one 64-bit integer in shared memory (`multiprocessing.Value`); `custom_imports`
+imports it in the main process when the config is read, before the runner builds the DataLoader,
+so every worker forked later maps the same memory.
 `RingAugEpochHook.before_train_epoch` writes `runner.epoch` there (in the main process, before
 the epoch's iterator is created, so before any index of the epoch is sent to a worker), and the
 transform reads it for every sample. Without the hook (a dataset used outside a Runner) the epoch
@@ -45,14 +46,15 @@ is 0, or what `set_epoch` last wrote. This needs the `fork` start method (mmdet3
 afresh and gets memory of its own, which nobody writes; the transform then raises instead of silently training
 epoch 0 forever, and the hook refuses a non-fork start method before training starts.
 
-**Results** (spec §6.2): `img` a list of five H×W×3 uint8 views (BGR by default, mmcv's order,
-as cv2 decodes the pre-cached JPEGs), `img_shape` = `ori_shape` = `pad_shape` = (H, W),
-`cam2img` / `lidar2cam` / `lidar2img` (= cam2img · lidar2cam) / `ori_cam2img` lists of five 4×4
-float64, `gt_bboxes_3d` a `LiDARInstance3DBoxes` (N, 7, bottom centre, in the moved rig's vehicle
-frame) and `gt_labels_3d` int64 in the order of `classes` (ringaug's 0 Car, 1 Pedestrian,
-2 Cyclist mapped by name; a class `classes` does not list is dropped), `num_views` = 5,
-`num_ref_frames` = 0, `scale_factor` = 1.0 and `img_norm_cfg` (as LoadMultiViewImageFromFiles
-sets them), `context_name`, `timestamp`, `sample_idx` and the dataset's other keys kept.
+**Results** (docs/mmdet3d.md#online-transform): `img` a list of five H×W×3 uint8 views (BGR by
+default, mmcv's order, as cv2 decodes the pre-cached JPEGs), `img_shape` = `ori_shape` =
+`pad_shape` = (H, W), `cam2img` / `lidar2cam` / `lidar2img` (= cam2img · lidar2cam) /
+`ori_cam2img` lists of five 4×4 float64, `gt_bboxes_3d` a `LiDARInstance3DBoxes` (N, 7, bottom
+centre, in the moved rig's vehicle frame) and `gt_labels_3d` int64 in the order of `classes`
+(ringaug's 0 Car, 1 Pedestrian, 2 Cyclist mapped by name; a class `classes` does not list is
+dropped), `num_views` = 5, `num_ref_frames` = 0, `scale_factor` = 1.0 and `img_norm_cfg` (as
+LoadMultiViewImageFromFiles sets them), `context_name`, `timestamp`, `sample_idx` and the
+dataset's other keys kept.
 
 **Annotations.** The info file's `instances` are the raw frame's labels, not the sample's. So
 LoadAnnotations3D does not belong before this transform, and nothing it would have read is left

@@ -354,8 +354,9 @@ def samples(
 ) -> "ray.data.Dataset":
     """On-line samples: a lazy Ray Dataset of `Augmenter.sample(index, epoch, seed)` for each key
     (`index` for epoch 0, or `(epoch, index)`; default: every index of epochs 0 … epochs − 1),
-    computed by `num_actors` actors of one thread each. Row columns: `img` (5, H, W, 3) uint8,
-    `cam2img`, `lidar2cam`, `lidar2img` (5, 4, 4), `gt_bboxes_3d` (N, 7), `gt_labels_3d` (N,),
+    computed by `num_actors` actors of one thread each. Row columns: `img` (V, H, W, 3) uint8 (V
+    views, the `Augmenter`'s `cameras`), `cam2img`, `lidar2cam`, `lidar2img` (V, 4, 4),
+    `gt_bboxes_3d` (N, 7), `gt_labels_3d` (N,),
     `depth`/`observed` on request, `context_name`, `timestamp`, `frame`, `empty`, `rig` (6,),
     `objects` (JSON text), `epoch`, `index`. Rows come in no fixed order (each is a pure function
     of its key); consume with `iter_batches`, `iter_torch_batches`, `write_parquet`, ..."""
