@@ -271,12 +271,11 @@ fn db_files(db: &Path, segment: &str) -> Vec<PathBuf> {
 
 /// The settings sections of `configs/default.toml` that the library stages read.
 fn default_stages() -> ringaug_decompose::Stages {
-    let table: toml::Table = DEFAULTS.parse().expect("configs/default.toml");
-    let get = |k: &str| table.get(k).cloned().expect("section");
+    let l = ringaug_core::settings::resolve_text("(defaults)", None).expect("configs/default.toml");
     ringaug_decompose::Stages {
-        build: get("build").try_into().expect("[build]"),
-        ground: get("ground").try_into().expect("[ground]"),
-        freespace: get("freespace").try_into().expect("[freespace]"),
+        build: l.section("build").expect("[build]"),
+        ground: l.section("ground").expect("[ground]"),
+        freespace: l.section("freespace").expect("[freespace]"),
     }
 }
 
@@ -381,31 +380,27 @@ fn read_db(root: &Path, object: Option<usize>) {
 }
 
 /// The built-in settings, as the CLI and the Python package compile them in.
-pub const DEFAULTS: &str = include_str!("../../configs/default.toml");
+pub use ringaug_core::settings::DEFAULTS;
 
-/// A `--config` file: TOML merged over the defaults, each library section deserialized (unknown
-/// keys refused) and validated, and `[export] size` parsed.
+/// A `--config` file through the resolver the CLI and the Python package call
+/// (`ringaug_core::settings`): TOML merged over the defaults, each library section read into its
+/// type (unknown keys refused) and validated, and `[export] size` parsed.
 pub fn settings(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else { return };
-    let Ok(over) = text.parse::<toml::Table>() else { return };
-    let mut table: toml::Table = DEFAULTS.parse().expect("configs/default.toml");
-    ringaug_export::settings::merge(&mut table, over);
-    let section = |k: &str| table.get(k).cloned();
-    if let Some(Ok(c)) = section("ground").map(toml::Value::try_into::<ringaug_freespace::GroundConfig>) {
+    let Ok(l) = ringaug_core::settings::resolve_text("fuzz.toml", Some(text)) else { return };
+    if let Ok(c) = l.section::<ringaug_freespace::GroundConfig>("ground") {
         let _ = c.validate();
     }
-    if let Some(Ok(c)) = section("freespace").map(toml::Value::try_into::<ringaug_freespace::FreespaceConfig>)
-    {
+    if let Ok(c) = l.section::<ringaug_freespace::FreespaceConfig>("freespace") {
         let _ = c.validate();
     }
-    if let Some(Ok(c)) = section("build").map(toml::Value::try_into::<ringaug_decompose::BuildConfig>) {
+    if let Ok(c) = l.section::<ringaug_decompose::BuildConfig>("build") {
         let _ = c.validate();
     }
-    if let Some(Ok(c)) = section("recompose").map(toml::Value::try_into::<ringaug_recompose::RecomposeConfig>)
-    {
+    if let Ok(c) = l.section::<ringaug_recompose::RecomposeConfig>("recompose") {
         let _ = c.validate();
     }
-    if let Some(size) = table.get("export").and_then(|e| e.get("size")).and_then(toml::Value::as_str) {
+    if let Some(size) = l.table.get("export").and_then(|e| e.get("size")).and_then(toml::Value::as_str) {
         let _ = size.parse::<ringaug_export::Size>();
     }
 }

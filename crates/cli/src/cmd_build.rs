@@ -91,13 +91,6 @@ fn build_one(
     }
 }
 
-fn parse_shard(s: &str) -> anyhow::Result<(usize, usize)> {
-    let (i, n) = s.split_once('/').with_context(|| format!("--shard {s}: expected I/N"))?;
-    let (i, n): (usize, usize) = (i.trim().parse()?, n.trim().parse()?);
-    anyhow::ensure!(n > 0 && i < n, "--shard {s}: need 0 <= I < N");
-    Ok((i, n))
-}
-
 struct Bar {
     start: Instant,
     total_segments: usize,
@@ -132,8 +125,8 @@ pub fn run(args: &BuildArgs, settings: &Settings) -> anyhow::Result<usize> {
         args.inputs.iter().map(|p| p.display().to_string()).collect::<Vec<_>>().join(", ")
     );
     if let Some(s) = &args.shard {
-        let (i, n) = parse_shard(s)?;
-        all = all.into_iter().enumerate().filter(|(k, _)| k % n == i).map(|(_, p)| p).collect();
+        let shard: ringaug_core::Shard = s.parse()?;
+        all = all.into_iter().enumerate().filter(|(k, _)| shard.owns(*k as u64)).map(|(_, p)| p).collect();
     }
     let stages = Stages {
         build: settings.build.clone(),

@@ -1,12 +1,10 @@
-//! Settings: `configs/default.toml` merged with the user's `--config` file, resolved once and
-//! validated before any command runs.
+//! Settings: `configs/default.toml` merged with the user's `--config` file
+//! (`ringaug_core::settings`, the one resolver the Python package and the fuzz targets call too),
+//! read into every section's type and validated before any command runs.
 
 use anyhow::{Context as _, bail};
 use serde::Deserialize;
 use std::path::Path;
-
-/// The defaults, compiled in so the binary works from any directory.
-const DEFAULTS: &str = include_str!("../../../configs/default.toml");
 
 /// `[decode]`.
 #[derive(Clone, Debug, Deserialize)]
@@ -89,17 +87,9 @@ pub fn with_cameras(
 impl Settings {
     /// The defaults, overridden by `path` if given.
     pub fn resolve(path: Option<&Path>) -> anyhow::Result<Self> {
-        let mut table: toml::Table = DEFAULTS.parse().context("built-in configs/default.toml")?;
-        if let Some(path) = path {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("reading config {}", path.display()))?;
-            let over: toml::Table =
-                text.parse().with_context(|| format!("parsing config {}", path.display()))?;
-            ringaug_export::settings::merge(&mut table, over);
-        }
-        let settings: Settings = table.try_into().with_context(|| {
-            format!("config {}", path.map_or("(defaults)".into(), |p| p.display().to_string()))
-        })?;
+        let layered = ringaug_core::settings::resolve(path)?;
+        let settings: Settings =
+            layered.table.try_into().with_context(|| format!("config {}", layered.name))?;
         settings.validate()?;
         Ok(settings)
     }

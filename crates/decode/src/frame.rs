@@ -1,48 +1,11 @@
 //! Typed ring frames: a Waymo `Frame` message turned into checked, named, vehicle-frame data.
 
+pub use crate::frame_error::FrameError;
 use crate::lidar::{LidarCalibration, LidarScan};
 use crate::names::{CameraName, LaserName, ObjectClass};
 use crate::proto;
-use ringaug_geometry::{
-    Box3, CameraError, Global, Point3, Rigid3, TransformError, Vector3, Vehicle, WaymoCamera,
-    WaymoCameraModel,
-};
+use ringaug_geometry::{Box3, Global, Point3, Rigid3, Vector3, Vehicle, WaymoCamera, WaymoCameraModel};
 use std::collections::BTreeMap;
-
-/// Why a decoded `Frame` message cannot be used.
-#[derive(Debug, thiserror::Error)]
-pub enum FrameError {
-    /// The payload is not a valid `Frame` protobuf.
-    #[error("not a valid Frame message: {0}")]
-    Protobuf(#[from] prost::DecodeError),
-    /// A required field is absent.
-    #[error("missing field {0}")]
-    Missing(&'static str),
-    /// A transform is not a rigid motion.
-    #[error("{what}: {source}")]
-    Transform {
-        /// Which transform.
-        what: String,
-        /// Why.
-        #[source]
-        source: TransformError,
-    },
-    /// A camera calibration is unusable.
-    #[error("calibration of camera {camera}: {source}")]
-    Camera {
-        /// Which camera.
-        camera: String,
-        /// Why.
-        #[source]
-        source: CameraError,
-    },
-    /// Two entries for the same sensor.
-    #[error("duplicate entry for {0}")]
-    Duplicate(String),
-    /// Any other inconsistency.
-    #[error("{0}")]
-    Invalid(String),
-}
 
 fn rigid<D: ringaug_geometry::Frame, S: ringaug_geometry::Frame>(
     t: Option<&proto::Transform>,

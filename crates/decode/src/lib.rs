@@ -17,6 +17,7 @@
 
 pub mod encode;
 pub mod frame;
+mod frame_error;
 pub mod jpeg;
 pub mod lidar;
 mod names;

@@ -10,7 +10,7 @@
 //! fired); its points go to the global frame with that pose and back with `Frame.pose⁻¹`, which
 //! removes the rolling motion of the sweep. Pixels with range ≤ 0 are no return.
 
-use crate::frame::FrameError;
+use crate::frame_error::FrameError;
 use crate::names::{CameraName, LaserName};
 use crate::proto;
 use flate2::Compression;

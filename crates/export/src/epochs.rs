@@ -79,28 +79,7 @@ impl Stage {
     }
 }
 
-/// Shard `index` of `count`: the samples whose position epoch · N + index ≡ `index` mod `count`.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub struct Shard {
-    /// 0-based.
-    pub index: usize,
-    /// Shards in all.
-    pub count: usize,
-}
-
-impl std::str::FromStr for Shard {
-    type Err = ExportError;
-    /// `I/N`, 0 ≤ I < N.
-    fn from_str(s: &str) -> Result<Self, Self::Err> {
-        let bad = || ExportError::Invalid(format!("--shard {s}: expected I/N with 0 <= I < N, e.g. 0/4"));
-        let (i, n) = s.split_once('/').ok_or_else(bad)?;
-        let (index, count): (usize, usize) = (i.parse().map_err(|_| bad())?, n.parse().map_err(|_| bad())?);
-        if count == 0 || index >= count {
-            return Err(bad());
-        }
-        Ok(Self { index, count })
-    }
-}
+pub use ringaug_core::Shard;
 
 /// What to write.
 #[derive(Clone, Debug)]
@@ -250,7 +229,7 @@ pub fn run_epochs(
     let n = recomposer.len() as u64;
     let mine: Vec<(u64, u64)> = (0..job.epochs)
         .flat_map(|e| (0..n).map(move |i| (e, i)))
-        .filter(|(e, i)| ((e * n + i) % job.shard.count as u64) as usize == job.shard.index)
+        .filter(|(e, i)| job.shard.owns(e * n + i))
         .collect();
     let todo: Vec<(u64, u64)> =
         mine.iter().copied().filter(|(e, i)| !part_path(&job.out, *e, *i).exists()).collect();

@@ -17,7 +17,6 @@ mod error;
 pub mod infos;
 pub mod layout;
 pub mod nuscenes;
-pub mod settings;
 pub mod val;
 pub mod views;
 

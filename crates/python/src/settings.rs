@@ -1,11 +1,10 @@
-//! The settings an `Augmenter` needs, resolved as `ringaug --config FILE` resolves them: the
-//! built-in `configs/default.toml`, the user's file merged over it, unknown keys refused.
+//! The settings an `Augmenter` needs, resolved as `ringaug --config FILE` resolves them
+//! (`ringaug_core::settings`: the built-in `configs/default.toml`, the user's file merged over it,
+//! unknown sections and keys refused).
 
 use ringaug_recompose::RecomposeConfig;
 use serde::Deserialize;
 use std::path::Path;
-
-const DEFAULTS: &str = include_str!("../../../configs/default.toml");
 
 /// `[recompose]` and `[export] size`.
 pub struct Resolved {
@@ -25,23 +24,9 @@ struct Export {
 
 /// Resolve, naming the file and the key on error.
 pub fn resolve(config: Option<&Path>) -> Result<Resolved, String> {
-    let mut table: toml::Table =
-        DEFAULTS.parse().map_err(|e| format!("built-in configs/default.toml: {e}"))?;
-    let name = config.map_or_else(|| "(defaults)".to_string(), |p| p.display().to_string());
-    if let Some(p) = config {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("reading config {name}: {e}"))?;
-        let over: toml::Table = text.parse().map_err(|e| format!("parsing config {name}: {e}"))?;
-        let known = ["decode", "inspect", "build", "ground", "freespace", "recompose", "export"];
-        if let Some(k) = over.keys().find(|k| !known.contains(&k.as_str())) {
-            return Err(format!("config {name}: unknown section [{k}]"));
-        }
-        ringaug_export::settings::merge(&mut table, over);
-    }
-    let section = |key: &str| table.get(key).cloned().ok_or_else(|| format!("config {name}: no [{key}]"));
-    let recompose: RecomposeConfig =
-        section("recompose")?.try_into().map_err(|e| format!("config {name}: [recompose]: {e}"))?;
-    recompose.validate().map_err(|e| format!("config {name}: {e}"))?;
-    let export: Export =
-        section("export")?.try_into().map_err(|e| format!("config {name}: [export]: {e}"))?;
+    let layered = ringaug_core::settings::resolve(config).map_err(|e| e.to_string())?;
+    let recompose: RecomposeConfig = layered.section("recompose").map_err(|e| e.to_string())?;
+    recompose.validate().map_err(|e| format!("config {}: {e}", layered.name))?;
+    let export: Export = layered.section("export").map_err(|e| e.to_string())?;
     Ok(Resolved { recompose, size: export.size })
 }
