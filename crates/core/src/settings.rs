@@ -122,6 +122,7 @@ pub fn merge(base: &mut toml::Table, over: toml::Table) {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 

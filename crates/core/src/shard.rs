@@ -43,6 +43,7 @@ impl std::str::FromStr for Shard {
 }
 
 #[cfg(test)]
+#[allow(clippy::unwrap_used)]
 mod tests {
     use super::*;
 
