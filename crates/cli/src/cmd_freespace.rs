@@ -6,7 +6,7 @@ use anyhow::Context as _;
 use ringaug_decode::{PointColumns, ReaderOptions, RingFrame, point_positions};
 use ringaug_freespace::{
     BuilderCache, CellState, FrameInput, FreespaceBuilder, FreespaceConfig, GroundConfig, HistoryRule,
-    HistoryWindow, ReadyFrame, StaticEvidence, fit_ground, movable_boxes, render_png_bytes,
+    HistoryWindow, ReadyFrame, StaticEvidence, fit_ground, render_png_bytes,
 };
 use ringaug_geometry::WaymoCameraModel;
 use std::path::{Path, PathBuf};
@@ -66,7 +66,7 @@ fn prepare(
         frame.global_from_vehicle,
         &points,
         ground,
-        movable_boxes(&frame.labels),
+        ringaug_decode::movable_boxes(&frame.labels),
     );
     Ok((input, evidence, Waiting { file: file.to_path_buf(), stem, points: points.len(), builder }))
 }

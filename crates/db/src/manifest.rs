@@ -75,7 +75,7 @@ impl Manifest {
     pub fn update(db: &Path, f: impl FnOnce(&mut Self)) -> Result<Self, DbError> {
         std::fs::create_dir_all(db).map_err(io(db))?;
         let lock_path = db.join("db.lock");
-        let lock = ringaug_decode::lock_file(&lock_path).map_err(io(&lock_path))?;
+        let lock = ringaug_core::lock_file(&lock_path).map_err(io(&lock_path))?;
         let mut m = Self::load(db)?;
         f(&mut m);
         let written = write_json(&Self::path(db), &m).map(|_| m);

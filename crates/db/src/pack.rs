@@ -18,7 +18,7 @@
 //! only when complete, and the manifest is rewritten after them, so a crash leaves either the old
 //! database or the new one, and a rerun skips the finished segments.
 
-use ringaug_decode::AtomicFile;
+use ringaug_core::AtomicFile;
 use serde::{Deserialize, Serialize};
 use std::io::{Read, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
@@ -163,7 +163,7 @@ pub fn read_blob(pack: &Path, blob: &Blob) -> Result<Vec<u8>, DbError> {
 pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<u64, DbError> {
     let bytes = serde_json::to_vec_pretty(value)
         .map_err(|e| DbError::Json { path: path.into(), message: e.to_string() })?;
-    ringaug_decode::encode::write_atomic(path, &bytes).map_err(io(path))?;
+    ringaug_core::encode::write_atomic(path, &bytes).map_err(io(path))?;
     Ok(bytes.len() as u64)
 }
 

@@ -3,7 +3,7 @@
 //! blobs are.
 
 use crate::pack::Blob;
-use ringaug_decode::ObjectClass;
+use ringaug_core::ObjectClass;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 

@@ -347,3 +347,8 @@ fn labels_2d(groups: &[proto::CameraLabels]) -> Result<BTreeMap<CameraName, Vec<
     }
     Ok(out)
 }
+
+/// The boxes of the movable labels ([`ObjectClass::is_movable`]) with valid geometry.
+pub fn movable_boxes(labels: &[Label3d]) -> Vec<Box3<Vehicle>> {
+    labels.iter().filter(|l| l.class.is_movable() && l.box3.is_valid()).map(|l| l.box3).collect()
+}

@@ -15,26 +15,24 @@
 //!   compressed until asked for ([`point_cloud`]), JPEGs decoded on demand ([`jpeg`]).
 //! * **Errors** name the file, the record index and the byte offset ([`FrameReader`]).
 
-pub mod encode;
 pub mod frame;
 mod frame_error;
-pub mod jpeg;
 pub mod lidar;
-mod names;
 pub mod proto;
 mod reader;
 mod summary;
 pub mod tfrecord;
 
-pub use frame::{CameraView, FrameError, Label2d, Label3d, RingFrame};
+pub use frame::{CameraView, FrameError, Label2d, Label3d, RingFrame, movable_boxes};
 pub use lidar::{
     LidarCalibration, LidarError, LidarPoint, PointColumns, point_cloud, point_cloud_without_projections,
     point_positions,
 };
-pub use names::{CameraName, LaserName, ObjectClass};
+// The vocabulary lives in ringaug-core; re-exported so that `ringaug_decode::CameraName` and
+// friends keep working for the decoder's users.
 pub use reader::{DecodeError, FrameReader};
+pub use ringaug_core::atomic::{AtomicFile, host_name, lock_file, remove_stale_temporaries};
+pub use ringaug_core::names::{CameraName, LaserName, ObjectClass};
+pub use ringaug_core::{encode, jpeg, names};
 pub use summary::{CameraSummary, FrameSummary};
-pub use tfrecord::{
-    AtomicFile, ReaderOptions, RecordError, RecordReader, RecordWriter, host_name, lock_file,
-    remove_stale_temporaries,
-};
+pub use tfrecord::{ReaderOptions, RecordError, RecordReader, RecordWriter};

@@ -18,7 +18,7 @@ use crate::layout::{Size, ViewLayout};
 use crate::views::{LaidView, ViewOptions, ViewSource, lay_out_view, write_view};
 use rand::seq::SliceRandom;
 use rayon::prelude::*;
-use ringaug_decode::encode::write_atomic;
+use ringaug_core::encode::write_atomic;
 use ringaug_geometry::Box3;
 use ringaug_recompose::{RawScenes, RecomposeConfig, Recomposer, Sample, SampleKey, SampleObject, Stream};
 use serde::{Deserialize, Serialize};
@@ -422,7 +422,7 @@ impl LaidFrame {
 /// are renumbered to the instances.
 pub(crate) fn lay_out_frame(
     sources: &[ViewSource<'_>],
-    labels: &[(ringaug_decode::ObjectClass, Box3, bool)],
+    labels: &[(ringaug_core::ObjectClass, Box3, bool)],
     keep: Keep<'_>,
     size: Size,
 ) -> LaidFrame {
@@ -504,7 +504,7 @@ pub fn lay_out_sample(sample: &Sample, size: Size) -> LaidFrame {
             ids: &c.ids,
         })
         .collect();
-    let labels: Vec<(ringaug_decode::ObjectClass, Box3, bool)> =
+    let labels: Vec<(ringaug_core::ObjectClass, Box3, bool)> =
         sample.objects.iter().map(|o: &SampleObject| (o.class, o.box3, o.inserted)).collect();
     lay_out_frame(&sources, &labels, Keep::Shown, size)
 }
@@ -571,16 +571,16 @@ fn read_shards(out: &Path) -> Result<BTreeMap<String, ShardStatus>, ExportError>
     Ok(shards)
 }
 
-/// Temporaries of this host's killed runs under `out` ([`ringaug_decode::remove_stale_temporaries`]).
+/// Temporaries of this host's killed runs under `out` ([`ringaug_core::remove_stale_temporaries`]).
 fn remove_stale_temporaries(out: &Path) -> Result<(), ExportError> {
-    ringaug_decode::remove_stale_temporaries(out).map(|_| ()).map_err(io(out))
+    ringaug_core::remove_stale_temporaries(out).map(|_| ()).map_err(io(out))
 }
 
 /// Run `f` holding the folder's lock (`epochs.lock`, advisory): shards that finish at once
 /// assemble one after the other.
 fn locked<T>(out: &Path, f: impl FnOnce() -> Result<T, ExportError>) -> Result<T, ExportError> {
     let path = out.join("epochs.lock");
-    let lock = ringaug_decode::lock_file(&path).map_err(io(&path))?;
+    let lock = ringaug_core::lock_file(&path).map_err(io(&path))?;
     let r = f();
     drop(lock);
     r

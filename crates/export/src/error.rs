@@ -35,7 +35,7 @@ pub enum ExportError {
         /// The file it was for.
         path: PathBuf,
         /// The cause.
-        source: ringaug_decode::encode::EncodeError,
+        source: ringaug_core::encode::EncodeError,
     },
     /// Recomposing a sample.
     #[error("epoch {epoch} index {index}: {source}")]

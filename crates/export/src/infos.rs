@@ -8,7 +8,7 @@
 //!   centre), `bbox_label_3d` ∈ {0 Car, 1 Pedestrian, 2 Cyclist}; the same keys in every
 //!   instance, none but the label key containing "label".
 
-use ringaug_decode::{CameraName, ObjectClass};
+use ringaug_core::{CameraName, ObjectClass};
 use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
 use serde::{Deserialize, Serialize};
 

@@ -8,7 +8,7 @@
 
 use crate::error::ExportError;
 use crate::infos::{InfoFile, class_of_name};
-use ringaug_decode::ObjectClass;
+use ringaug_core::ObjectClass;
 use ringaug_geometry::{Box3, MmdetBox, NuScenesBox, PinholeCamera};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};

@@ -9,7 +9,7 @@ use crate::layout::ViewLayout;
 use crate::nuscenes::{ResultBox, results_json, rig_json, rig_visibility, token};
 use crate::views::{ViewOptions, ViewSource};
 use rayon::prelude::*;
-use ringaug_decode::{CameraName, ObjectClass};
+use ringaug_core::{CameraName, ObjectClass};
 use ringaug_eval::Visibility;
 use ringaug_geometry::{Box3, PinholeCamera};
 use ringaug_recompose::Database;

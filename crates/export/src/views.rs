@@ -4,8 +4,8 @@
 use crate::error::{ExportError, io};
 use crate::infos::InfoCamera;
 use crate::layout::{Size, ViewLayout};
-use ringaug_decode::CameraName;
-use ringaug_decode::encode::{PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16, write_atomic};
+use ringaug_core::CameraName;
+use ringaug_core::encode::{PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16, write_atomic};
 use ringaug_geometry::PinholeCamera;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -94,7 +94,7 @@ pub fn write_view(
     let (w, h) = (v.camera.width_px, v.camera.height_px);
     let name = v.name.as_str();
     let rel = |suffix: &str| format!("{stem}_{name}{suffix}");
-    let put = |rel: &str, encoded: Result<Vec<u8>, ringaug_decode::encode::EncodeError>| {
+    let put = |rel: &str, encoded: Result<Vec<u8>, ringaug_core::encode::EncodeError>| {
         let path = root.join(rel);
         let bytes = encoded.map_err(|source| ExportError::Encode { path: path.clone(), source })?;
         write_atomic(&path, &bytes).map_err(io(&path))

@@ -11,7 +11,7 @@ use divan::{Bencher, black_box};
 use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_positions};
 use ringaug_freespace::{
     FrameInput, FreespaceBuilder, FreespaceConfig, GroundConfig, GroundPlane, HistoryRule, HistoryWindow,
-    ReadyFrame, fit_ground, movable_boxes,
+    ReadyFrame, fit_ground,
 };
 use ringaug_geometry::{Box3, DVec3, Global, Rigid3, Vehicle, WaymoCameraModel};
 use ringaug_synth::{SynthConfig, generate_segment};
@@ -37,7 +37,7 @@ fn frame() -> &'static Frame {
         let labels: Vec<_> = f.labels.iter().map(|l| l.box3).collect();
         let ground = fit_ground(&points, &labels, &GroundConfig::default());
         Frame {
-            movable: movable_boxes(&f.labels),
+            movable: ringaug_decode::movable_boxes(&f.labels),
             cameras: f.cameras.values().map(|c| c.model).collect(),
             points,
             labels,

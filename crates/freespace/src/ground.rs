@@ -8,7 +8,7 @@
 
 use crate::boxes::BoxIndex;
 use crate::config::GroundConfig;
-use ringaug_decode::{LidarPoint, PointColumns};
+use ringaug_core::{LidarPoint, PointColumns};
 use ringaug_geometry::{Box3, DVec3, Point3, Vehicle};
 
 /// Anything with a position in the vehicle frame: slices of them are inputs of [`fit_ground`]

@@ -17,7 +17,7 @@
 use crate::config::FreespaceConfig;
 use crate::ground::GroundPlane;
 use crate::map::{FreespaceBuilder, FreespaceMap};
-use ringaug_decode::PointColumns;
+use ringaug_core::PointColumns;
 use ringaug_geometry::{Box3, Global, Rigid3, Vehicle};
 use std::collections::VecDeque;
 use std::sync::Arc;

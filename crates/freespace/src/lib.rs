@@ -72,8 +72,8 @@
 //!
 //! ```no_run
 //! # fn main() -> Result<(), Box<dyn std::error::Error>> {
-//! use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_positions};
-//! use ringaug_freespace::{FreespaceBuilder, FreespaceConfig, GroundConfig, fit_ground, movable_boxes};
+//! use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, movable_boxes, point_positions};
+//! use ringaug_freespace::{FreespaceBuilder, FreespaceConfig, GroundConfig, fit_ground};
 //! let (fs_cfg, ground_cfg) = (FreespaceConfig::default(), GroundConfig::default());
 //! let mut builder = None;
 //! for frame in FrameReader::open("segment.tfrecord".as_ref(), ReaderOptions::default())? {
@@ -109,11 +109,3 @@ pub use map::{
     BuilderCache, CellState, FreespaceBuilder, FreespaceMap, Grid, RawGrid, RawState, VisibilityMask,
 };
 pub use png::{RENDER_PX_PER_CELL, render_png, render_png_bytes, render_png_scaled, state_colour};
-
-use ringaug_decode::Label3d;
-use ringaug_geometry::{Box3, Vehicle};
-
-/// The boxes of the movable labels ([`ringaug_decode::ObjectClass::is_movable`]) with valid geometry.
-pub fn movable_boxes(labels: &[Label3d]) -> Vec<Box3<Vehicle>> {
-    labels.iter().filter(|l| l.class.is_movable() && l.box3.is_valid()).map(|l| l.box3).collect()
-}

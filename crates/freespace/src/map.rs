@@ -4,7 +4,7 @@ use crate::boxes::GrownBox;
 use crate::config::{FootprintMode, FreespaceConfig};
 use crate::error::FreespaceError;
 use crate::ground::GroundPlane;
-use ringaug_decode::PointColumns;
+use ringaug_core::PointColumns;
 use ringaug_geometry::DVec3;
 use ringaug_geometry::{Box3, Vehicle, WaymoCameraModel};
 use std::f64::consts::PI;

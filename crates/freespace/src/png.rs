@@ -3,7 +3,7 @@
 use crate::error::FreespaceError;
 use crate::map::{CellState, FreespaceMap};
 use image::{Rgb, RgbImage};
-use ringaug_decode::encode::{PngLevel, png_gray8, png_rgb};
+use ringaug_core::encode::{PngLevel, png_gray8, png_rgb};
 use ringaug_geometry::{Box3, Vehicle};
 
 impl FreespaceMap {

@@ -16,7 +16,7 @@
 use ringaug_decode::{FrameReader, PointColumns, ReaderOptions, point_cloud};
 use ringaug_freespace::{
     CellState, FootprintMode, FrameInput, FreespaceBuilder, FreespaceConfig, FreespaceMap, GroundConfig,
-    HistoryRule, HistoryWindow, fit_ground, movable_boxes, render_png,
+    HistoryRule, HistoryWindow, fit_ground, render_png,
 };
 use ringaug_synth::{BEV_CELL_M, BEV_CELLS, SynthConfig, generate_segment};
 use std::path::PathBuf;
@@ -170,7 +170,7 @@ fn check_segment(seed: u64, frames: usize) {
             .to_luma8()
             .into_raw();
         let all = PointColumns::from_points(&points);
-        let movable = movable_boxes(&frame.labels);
+        let movable = ringaug_decode::movable_boxes(&frame.labels);
         // Single-frame maps of every return, as before there was a history.
         let single = (b.0.build(&all, &ground, &movable), b.1.build(&all, &ground, &movable));
         let (input, evidence) =

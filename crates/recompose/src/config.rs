@@ -1,7 +1,7 @@
 //! `[recompose]` settings: the paper's Waymo-Ring defaults, validated on load.
 
 use crate::raster::MAX_TRIANGLE_PX;
-use ringaug_decode::CameraName;
+use ringaug_core::CameraName;
 use serde::{Deserialize, Serialize};
 
 /// How a database object is matched to a sampled position.

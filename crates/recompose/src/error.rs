@@ -70,7 +70,7 @@ pub enum RecomposeError {
         /// The frame.
         frame: usize,
         /// The camera asked for.
-        camera: ringaug_decode::CameraName,
+        camera: ringaug_core::CameraName,
     },
     /// The settings are unusable.
     #[error(transparent)]

@@ -5,7 +5,7 @@ use crate::config::{ClassBalance, FootprintCheck, RecomposeConfig, ViewRule};
 use crate::store::DbObject;
 use rand::RngExt;
 use rand_pcg::Pcg64;
-use ringaug_decode::ObjectClass;
+use ringaug_core::ObjectClass;
 use ringaug_freespace::{CellState, FreespaceMap, GroundPlane};
 use ringaug_geometry::{Box3, DVec2, Point3, convex_intersection_area, normalize_angle};
 

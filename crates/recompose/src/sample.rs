@@ -16,7 +16,7 @@ use crate::rig::RigMotion;
 use crate::store::{Database, Scene, StaticView};
 use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
-use ringaug_decode::{CameraName, ObjectClass};
+use ringaug_core::{CameraName, ObjectClass};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
 use serde::Serialize;

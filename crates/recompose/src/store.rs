@@ -10,6 +10,7 @@ use crate::raster::{LOD_STRIDES, box_pixel_range};
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_core::grid::{Grid, dilate_mask};
+use ringaug_core::{CameraName, ObjectClass};
 use ringaug_db::Manifest;
 use ringaug_db::model::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
 use ringaug_db::pack::{Blob, parse_npy, read_blob, read_json};
@@ -17,7 +18,6 @@ use ringaug_db::records::{
     CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, REMOVAL_DILATION_PX, SceneIndex,
     sparse_label_frames,
 };
-use ringaug_decode::{CameraName, ObjectClass};
 use ringaug_freespace::{FreespaceMap, GroundPlane};
 use ringaug_geometry::{Box3, Global, PinholeCamera, PinholeIntrinsics, Pixel, Rigid3, Vehicle};
 use std::collections::BTreeMap;
@@ -676,7 +676,7 @@ pub fn movable_labels(labels: &[LabelRecord]) -> Vec<(ObjectClass, Box3, String)
 }
 
 fn decode_rgb(bytes: &[u8], w: usize, h: usize) -> Result<Vec<u8>, String> {
-    let img = ringaug_decode::jpeg::decode(bytes).map_err(|e| e.to_string())?;
+    let img = ringaug_core::jpeg::decode(bytes).map_err(|e| e.to_string())?;
     if (img.width() as usize, img.height() as usize) != (w, h) {
         return Err(format!("{}x{} instead of {w}x{h}", img.width(), img.height()));
     }
