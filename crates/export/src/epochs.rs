@@ -15,9 +15,10 @@
 use crate::error::{ExportError, io};
 use crate::infos::{CamInstance, CameraMap, Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta};
 use crate::layout::{Size, ViewLayout};
-use crate::views::{LaidView, ViewOptions, ViewSource, lay_out_view, write_view};
+use crate::views::{ViewOptions, lay_out_view, write_view};
 use rand::seq::SliceRandom;
 use rayon::prelude::*;
+use ringaug_core::CameraRgbd;
 use ringaug_core::encode::write_atomic;
 use ringaug_geometry::Box3;
 use ringaug_recompose::{RawScenes, RecomposeConfig, Recomposer, Sample, SampleKey, SampleObject, Stream};
@@ -400,7 +401,7 @@ pub(crate) enum Keep<'a> {
 #[derive(Clone, Debug)]
 pub struct LaidFrame {
     /// The views, in Waymo's (= mmdet3d's) camera order.
-    pub views: Vec<LaidView>,
+    pub views: Vec<CameraRgbd>,
     /// The kept labels of a class of mmdet3d's Waymo set, in the caller's order.
     pub instances: Vec<Instance>,
     /// For each instance, the index of its label in the caller's list.
@@ -421,16 +422,16 @@ impl LaidFrame {
 /// Lay out a frame's five views at `size` and choose its instances by `keep`; the ids layers
 /// are renumbered to the instances.
 pub(crate) fn lay_out_frame(
-    sources: &[ViewSource<'_>],
+    sources: &[CameraRgbd],
     labels: &[(ringaug_core::ObjectClass, Box3, bool)],
     keep: Keep<'_>,
     size: Size,
 ) -> LaidFrame {
-    let layouts: Vec<ViewLayout> = sources.iter().map(|s| ViewLayout::new(s.cam, size)).collect();
+    let layouts: Vec<ViewLayout> = sources.iter().map(|s| ViewLayout::new(&s.cam, size)).collect();
     // Pixels per label in the written views.
     let mut px = vec![0usize; labels.len() + 1];
     for (s, l) in sources.iter().zip(&layouts) {
-        for k in l.nearest(s.ids, 0) {
+        for k in l.nearest(&s.ids, 0) {
             if let Some(p) = px.get_mut(usize::from(k)) {
                 *p += 1;
             }
@@ -454,7 +455,7 @@ pub(crate) fn lay_out_frame(
             renumber[k + 1] = u16::try_from(instances.len()).unwrap_or(u16::MAX);
         }
     }
-    let views: Vec<LaidView> =
+    let views: Vec<CameraRgbd> =
         sources.iter().zip(&layouts).map(|(s, l)| lay_out_view(s, l, &renumber)).collect();
     let cam_instances = views
         .iter()
@@ -467,7 +468,7 @@ pub(crate) fn lay_out_frame(
             }
             (0..instances.len())
                 .filter(|j| shown[j + 1])
-                .filter_map(|j| CamInstance::new(&instances[j], &labels[label_of_instance[j]].1, &v.camera))
+                .filter_map(|j| CamInstance::new(&instances[j], &labels[label_of_instance[j]].1, &v.cam))
                 .collect()
         })
         .collect();
@@ -475,7 +476,7 @@ pub(crate) fn lay_out_frame(
 }
 
 /// Whether the centre of `b` lies inside the written view `l` of `s` on an observed pixel.
-fn centre_observed(s: &ViewSource<'_>, l: &ViewLayout, b: &Box3) -> bool {
+fn centre_observed(s: &CameraRgbd, l: &ViewLayout, b: &Box3) -> bool {
     let (w, h) = (s.cam.width_px as usize, s.cam.height_px as usize);
     let inside = l.camera.project(b.center).is_some_and(|p| l.camera.contains(p));
     inside
@@ -492,21 +493,9 @@ fn centre_observed(s: &ViewSource<'_>, l: &ViewLayout, b: &Box3) -> bool {
 /// Lay out a recomposed sample as `ringaug epochs` writes it (the instances: the labels some
 /// written view shows).
 pub fn lay_out_sample(sample: &Sample, size: Size) -> LaidFrame {
-    let sources: Vec<ViewSource<'_>> = sample
-        .cameras
-        .iter()
-        .map(|c| ViewSource {
-            name: c.name,
-            cam: &c.cam,
-            rgb: &c.rgb,
-            depth: &c.depth,
-            observed: &c.observed,
-            ids: &c.ids,
-        })
-        .collect();
     let labels: Vec<(ringaug_core::ObjectClass, Box3, bool)> =
         sample.objects.iter().map(|o: &SampleObject| (o.class, o.box3, o.inserted)).collect();
-    lay_out_frame(&sources, &labels, Keep::Shown, size)
+    lay_out_frame(&sample.cameras, &labels, Keep::Shown, size)
 }
 
 /// Write a laid-out frame's views; their info entries.

@@ -7,7 +7,7 @@ use crate::error::{ExportError, io};
 use crate::infos::{InfoFile, InfoSample, MetaInfo, SampleMeta};
 use crate::layout::ViewLayout;
 use crate::nuscenes::{ResultBox, results_json, rig_json, rig_visibility, token};
-use crate::views::{ViewOptions, ViewSource};
+use crate::views::ViewOptions;
 use rayon::prelude::*;
 use ringaug_core::{CameraName, ObjectClass};
 use ringaug_eval::Visibility;
@@ -86,20 +86,6 @@ fn export_frame(
     let (_, record) = db
         .frame_record(index)
         .ok_or_else(|| ExportError::Invalid(format!("database frame {index} has no record")))?;
-    let observed: Vec<Vec<bool>> = scene.cameras.iter().map(|c| vec![true; c.mask.len()]).collect();
-    let sources: Vec<ViewSource<'_>> = scene
-        .cameras
-        .iter()
-        .zip(&observed)
-        .map(|(c, o)| ViewSource {
-            name: c.name,
-            cam: &c.cam,
-            rgb: &c.rgb,
-            depth: &c.depth,
-            observed: o,
-            ids: &c.mask,
-        })
-        .collect();
     // One rule for the instances and the ground truth: a movable label of a scored class with
     // LiDAR points (or an unknown count) whose centre lies in some view's horizontal field of
     // view, as `ringaug eval --rig rig.json` decides it. A perfect detector of the instances
@@ -127,7 +113,7 @@ fn export_frame(
         })
         .collect();
     let stem = format!("images/{split}/{index:06}");
-    let laid = lay_out_frame(&sources, &labels, Keep::Flagged(&keep), opts.size);
+    let laid = lay_out_frame(&scene.cameras, &labels, Keep::Flagged(&keep), opts.size);
     let images = write_frame(out, &stem, &laid, opts)?;
     let cam_instances = laid
         .cam_instances()

@@ -4,9 +4,8 @@
 use crate::error::{ExportError, io};
 use crate::infos::InfoCamera;
 use crate::layout::{Size, ViewLayout};
-use ringaug_core::CameraName;
+use ringaug_core::CameraRgbd;
 use ringaug_core::encode::{PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16, write_atomic};
-use ringaug_geometry::PinholeCamera;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -32,53 +31,21 @@ pub struct ViewOptions {
     pub extras: Extras,
 }
 
-/// One camera's layers at the working resolution.
-pub struct ViewSource<'a> {
-    /// Which camera.
-    pub name: CameraName,
-    /// Its working pinhole.
-    pub cam: &'a PinholeCamera,
-    /// sRGB8.
-    pub rgb: &'a [u8],
-    /// Depth (m), 0 = unknown.
-    pub depth: &'a [f32],
-    /// Observed mask.
-    pub observed: &'a [bool],
-    /// Object ids: 1 + the index of the object in the caller's list, 0 = none.
-    pub ids: &'a [u16],
-}
-
-/// One view at the output size, every layer resampled; `ids` renumbered to the frame's
-/// instances (1 + the index into them, 0 = none).
-#[derive(Clone, Debug)]
-pub struct LaidView {
-    /// Which camera.
-    pub name: CameraName,
-    /// The output camera (intrinsics of the written view, the nominal pose).
-    pub camera: PinholeCamera,
-    /// sRGB8.
-    pub rgb: Vec<u8>,
-    /// Depth (m), 0 = unknown.
-    pub depth: Vec<f32>,
-    /// Observed mask.
-    pub observed: Vec<bool>,
-    /// Instance ids.
-    pub ids: Vec<u16>,
-}
-
-/// Lay out one view; `renumber` maps an id of `src.ids` to the id of the output (0 = none).
-pub fn lay_out_view(src: &ViewSource<'_>, layout: &ViewLayout, renumber: &[u16]) -> LaidView {
+/// Lay out one view at the output size, every layer resampled (`cam` the written view's
+/// camera: its intrinsics, the nominal pose); `renumber` maps an id of `src.ids` to the id of
+/// the output (0 = none: the ids become 1 + the index into the frame's instances).
+pub fn lay_out_view(src: &CameraRgbd, layout: &ViewLayout, renumber: &[u16]) -> CameraRgbd {
     let ids = layout
-        .nearest(src.ids, 0)
+        .nearest(&src.ids, 0)
         .into_iter()
         .map(|k| renumber.get(usize::from(k)).copied().unwrap_or(0))
         .collect();
-    LaidView {
+    CameraRgbd {
         name: src.name,
-        camera: layout.camera,
-        rgb: layout.rgb(src.rgb),
-        depth: layout.nearest(src.depth, 0.0),
-        observed: layout.nearest(src.observed, false),
+        cam: layout.camera,
+        rgb: layout.rgb(&src.rgb),
+        depth: layout.nearest(&src.depth, 0.0),
+        observed: layout.nearest(&src.observed, false),
         ids,
     }
 }
@@ -88,10 +55,10 @@ pub fn lay_out_view(src: &ViewSource<'_>, layout: &ViewLayout, renumber: &[u16])
 pub fn write_view(
     root: &Path,
     stem: &str,
-    v: &LaidView,
+    v: &CameraRgbd,
     opts: &ViewOptions,
 ) -> Result<InfoCamera, ExportError> {
-    let (w, h) = (v.camera.width_px, v.camera.height_px);
+    let (w, h) = (v.cam.width_px, v.cam.height_px);
     let name = v.name.as_str();
     let rel = |suffix: &str| format!("{stem}_{name}{suffix}");
     let put = |rel: &str, encoded: Result<Vec<u8>, ringaug_core::encode::EncodeError>| {
@@ -99,7 +66,7 @@ pub fn write_view(
         let bytes = encoded.map_err(|source| ExportError::Encode { path: path.clone(), source })?;
         write_atomic(&path, &bytes).map_err(io(&path))
     };
-    let mut info = InfoCamera::new(&v.camera, rel(".jpg"));
+    let mut info = InfoCamera::new(&v.cam, rel(".jpg"));
     put(&info.img_path, jpeg_rgb(w, h, &v.rgb, opts.jpeg_quality))?;
     if opts.extras.depth {
         let p = rel("_depth.png");

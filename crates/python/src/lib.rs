@@ -246,8 +246,7 @@ fn fill_rgb(frame: &LaidFrame, bgr: bool, out: &mut [u8]) {
 }
 
 fn matrices(frame: &LaidFrame) -> [Array3<f64>; 3] {
-    let infos: Vec<InfoCamera> =
-        frame.views.iter().map(|v| InfoCamera::new(&v.camera, String::new())).collect();
+    let infos: Vec<InfoCamera> = frame.views.iter().map(|v| InfoCamera::new(&v.cam, String::new())).collect();
     let stack = |pick: fn(&InfoCamera) -> &[[f64; 4]; 4]| {
         let flat: Vec<f64> = infos.iter().flat_map(|i| pick(i).iter().flatten().copied()).collect();
         Array3::from_shape_vec((infos.len(), 4, 4), flat).unwrap_or_else(|_| Array3::zeros((0, 4, 4)))
@@ -267,8 +266,7 @@ fn to_dict<'py>(py: Python<'py>, laid: &Laid, depth: bool, observed: bool) -> Py
     d.set_item("gt_bboxes_3d", Array2::from_shape_vec((n, 7), boxes).map_err(value_error)?.into_pyarray(py))?;
     let labels: Vec<i64> = f.instances.iter().map(|i| i.bbox_label_3d).collect();
     d.set_item("gt_labels_3d", Array1::from_vec(labels).into_pyarray(py))?;
-    let (h, w) =
-        f.views.first().map_or((0, 0), |v| (v.camera.height_px as usize, v.camera.width_px as usize));
+    let (h, w) = f.views.first().map_or((0, 0), |v| (v.cam.height_px as usize, v.cam.width_px as usize));
     if depth {
         let z: Vec<f32> = f.views.iter().flat_map(|v| v.depth.iter().copied()).collect();
         d.set_item(

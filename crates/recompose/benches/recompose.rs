@@ -15,7 +15,7 @@
 use divan::{Bencher, black_box};
 use ringaug_decompose::build::NoProgress;
 use ringaug_decompose::{Stages, build_segment};
-use ringaug_recompose::store::StaticView;
+use ringaug_recompose::CameraRgbd;
 use ringaug_recompose::{
     Database, FootprintCheck, Neighbours, RecomposeConfig, Recomposer, RewarpParams, RgbdView, RigConfig,
     RigMotion, SampleKey, rewarp_ring_with,
@@ -213,11 +213,7 @@ fn render_largest_object(b: Bencher) {
 
 /// The stored scene's cameras as re-render inputs.
 fn stored_views(scene: &ringaug_recompose::Scene) -> Vec<RgbdView<'_>> {
-    scene
-        .cameras
-        .iter()
-        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
-        .collect()
+    scene.cameras.iter().map(CameraRgbd::view).collect()
 }
 
 /// Rig perturbation alone: the five cameras of the stored raw scene re-rendered from a rig
@@ -234,12 +230,12 @@ fn rewarp_ring_sample(b: Bencher, sources: &str) {
     let motion = RigMotion { pitch_deg: 1.0, roll_deg: -1.0, forward_m: 1.0, ..RigMotion::default() };
     let params = RewarpParams::default();
     let decimation = RigConfig::default().neighbour_decimation;
-    let statics: Vec<StaticView> = if sources == "neighbours" {
+    let statics: Vec<CameraRgbd> = if sources == "neighbours" {
         [0, 4].iter().flat_map(|j| db.static_views(*j, frame, decimation).unwrap()).collect()
     } else {
         Vec::new()
     };
-    let frames: Vec<RgbdView> = statics.iter().map(StaticView::view).collect();
+    let frames: Vec<RgbdView> = statics.iter().map(CameraRgbd::view).collect();
     let boxes: Vec<ringaug_geometry::Box3> = scene.movable.iter().map(|(_, b, _)| *b).collect();
     let neighbours = Neighbours { views: &frames, objects: &boxes, decimation };
     let pixels: usize = scene.cameras.iter().map(|c| c.depth.len()).sum();

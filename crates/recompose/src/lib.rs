@@ -57,5 +57,6 @@ pub use error::RecomposeError;
 pub use key::{SampleKey, Stream};
 pub use rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_with};
 pub use rig::{RigConfig, RigMotion};
-pub use sample::{CameraView, Recomposer, Sample, SampleCamera, SampleObject, Source, Stats};
-pub use store::{Database, DbObject, Scene, SceneCamera};
+pub use ringaug_core::CameraRgbd;
+pub use sample::{CameraView, Recomposer, Sample, SampleObject, Source, Stats};
+pub use store::{Database, DbObject, Scene};

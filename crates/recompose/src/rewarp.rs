@@ -74,19 +74,7 @@ impl Default for RewarpParams {
     }
 }
 
-/// One camera's RGB-D, the input of a re-render.
-#[derive(Clone, Copy, Debug)]
-pub struct RgbdView<'a> {
-    /// The camera (nominal pose).
-    pub cam: &'a PinholeCamera,
-    /// sRGB8, row-major.
-    pub rgb: &'a [u8],
-    /// Depth along the optical axis (m), 0 where unknown, negative where the pixel must not be
-    /// used (a neighbouring frame's movable objects).
-    pub depth: &'a [f32],
-    /// Object ids per pixel (0 = none).
-    pub ids: &'a [u16],
-}
+pub use ringaug_core::RgbdView;
 
 /// What each stage gave, in pixels of one re-rendered camera.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize)]

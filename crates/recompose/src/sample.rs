@@ -13,10 +13,10 @@ use crate::raster::{
 };
 use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_with};
 use crate::rig::RigMotion;
-use crate::store::{Database, Scene, StaticView};
+use crate::store::{Database, Scene};
 use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
-use ringaug_core::{CameraName, ObjectClass};
+use ringaug_core::{CameraName, CameraRgbd, ObjectClass};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
 use serde::Serialize;
@@ -64,26 +64,6 @@ pub struct SampleObject {
     pub per_camera: Vec<(CameraName, CameraView)>,
 }
 
-/// One camera of a sample.
-#[derive(Clone, Debug, PartialEq)]
-pub struct SampleCamera {
-    /// Which camera.
-    pub name: CameraName,
-    /// Its pinhole (the database's working camera).
-    pub cam: PinholeCamera,
-    /// sRGB8, row-major.
-    pub rgb: Vec<u8>,
-    /// Depth along the optical axis (m), 0 where unknown.
-    pub depth: Vec<f32>,
-    /// 1 + the object's index in [`Sample::objects`], 0 where none.
-    pub ids: Vec<u16>,
-    /// Pixels some source pixel explains: all of them without rig perturbation; after it, the
-    /// pixels the re-render did not have to make up (its propagation fill).
-    pub observed: Vec<bool>,
-    /// What each stage of the re-render gave (all zero without rig perturbation).
-    pub rewarp: RewarpStats,
-}
-
 /// What placement did.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
 pub struct Stats {
@@ -123,8 +103,12 @@ pub struct Sample {
     /// Rig motion (the labels are in the moved rig's frame; the cameras keep their nominal
     /// calibration).
     pub rig: RigMotion,
-    /// Cameras in Waymo's order.
-    pub cameras: Vec<SampleCamera>,
+    /// Cameras in Waymo's order: `ids` = 1 + the object's index in [`Sample::objects`];
+    /// `observed` all true without rig perturbation, after it the pixels the re-render did not
+    /// have to make up (its propagation fill).
+    pub cameras: Vec<CameraRgbd>,
+    /// Per camera, what each stage of the re-render gave (all zero without rig perturbation).
+    pub rewarp: Vec<RewarpStats>,
     /// Labels: the scene's original movable objects (raw scenes), then the inserted ones.
     pub objects: Vec<SampleObject>,
     /// Placement statistics.
@@ -154,7 +138,7 @@ struct Plan {
 
 /// The sample being composed: per camera the images, and per object its pixel bookkeeping.
 struct Canvas {
-    cameras: Vec<SampleCamera>,
+    cameras: Vec<CameraRgbd>,
     objects: Vec<SampleObject>,
     /// Per object: pixels it would cover unoccluded, per camera (inserted) or its stored mask
     /// pixels (originals).
@@ -263,26 +247,29 @@ impl Recomposer {
         let mut canvas = Canvas::new(scene, area);
         self.insert(&mut canvas, plans, &mut stats)?;
         let Canvas { mut cameras, mut objects, area, .. } = canvas;
-        let rig = self.move_rig(&key, index, &ground, &mut cameras, &mut objects, &mut stats)?;
+        let mut rewarp = vec![RewarpStats::default(); cameras.len()];
+        let rig = self.move_rig(&key, index, &ground, &mut cameras, &mut rewarp, &mut objects, &mut stats)?;
         finish_labels(&cameras, &mut objects, &area);
-        Ok(Sample { key, segment, frame, empty, rig, cameras, objects, stats, freespace })
+        Ok(Sample { key, segment, frame, empty, rig, cameras, rewarp, objects, stats, freespace })
     }
 
     /// Stage C: the rig motion. Motions are drawn from the key until one leaves at most
     /// `max_unobserved` of every camera unobserved (each one re-rendered in full), at most
     /// `max_draws` of them; then the cameras are the re-render and the labels move into the moved
     /// rig's frame. When none meets the bound the sample keeps the nominal rig.
+    #[allow(clippy::too_many_arguments)]
     fn move_rig(
         &self,
         key: &SampleKey,
         index: usize,
         ground: &GroundPlane,
-        cameras: &mut [SampleCamera],
+        cameras: &mut [CameraRgbd],
+        rewarp: &mut [RewarpStats],
         objects: &mut [SampleObject],
         stats: &mut Stats,
     ) -> Result<RigMotion, RecomposeError> {
         let cfg = &self.cfg.rig;
-        let mut statics: Option<Vec<(f64, StaticView)>> = None;
+        let mut statics: Option<Vec<(f64, CameraRgbd)>> = None;
         for motion in RigMotion::draws(key, cfg).take(cfg.max_draws) {
             stats.rig_draws += 1;
             if motion.is_identity() {
@@ -310,9 +297,8 @@ impl Recomposer {
             let worst = warped.iter().map(unobserved_share).fold(0.0, f64::max);
             if worst <= cfg.max_unobserved {
                 stats.rig_unobserved = worst;
-                for (c, w) in cameras.iter_mut().zip(warped) {
-                    (c.rgb, c.depth, c.ids, c.observed, c.rewarp) =
-                        (w.rgb, w.depth, w.ids, w.observed, w.stats);
+                for ((c, r), w) in cameras.iter_mut().zip(rewarp.iter_mut()).zip(warped) {
+                    (c.rgb, c.depth, c.ids, c.observed, *r) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
                 }
                 // The detector takes the moved rig's frame for its vehicle frame.
                 for o in objects.iter_mut() {
@@ -328,7 +314,7 @@ impl Recomposer {
     /// The static scenes of the frames `neighbour_stride`, 2·`neighbour_stride`, … up to
     /// `neighbour_frames` strides before and after database frame `index` in its segment, each
     /// camera with its distance key (set per motion).
-    fn neighbour_statics(&self, index: usize) -> Result<Vec<(f64, StaticView)>, RecomposeError> {
+    fn neighbour_statics(&self, index: usize) -> Result<Vec<(f64, CameraRgbd)>, RecomposeError> {
         let cfg = &self.cfg.rig;
         let frames = self.db.frames();
         let Some(&(seg, at)) = frames.get(index) else { return Ok(Vec::new()) };
@@ -605,7 +591,7 @@ fn mask_areas(scene: &Scene) -> Vec<Vec<usize>> {
         return area;
     }
     for (k, c) in scene.cameras.iter().enumerate() {
-        for_each_nonzero(&c.mask, |_, m| {
+        for_each_nonzero(&c.ids, |_, m| {
             if usize::from(m) <= n {
                 area[usize::from(m) - 1][k] += 1;
             }
@@ -635,29 +621,19 @@ impl Canvas {
     /// The canvas of `scene`, whose objects' pixels per camera are `area` ([`mask_areas`]).
     fn new(scene: Scene, area: Vec<Vec<usize>>) -> Self {
         let n = scene.movable.len();
-        let cameras: Vec<SampleCamera> = scene
+        let cameras: Vec<CameraRgbd> = scene
             .cameras
             .into_iter()
-            .map(|c| {
-                let mut ids = c.mask;
+            .map(|mut c| {
                 // (An empty scene's mask is all zero.)
                 if !scene.empty {
-                    for m in &mut ids {
+                    for m in &mut c.ids {
                         if usize::from(*m) > n {
                             *m = 0;
                         }
                     }
                 }
-                let observed = vec![true; ids.len()];
-                SampleCamera {
-                    name: c.name,
-                    cam: c.cam,
-                    rgb: c.rgb,
-                    depth: c.depth,
-                    ids,
-                    observed,
-                    rewarp: RewarpStats::default(),
-                }
+                c
             })
             .collect();
         let objects = scene
@@ -679,7 +655,7 @@ impl Canvas {
     /// Whether pixel `i` of `cam` shows something nearer than depth `z`. The scene's depth
     /// (and an original object's) is estimated, so it hides only when nearer by more than the
     /// tolerance; an inserted object's depth is exact.
-    fn nearer(objects: &[SampleObject], cam: &SampleCamera, i: usize, z: f32, cfg: &RecomposeConfig) -> bool {
+    fn nearer(objects: &[SampleObject], cam: &CameraRgbd, i: usize, z: f32, cfg: &RecomposeConfig) -> bool {
         let d = cam.depth[i];
         if d <= 0.0 {
             return false;
@@ -754,7 +730,7 @@ fn unobserved_share(w: &Rewarped) -> f64 {
 }
 
 /// Per object and camera: the final pixels, their 2D box and visible fractions.
-fn finish_labels(cameras: &[SampleCamera], objects: &mut [SampleObject], area: &[Vec<usize>]) {
+fn finish_labels(cameras: &[CameraRgbd], objects: &mut [SampleObject], area: &[Vec<usize>]) {
     let n = objects.len();
     // Per object, per camera: (x0, y0, x1, y1, pixels).
     let mut boxes = vec![vec![(u32::MAX, u32::MAX, 0u32, 0u32, 0usize); cameras.len()]; n];
@@ -886,7 +862,8 @@ impl Sample {
             cameras: self
                 .cameras
                 .iter()
-                .map(|c| CameraJson {
+                .zip(&self.rewarp)
+                .map(|(c, r)| CameraJson {
                     name: c.name.as_str(),
                     width: c.cam.width_px,
                     height: c.cam.height_px,
@@ -894,7 +871,7 @@ impl Sample {
                     vehicle_from_camera: c.cam.vehicle_from_camera.to_rows(),
                     observed: c.observed.iter().filter(|o| **o).count() as f64
                         / c.observed.len().max(1) as f64,
-                    rewarp: c.rewarp,
+                    rewarp: *r,
                 })
                 .collect(),
             objects: self

@@ -10,7 +10,7 @@ use crate::raster::{LOD_STRIDES, box_pixel_range};
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_core::grid::{Grid, dilate_mask};
-use ringaug_core::{CameraName, ObjectClass};
+use ringaug_core::{CameraName, CameraRgbd, ObjectClass};
 use ringaug_db::Manifest;
 use ringaug_db::model::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
 use ringaug_db::pack::{Blob, parse_npy, read_blob, read_json};
@@ -24,29 +24,9 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, OnceLock};
 
-/// A neighbouring frame's camera as a source of the rig re-render ([`Database::static_views`]).
-#[derive(Clone, Debug)]
-pub struct StaticView {
-    /// The camera, posed in the vehicle frame of the frame it serves.
-    pub cam: PinholeCamera,
-    /// sRGB8, row-major.
-    pub rgb: Vec<u8>,
-    /// Depth along the optical axis (m): 0 unknown, −1 a movable object's pixel (no source).
-    pub depth: Vec<f32>,
-    /// All zero: a static scene has no objects.
-    pub ids: Vec<u16>,
-}
-
-impl StaticView {
-    /// As a re-render source.
-    pub fn view(&self) -> crate::rewarp::RgbdView<'_> {
-        crate::rewarp::RgbdView { cam: &self.cam, rgb: &self.rgb, depth: &self.depth, ids: &self.ids }
-    }
-}
-
 /// Every `div`-th pixel of every `div`-th row of `cam` (pixel (c, r) is the source's pixel
 /// (div·c, div·r), whose centre the decimated camera's intrinsics keep).
-fn decimated(cam: &SceneCamera, div: usize) -> StaticView {
+fn decimated(cam: &CameraRgbd, div: usize) -> CameraRgbd {
     let div = div.max(1);
     let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
     let (dw, dh) = (w.div_ceil(div), h.div_ceil(div));
@@ -63,7 +43,7 @@ fn decimated(cam: &SceneCamera, div: usize) -> StaticView {
     let s = 1.0 / div as f64;
     let shift = -(0.5 - 0.5 * s);
     let pinhole = cam.cam.resized_cropped(s, shift, shift, dw as u32, dh as u32);
-    StaticView { cam: pinhole, rgb, depth, ids: vec![0; dw * dh] }
+    CameraRgbd::new(cam.name, pinhole, rgb, depth, vec![0; dw * dh])
 }
 
 /// A neighbouring frame's pixel whose point lies within this distance of a movable object's box
@@ -72,9 +52,9 @@ pub const STATIC_BOX_MARGIN_M: f64 = 0.3;
 
 /// Mark every pixel of `cam` that shows a movable object as no source (depth −1): its mask
 /// grown as the empty scenes grow it, and every point inside one of `boxes`.
-fn cut_movers(cam: &mut SceneCamera, boxes: &[Box3]) {
+fn cut_movers(cam: &mut CameraRgbd, boxes: &[Box3]) {
     let (w, h) = (cam.cam.width_px as usize, cam.cam.height_px as usize);
-    let mask = Grid { width: w, height: h, data: cam.mask.iter().map(|m| u8::from(*m != 0)).collect() };
+    let mask = Grid { width: w, height: h, data: cam.ids.iter().map(|m| u8::from(*m != 0)).collect() };
     let mut cut = dilate_mask(&mask, REMOVAL_DILATION_PX).data;
     for b in boxes {
         // Only the pixels of the box's projected hull can show a point inside it.
@@ -155,22 +135,6 @@ pub struct Database {
     models: Vec<OnceLock<Arc<Vec<ObjectModel>>>>,
 }
 
-/// One camera of a loaded scene, at the working resolution.
-#[derive(Clone, Debug)]
-pub struct SceneCamera {
-    /// Which camera.
-    pub name: CameraName,
-    /// Its rectified pinhole.
-    pub cam: PinholeCamera,
-    /// sRGB8, row-major, 3 bytes a pixel.
-    pub rgb: Vec<u8>,
-    /// Depth along the optical axis (m), 0 where unknown.
-    pub depth: Vec<f32>,
-    /// Instance mask: k = the frame's k-th movable label (1-based), 0 = none. All zero in an
-    /// empty scene.
-    pub mask: Vec<u16>,
-}
-
 /// A loaded scene: one frame, raw or empty.
 #[derive(Clone, Debug)]
 pub struct Scene {
@@ -181,7 +145,7 @@ pub struct Scene {
     /// Whether the objects are removed.
     pub empty: bool,
     /// Cameras in Waymo's order.
-    pub cameras: Vec<SceneCamera>,
+    pub cameras: Vec<CameraRgbd>,
     /// Ground plane (vehicle frame).
     pub ground: GroundPlane,
     /// Freespace map, if the frame has LiDAR.
@@ -423,7 +387,7 @@ impl Database {
         frame: usize,
         c: &CameraRecord,
         empty: bool,
-    ) -> Result<SceneCamera, RecomposeError> {
+    ) -> Result<CameraRgbd, RecomposeError> {
         let item = |what: &str| format!("frame {frame} camera {} {what}", c.name);
         let corrupt = |what: &str, message: String| RecomposeError::Corrupt {
             path: pack.to_path_buf(),
@@ -449,7 +413,7 @@ impl Database {
             let rgb = decode_rgb(&read_blob(pack, &p.rgb)?, w, h).map_err(|m| corrupt("empty image", m))?;
             let depth =
                 decode_depth(&read_blob(pack, &p.depth)?, w, h).map_err(|m| corrupt("empty depth", m))?;
-            return Ok(SceneCamera { name, cam, rgb, depth, mask });
+            return Ok(CameraRgbd::new(name, cam, rgb, depth, mask));
         }
         let mut rgb = decode_rgb(&read_blob(pack, &c.rgb)?, w, h).map_err(|m| corrupt("image", m))?;
         let mut depth = decode_depth(&read_blob(pack, &c.depth)?, w, h).map_err(|m| corrupt("depth", m))?;
@@ -472,7 +436,7 @@ impl Database {
                 depth[dst..dst + pw].copy_from_slice(&pdepth[r * pw..(r + 1) * pw]);
             }
         }
-        Ok(SceneCamera { name, cam, rgb, depth, mask })
+        Ok(CameraRgbd::new(name, cam, rgb, depth, mask))
     }
 
     /// The static scene of frame `index` as re-render sources for frame `into` of the same
@@ -485,7 +449,7 @@ impl Database {
         index: usize,
         into: usize,
         div: usize,
-    ) -> Result<Vec<StaticView>, RecomposeError> {
+    ) -> Result<Vec<CameraRgbd>, RecomposeError> {
         self.static_views_of(index, into, div, None)
     }
 
@@ -496,7 +460,7 @@ impl Database {
         into: usize,
         div: usize,
         only: Option<&[CameraName]>,
-    ) -> Result<Vec<StaticView>, RecomposeError> {
+    ) -> Result<Vec<CameraRgbd>, RecomposeError> {
         let (Some((seg, rec)), Some((into_seg, into_rec))) =
             (self.frame_record(index), self.frame_record(into))
         else {
@@ -635,7 +599,7 @@ fn annotated_only(
     movable: Vec<(ObjectClass, Box3, String)>,
     sparse: Option<&BTreeMap<String, usize>>,
     frame: usize,
-    cameras: &mut [SceneCamera],
+    cameras: &mut [CameraRgbd],
 ) -> (Vec<(ObjectClass, Box3, String)>, Vec<Box3>) {
     let Some(sparse) = sparse else { return (movable, Vec::new()) };
     let keep: Vec<bool> = movable.iter().map(|(_, _, id)| sparse.get(id) == Some(&frame)).collect();
@@ -656,7 +620,7 @@ fn annotated_only(
         });
     }
     for c in cameras.iter_mut() {
-        for m in c.mask.iter_mut().filter(|m| **m != 0) {
+        for m in c.ids.iter_mut().filter(|m| **m != 0) {
             if let Some(&r) = renumber.get(usize::from(*m)) {
                 *m = r;
             }

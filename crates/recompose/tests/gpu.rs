@@ -9,8 +9,8 @@
 mod common;
 
 use common::fixture::long_database;
+use ringaug_recompose::CameraRgbd;
 use ringaug_recompose::gpu::{GpuRewarp, RingJob};
-use ringaug_recompose::store::StaticView;
 use ringaug_recompose::{
     Database, Neighbours, RewarpParams, Rewarped, RgbdView, RigConfig, RigMotion, rewarp_ring_with,
 };
@@ -56,16 +56,12 @@ fn gpu_matches_cpu() {
     let db = Database::open(&long_database()).unwrap();
     let (index, rig) = (10, RigConfig::default());
     let scene = db.load_scene(index, false).unwrap();
-    let views: Vec<RgbdView> = scene
-        .cameras
-        .iter()
-        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
-        .collect();
-    let statics: Vec<StaticView> = [index - 2, index + 2]
+    let views: Vec<RgbdView> = scene.cameras.iter().map(CameraRgbd::view).collect();
+    let statics: Vec<CameraRgbd> = [index - 2, index + 2]
         .iter()
         .flat_map(|j| db.static_views(*j, index, rig.neighbour_decimation).unwrap())
         .collect();
-    let frames: Vec<RgbdView> = statics.iter().map(StaticView::view).collect();
+    let frames: Vec<RgbdView> = statics.iter().map(CameraRgbd::view).collect();
     let boxes: Vec<ringaug_geometry::Box3> = scene.movable.iter().map(|(_, b, _)| *b).collect();
     let neighbours = Neighbours { views: &frames, objects: &boxes, decimation: rig.neighbour_decimation };
     let params = RewarpParams::default();

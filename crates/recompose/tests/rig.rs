@@ -11,8 +11,8 @@ use rayon::prelude::*;
 use ringaug_decompose::masks::{in_hull, projected_hull};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, PinholeCamera, Pixel, Rigid3, Vehicle, World as WorldFrame};
+use ringaug_recompose::CameraRgbd;
 use ringaug_recompose::rewarp::rewarp_camera_reference;
-use ringaug_recompose::store::StaticView;
 use ringaug_recompose::{
     Database, Neighbours, RewarpParams, Rewarped, RgbdView, RigConfig, RigMotion, rewarp_ring,
     rewarp_ring_with,
@@ -412,7 +412,7 @@ fn scene_figures(db: &std::path::Path, index: usize, offsets: &[isize]) -> Scene
         .iter()
         .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.instance })
         .collect();
-    let statics: Vec<StaticView> = offsets
+    let statics: Vec<CameraRgbd> = offsets
         .iter()
         .flat_map(|j| {
             db.static_views(
@@ -423,14 +423,10 @@ fn scene_figures(db: &std::path::Path, index: usize, offsets: &[isize]) -> Scene
             .unwrap()
         })
         .collect();
-    let built_frames: Vec<RgbdView> = statics.iter().map(StaticView::view).collect();
+    let built_frames: Vec<RgbdView> = statics.iter().map(CameraRgbd::view).collect();
     let params = RewarpParams::default();
     let views = truth.views();
-    let stored: Vec<RgbdView> = scene
-        .cameras
-        .iter()
-        .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.mask })
-        .collect();
+    let stored: Vec<RgbdView> = scene.cameras.iter().map(CameraRgbd::view).collect();
     let motions = [
         ("pitch +2", motion(2.0, 0.0, 0.0), true),
         ("pitch -2", motion(-2.0, 0.0, 0.0), true),
