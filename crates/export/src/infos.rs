@@ -322,20 +322,15 @@ fn clipped_box_2d(b: &Box3, cam: &PinholeCamera) -> Option<[f64; 4]> {
             pts.push(DVec2::new(px.u, px.v));
         }
     };
+    // The corners in front of the near plane, and where the edges cross it.
+    for c in corners.iter().filter(|c| c.z() > NEAR_M) {
+        push(*c);
+    }
     for (i, j) in EDGES {
         let (a, c) = (corners[i], corners[j]);
-        match (a.z() > NEAR_M, c.z() > NEAR_M) {
-            (true, true) => {
-                push(a);
-                push(c);
-            }
-            (true, false) | (false, true) => {
-                let t = (NEAR_M - a.z()) / (c.z() - a.z());
-                push(a);
-                push(c);
-                push(ringaug_geometry::Point3::from_coords(a.coords + (c.coords - a.coords) * t));
-            }
-            (false, false) => {}
+        if (a.z() > NEAR_M) != (c.z() > NEAR_M) {
+            let t = (NEAR_M - a.z()) / (c.z() - a.z());
+            push(ringaug_geometry::Point3::from_coords(a.coords + (c.coords - a.coords) * t));
         }
     }
     pts.retain(|p| p.is_finite());

@@ -158,13 +158,9 @@ fn rig_of<'a>(
     opts: &ViewOptions,
     cameras: Option<&[CameraName]>,
 ) -> Result<Vec<(&'a str, PinholeCamera)>, ExportError> {
-    let (_, record) =
-        db.frame_record(0).ok_or_else(|| ExportError::Invalid("the database has no frame".into()))?;
-    let wanted = |name: &str| cameras.is_none_or(|only| only.iter().any(|n| n.as_str() == name));
-    let cams = record
-        .cameras
-        .iter()
-        .filter(|c| wanted(&c.name))
+    let records = db.camera_records(0, cameras).map_err(|source| ExportError::Frame { index: 0, source })?;
+    let cams = records
+        .into_iter()
         .map(|c| {
             let cam =
                 pinhole_of(c).map_err(|e| ExportError::Invalid(format!("frame 0 camera {}: {e}", c.name)))?;

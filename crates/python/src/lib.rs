@@ -100,13 +100,13 @@ impl Augmenter {
         let resolved = settings::resolve(config.as_deref()).map_err(value_error)?;
         let size: Size = size.as_deref().unwrap_or(&resolved.size).parse().map_err(value_error)?;
         let database = Database::open(&db).map_err(recompose_error)?;
-        let cameras: Vec<String> = match resolved.recompose.camera_subset() {
-            Some(only) => only.iter().map(|c| c.as_str().to_string()).collect(),
-            None => database
-                .frame_record(0)
-                .map(|(_, f)| f.cameras.iter().map(|c| c.name.clone()).collect())
-                .unwrap_or_default(),
-        };
+        // In the order the samples hold them (the database's), whatever the settings' order.
+        let cameras: Vec<String> = database
+            .camera_records(0, resolved.recompose.camera_subset())
+            .map_err(recompose_error)?
+            .into_iter()
+            .map(|c| c.name.clone())
+            .collect();
         let recomposer = Recomposer::new(database, resolved.recompose).map_err(recompose_error)?;
         Ok(Self { db, config, num_threads, size, recomposer, cameras })
     }

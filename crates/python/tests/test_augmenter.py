@@ -95,6 +95,11 @@ def test_a_front_only_rig_is_one_view_as_the_cli_writes_it(db: Path, tmp_path: P
     mono.write_text('[recompose]\ncameras = ["FRONT"]\n')
     aug = ringaug.Augmenter(db, config=mono, size=SIZE)
     assert aug.cameras == ["FRONT"] and ringaug.Augmenter(db, size=SIZE).cameras == CAMS
+    # The first axis follows the samples' (Waymo's) order, whatever the settings' order.
+    two = tmp_path / "two.toml"
+    two.write_text('[recompose]\ncameras = ["FRONT_RIGHT", "FRONT"]\n')
+    pair = ringaug.Augmenter(db, config=two, size=SIZE)
+    assert pair.cameras == ["FRONT", "FRONT_RIGHT"] and pair.sample(0, seed=7)["img"].shape[0] == 2
     run("epochs", "--db", str(db), "--out", str(tmp_path / "ep"), "--epochs", "1", "--seed", "7", "--size", SIZE,
         "--cameras", "FRONT")
     infos = json.loads((tmp_path / "ep/infos/all_epochs.json").read_text())["data_list"]

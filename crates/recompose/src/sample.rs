@@ -485,7 +485,7 @@ impl Recomposer {
                             per_camera: Vec::new(),
                         },
                         &renders,
-                        &test,
+                        test,
                     );
                     stats.placed += 1;
                 }
@@ -671,10 +671,10 @@ impl Canvas {
 
     /// Add an object that passed the filter and draw the pixels of it that the filter found
     /// unhidden (1/z > 0; hidden ones it marked negative).
-    fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: &Occlusion) {
+    fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: Occlusion) {
         self.objects.push(object);
         let id = u16::try_from(self.objects.len()).unwrap_or(u16::MAX);
-        self.area.push(test.own.clone());
+        self.area.push(test.own);
         self.taken.push(0);
         for (&j, &n) in &test.takes {
             self.taken[j] += n;

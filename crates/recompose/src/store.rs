@@ -360,6 +360,20 @@ impl Database {
         })
     }
 
+    /// The camera records of frame `index` of the scene database that `only` names (all when
+    /// `None`), in stored (Waymo's) order: the cameras its samples hold. An error names a camera
+    /// the frame lacks.
+    pub fn camera_records(
+        &self,
+        index: usize,
+        only: Option<&[CameraName]>,
+    ) -> Result<Vec<&CameraRecord>, RecomposeError> {
+        let Some((seg, rec)) = self.frame_record(index) else {
+            return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
+        };
+        self.records_of(seg, rec, only)
+    }
+
     /// The camera records of `rec` that `only` names (all when `None`), in stored order; an error
     /// names a camera the frame lacks.
     fn records_of<'a>(
