@@ -69,7 +69,7 @@ pub fn synthetic_frame() -> &'static proto::Frame {
     FRAME.get_or_init(|| {
         let cfg =
             ringaug_synth::SynthConfig { frames: 1, scale: 0.05, write_truth: false, ..Default::default() };
-        let rig = ringaug_synth::Rig::waymo_sample(cfg.scale).expect("synthetic rig");
+        let rig = ringaug_synth::SensorRig::waymo_sample(cfg.scale).expect("synthetic rig");
         let world = ringaug_synth::World::generate(cfg.seed, 0.1);
         let sim = ringaug_synth::simulate_frame(&world, &rig, &cfg, 0).expect("synthetic frame");
         ringaug_synth::frame_proto(&world, &rig, &cfg, &sim).expect("synthetic frame proto")

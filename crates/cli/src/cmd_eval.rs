@@ -76,25 +76,22 @@ pub fn run(args: &EvalArgs) -> anyhow::Result<()> {
 
 /// Visibility from a Waymo segment's camera calibrations: a point is seen when it projects, through
 /// the camera's distortion model, inside the image of at least one camera.
-struct WaymoRig {
-    cameras: Vec<ringaug_geometry::WaymoCameraModel>,
-}
+struct WaymoRig(ringaug_core::Rig<ringaug_geometry::WaymoCameraModel>);
 
 impl WaymoRig {
     fn load(path: &std::path::Path) -> anyhow::Result<Self> {
         let mut frames = ringaug_decode::FrameReader::open(path, ringaug_decode::ReaderOptions::default())?;
         let frame =
             frames.next().with_context(|| format!("{}: no frame to take the rig from", path.display()))??;
-        let cameras: Vec<_> = frame.cameras.values().map(|c| c.model).collect();
-        anyhow::ensure!(!cameras.is_empty(), "{}: first frame has no camera calibration", path.display());
-        Ok(Self { cameras })
+        let rig = ringaug_core::Rig::new(frame.cameras.values().map(|c| (c.name, c.model)).collect())
+            .with_context(|| format!("{}: the first frame's camera calibrations", path.display()))?;
+        Ok(Self(rig))
     }
 }
 
 impl ringaug_eval::Visibility for WaymoRig {
     fn sees(&self, [x, y, z]: [f64; 3]) -> bool {
-        let p = ringaug_geometry::Point3::new(x, y, z);
-        self.cameras.iter().any(|c| c.project(p).is_some_and(|px| c.contains(px)))
+        self.0.sees(ringaug_geometry::Point3::new(x, y, z))
     }
 }
 

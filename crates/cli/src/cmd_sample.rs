@@ -99,7 +99,7 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
         println!("{}", serde_json::to_string_pretty(&sample.to_json())?);
     }
     let s = &sample.stats;
-    let r = &sample.rig;
+    let r = &sample.motion;
     eprintln!(
         "{} frame {} ({}): {} objects, {} inserted of {} wanted ({} positions tried; rejected {:?}); rig pitch {:.2}° roll {:.2}° forward {:.2} m",
         sample.segment,

@@ -1,7 +1,7 @@
 //! Dense row-major grids (depth, masks, ids) and the square morphology every stage shares.
 
-/// A row-major grid of `T`.
-#[derive(Clone, Debug, PartialEq)]
+/// A row-major grid of `T`; as a slice, its values row by row.
+#[derive(Clone, Debug, Default, PartialEq)]
 pub struct Grid<T> {
     /// Width (columns).
     pub width: usize,
@@ -27,6 +27,42 @@ impl<T: Copy + Default> Grid<T> {
     #[inline]
     pub fn set(&mut self, col: usize, row: usize, v: T) {
         self.data[row * self.width + col] = v;
+    }
+}
+
+impl<T> Grid<T> {
+    /// `data` as a `width` × `height` grid; `None` unless it holds `width × height` values.
+    pub fn from_vec(width: usize, height: usize, data: Vec<T>) -> Option<Self> {
+        (data.len() == width * height).then_some(Self { width, height, data })
+    }
+}
+
+impl<T> std::ops::Deref for Grid<T> {
+    type Target = [T];
+    fn deref(&self) -> &[T] {
+        &self.data
+    }
+}
+
+impl<T> std::ops::DerefMut for Grid<T> {
+    fn deref_mut(&mut self) -> &mut [T] {
+        &mut self.data
+    }
+}
+
+impl<'a, T> IntoIterator for &'a Grid<T> {
+    type Item = &'a T;
+    type IntoIter = std::slice::Iter<'a, T>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.data.iter()
+    }
+}
+
+impl<'a, T> IntoIterator for &'a mut Grid<T> {
+    type Item = &'a mut T;
+    type IntoIter = std::slice::IterMut<'a, T>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.data.iter_mut()
     }
 }
 

@@ -9,6 +9,7 @@ use crate::objects::{CameraContribution, build_model};
 pub use crate::products::{CameraProducts, FrameProducts, FreespaceInput, ObjectProducts};
 use crate::rectify::{RectifyMap, decode_for, working_camera};
 use rayon::prelude::*;
+use ringaug_core::CameraRgbd;
 use ringaug_db::model::ModelParams;
 use ringaug_db::pack::{DbError, PackWriter, npy, write_json};
 use ringaug_db::records::{
@@ -27,6 +28,7 @@ use ringaug_freespace::{
 use ringaug_geometry::{Box3, PinholeCamera, Point3, Vehicle};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Why a segment could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -350,9 +352,9 @@ pub fn process_frame(
             let empty_image = match &cfg.import.inpainted {
                 Some(dir) => {
                     let p = import_path(dir, &frame.segment, index, view.name);
-                    image::open(&p).map_err(|e| format!("{}: {e}", p.display()))?.into_rgb8()
+                    image::open(&p).map_err(|e| format!("{}: {e}", p.display()))?.into_rgb8().into_raw()
                 }
-                None => inpaint(&image, &removed, &empty_depth, &target),
+                None => inpaint(&image, &removed, &empty_depth, &target).into_raw(),
             };
             let empty_source =
                 Grid {
@@ -370,22 +372,19 @@ pub fn process_frame(
                         })
                         .collect(),
                 };
+            let raw = CameraRgbd::new(view.name, target, image.into_raw(), depth.data, mask.data);
+            let empty = CameraRgbd::new(view.name, target, empty_image, empty_depth.data, vec![0; w * h]);
             Ok(CameraProducts {
-                name: view.name,
-                cam: target,
-                image,
-                depth,
-                mask,
-                empty_image,
-                empty_depth,
-                removed,
+                raw: Arc::new(raw),
+                empty,
+                removed: Arc::new(removed),
                 empty_source,
                 exit_depth,
             })
         })
         .collect::<Result<_, String>>()?;
     // Per camera, each object's mask rectangle and pixel count, in one pass.
-    let rects: Vec<MaskRects> = cameras.iter().map(|c| mask_rects(&c.mask)).collect();
+    let rects: Vec<MaskRects> = cameras.iter().map(|c| mask_rects(&c.raw.ids)).collect();
     let mut objects = Vec::new();
     let mut rejected = 0;
     for (k, (label_index, b)) in labels.iter().enumerate() {
@@ -401,11 +400,8 @@ pub fn process_frame(
         let contributions: Vec<CameraContribution<'_>> = seen
             .iter()
             .map(|(c, rect, _)| CameraContribution {
-                camera: c.name.index() as u8,
-                cam: &c.cam,
-                image: &c.image,
-                depth: &c.depth,
-                mask: &c.mask,
+                camera: c.name().index() as u8,
+                view: &c.raw,
                 rect: *rect,
             })
             .collect();
@@ -419,13 +415,13 @@ pub fn process_frame(
         // Over the ring: truncation is the share of the box that some camera sees in its image
         // (an object across a seam is whole); occlusion is its mask pixels over its clipped
         // projected box areas, summed over the cameras it projects into.
-        let all_cams: Vec<&PinholeCamera> = cameras.iter().map(|c| &c.cam).collect();
+        let all_cams: Vec<&PinholeCamera> = cameras.iter().map(|c| c.cam()).collect();
         let truncation = crate::masks::ring_truncation(&all_cams, b);
         let (mask_px, box_px) = cameras
             .iter()
             .zip(&rects)
             .filter_map(|(c, r)| {
-                let (_, clipped) = projected_areas(&c.cam, b)?;
+                let (_, clipped) = projected_areas(c.cam(), b)?;
                 Some((r.get(&id).map_or(0, |(_, n)| *n) as f64, clipped))
             })
             .fold((0.0, 0.0), |(a, b), (m, c)| (a + m, b + c));
@@ -437,7 +433,7 @@ pub fn process_frame(
         // surfaces hide.
         let (hidden, total) = cameras
             .iter()
-            .filter_map(|c| crate::masks::hidden_pixels(&c.cam, &c.depth, &c.mask, id, b))
+            .filter_map(|c| crate::masks::hidden_pixels(c.cam(), &c.raw.depth, &c.raw.ids, id, b))
             .fold((0usize, 0usize), |(h, t), (a, b)| (h + a, t + b));
         let figures = QualityFigures {
             hidden: if total > 0 { hidden as f64 / total as f64 } else { 1.0 },
@@ -456,7 +452,7 @@ pub fn process_frame(
             objects.push(ObjectProducts {
                 label: *label_index,
                 model,
-                cameras: seen.iter().map(|(c, _, _)| c.name).collect(),
+                cameras: seen.iter().map(|(c, _, _)| c.name()).collect(),
                 figures,
             });
         } else {
@@ -519,28 +515,26 @@ fn write_camera(
     cfg: &BuildConfig,
 ) -> Result<CameraRecord, String> {
     let db = |e: DbError| e.to_string();
-    let enc = |e: EncodeError| format!("camera {}: {e}", c.name);
-    let (w, h) = (c.cam.width_px, c.cam.height_px);
-    let rgb = pack
-        .put(&jpeg_rgb(w, h, c.image.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
-        .map_err(db)?;
+    let enc = |e: EncodeError| format!("camera {}: {e}", c.name());
+    let (w, h) = (c.cam().width_px, c.cam().height_px);
+    let rgb =
+        pack.put(&jpeg_rgb(w, h, &c.raw.rgb, cfg.jpeg_quality).map_err(enc)?, "image/jpeg").map_err(db)?;
     let depth = pack
-        .put(&depth_png(w, h, &c.depth.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
+        .put(&depth_png(w, h, &c.raw.depth, PngLevel::FastDecode).map_err(enc)?, "image/png")
         .map_err(db)?;
-    let mask = pack
-        .put(&png_gray16(w, h, &c.mask.data, PngLevel::Default).map_err(enc)?, "image/png")
-        .map_err(db)?;
+    let mask =
+        pack.put(&png_gray16(w, h, &c.raw.ids, PngLevel::Default).map_err(enc)?, "image/png").map_err(db)?;
     // The empty scene is stored whole wherever it differs from the raw one, rather than as the
     // rectangle of changed pixels over the raw image: loading it then decodes one image and one
     // depth map instead of two of each (the rectangles covered 40% of the bench's frames).
-    let empty = if c.mask.data.iter().all(|&m| m == 0) {
+    let empty = if c.raw.ids.iter().all(|&m| m == 0) {
         None
     } else {
         let rgb = pack
-            .put(&jpeg_rgb(w, h, c.empty_image.as_raw(), cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
+            .put(&jpeg_rgb(w, h, &c.empty.rgb, cfg.jpeg_quality).map_err(enc)?, "image/jpeg")
             .map_err(db)?;
         let depth = pack
-            .put(&depth_png(w, h, &c.empty_depth.data, PngLevel::FastDecode).map_err(enc)?, "image/png")
+            .put(&depth_png(w, h, &c.empty.depth, PngLevel::FastDecode).map_err(enc)?, "image/png")
             .map_err(db)?;
         let source = pack
             .put(&png_gray8(w, h, &c.empty_source.data, PngLevel::Default).map_err(enc)?, "image/png")
@@ -548,11 +542,11 @@ fn write_camera(
         Some(EmptyPatch { x: 0, y: 0, width: w, height: h, rgb, depth, source: Some(source) })
     };
     Ok(CameraRecord {
-        name: c.name.to_string(),
-        width: c.cam.width_px,
-        height: c.cam.height_px,
-        cam2img: c.cam.cam2img(),
-        vehicle_from_camera: c.cam.vehicle_from_camera.to_rows(),
+        name: c.name().to_string(),
+        width: c.cam().width_px,
+        height: c.cam().height_px,
+        cam2img: c.cam().cam2img(),
+        vehicle_from_camera: c.cam().vehicle_from_camera.to_rows(),
         rgb,
         depth,
         mask,

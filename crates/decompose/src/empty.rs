@@ -15,6 +15,7 @@
 
 use crate::grid::Grid;
 use image::RgbImage;
+use ringaug_core::CameraRgbd;
 use ringaug_geometry::{Box3, PinholeCamera, Pixel, Point3, Vehicle, slab_interval};
 
 /// A removed object's box is shrunk by this much on every side before its exit bounds the
@@ -81,9 +82,21 @@ pub fn box_exits(cam: &PinholeCamera, boxes: &[Box3], depth: &Grid<f32>, removed
 /// pixel's (`depth`: known pixels' depth, removed pixels' background estimate; 0 unknown), so a
 /// surface continues as itself.
 pub fn inpaint(image: &RgbImage, mask: &Grid<u8>, depth: &Grid<f32>, cam: &PinholeCamera) -> RgbImage {
-    let (w, h) = (image.width() as usize, image.height() as usize);
-    let mut out = image.clone();
-    if w == 0 || h == 0 || mask.width != w || mask.height != h || depth.width != w || depth.height != h {
+    let (w, h) = (image.width(), image.height());
+    let out = inpaint_raw(image.as_raw(), mask, depth, cam);
+    RgbImage::from_raw(w, h, out).unwrap_or_else(|| image.clone())
+}
+
+/// [`inpaint`] of a camera's own pixels: its image where `mask != 0` filled, guided by its depth.
+pub fn inpaint_rgb(view: &CameraRgbd, mask: &Grid<u8>) -> Vec<u8> {
+    inpaint_raw(&view.rgb, mask, &view.depth, &view.cam)
+}
+
+/// [`inpaint`] over a row-major sRGB8 buffer of `mask`'s size.
+fn inpaint_raw(image: &[u8], mask: &Grid<u8>, depth: &Grid<f32>, cam: &PinholeCamera) -> Vec<u8> {
+    let (w, h) = (mask.width, mask.height);
+    let mut out = image.to_vec();
+    if w == 0 || h == 0 || image.len() != w * h * 3 || depth.width != w || depth.height != h {
         return out;
     }
     let m = &mask.data;
@@ -132,7 +145,7 @@ pub fn inpaint(image: &RgbImage, mask: &Grid<u8>, depth: &Grid<f32>, cam: &Pinho
     }
     let street = street_line(cam);
     let (toward, away) = street.nearest_known(mask);
-    let src = image.as_raw();
+    let src = image;
     let dst: &mut [u8] = &mut out;
     for r in 0..h {
         for c in (0..w).filter(|&c| m[r * w + c] != 0) {

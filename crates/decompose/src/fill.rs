@@ -23,12 +23,13 @@
 use crate::config::BuildConfig;
 use crate::grid::Grid;
 use crate::products::{CameraProducts, FrameProducts};
-use image::RgbImage;
 use rayon::prelude::*;
+use ringaug_core::CameraRgbd;
 use ringaug_decode::CameraName;
 use ringaug_decode::RingFrame;
 use ringaug_geometry::{Global, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use std::collections::VecDeque;
+use std::sync::Arc;
 
 /// Per pixel of an empty scene, where its colour and depth came from (stored with each empty
 /// patch, see `docs/formats.md`).
@@ -42,19 +43,14 @@ pub mod source {
 }
 
 /// One camera of another frame: its static scene (image and depth where its own movable
-/// objects are not).
+/// objects are not), shared with the frame's products, not copied.
 #[derive(Clone, Debug)]
 pub struct StaticView {
-    /// Which camera.
-    pub name: CameraName,
-    /// The working pinhole.
-    pub cam: PinholeCamera,
-    /// Rectified image.
-    pub image: RgbImage,
-    /// Dense depth (m, z along the optical axis; 0 unknown).
-    pub depth: Grid<f32>,
+    /// The camera as recorded (rectified image, dense depth in m along the optical axis, 0
+    /// unknown).
+    pub raw: Arc<CameraRgbd>,
     /// Its removed pixels (its movable objects' masks, grown): never a source.
-    pub removed: Grid<u8>,
+    pub removed: Arc<Grid<u8>>,
 }
 
 /// Another frame: its pose and its cameras' static scenes.
@@ -69,7 +65,7 @@ pub struct StaticFrame {
 }
 
 impl StaticFrame {
-    /// The static scene of a processed frame.
+    /// The static scene of a processed frame (its buffers shared).
     pub fn of(
         index: usize,
         global_from_vehicle: Rigid3<Global, Vehicle>,
@@ -77,13 +73,7 @@ impl StaticFrame {
     ) -> Self {
         let views = cameras
             .iter()
-            .map(|c| StaticView {
-                name: c.name,
-                cam: c.cam,
-                image: c.image.clone(),
-                depth: c.depth.clone(),
-                removed: c.removed.clone(),
-            })
+            .map(|c| StaticView { raw: Arc::clone(&c.raw), removed: Arc::clone(&c.removed) })
             .collect();
         Self { index, global_from_vehicle, views }
     }
@@ -216,7 +206,8 @@ pub fn fill_from_frames(
     sources: &[&StaticFrame],
     params: &FillParams,
 ) -> FillCounts {
-    let links = links_for(&c.cam, c.name, global_from_vehicle, sources);
+    let cam = *c.cam();
+    let links = links_for(&cam, c.name(), global_from_vehicle, sources);
     let (w, h) = (c.removed.width, c.removed.height);
     let mut counts = FillCounts::default();
     for r in 0..h {
@@ -225,14 +216,14 @@ pub fn fill_from_frames(
                 continue;
             }
             let p = Pixel::new(col as f64 + 0.5, r as f64 + 0.5);
-            let own = f64::from(c.depth.get(col, r));
+            let own = f64::from(c.raw.depth.get(col, r));
             let exit = f64::from(c.exit_depth.get(col, r));
-            let hypothesis = f64::from(c.empty_depth.get(col, r));
-            match find_source(&c.cam, &links, p, own.max(exit), hypothesis, params) {
+            let hypothesis = f64::from(c.empty.depth.get(col, r));
+            match find_source(&cam, &links, p, own.max(exit), hypothesis, params) {
                 Some((rgb, z)) => {
                     let i = (r * w + col) * 3;
-                    c.empty_image.as_mut()[i..i + 3].copy_from_slice(&rgb);
-                    c.empty_depth.set(col, r, z as f32);
+                    c.empty.rgb[i..i + 3].copy_from_slice(&rgb);
+                    c.empty.depth.set(col, r, z as f32);
                     c.empty_source.set(col, r, source::OTHER_FRAME);
                     counts.from_frames += 1;
                 }
@@ -247,7 +238,7 @@ pub fn fill_from_frames(
             height: h,
             data: c.empty_source.data.iter().map(|s| u8::from(*s == source::INPAINTED)).collect(),
         };
-        c.empty_image = crate::empty::inpaint(&c.empty_image, &left, &c.empty_depth, &c.cam);
+        c.empty.rgb = crate::empty::inpaint_rgb(&c.empty, &left);
     }
     counts
 }
@@ -264,9 +255,9 @@ fn links_for<'a>(
     for s in sources {
         let then_from_now: Rigid3<Vehicle, Vehicle> = s.global_from_vehicle.inverse() * *global_from_vehicle;
         let mut views: Vec<&StaticView> = s.views.iter().collect();
-        views.sort_by_key(|v| v.name != name);
+        views.sort_by_key(|v| v.raw.name != name);
         for v in views {
-            let src_from_dst = v.cam.camera_from_vehicle() * then_from_now * cam.vehicle_from_camera;
+            let src_from_dst = v.raw.cam.camera_from_vehicle() * then_from_now * cam.vehicle_from_camera;
             links.push(Link { view: v, src_from_dst, dst_from_src: src_from_dst.inverse() });
         }
     }
@@ -292,7 +283,7 @@ fn find_source(
         let mut z = start;
         for _ in 0..params.rounds {
             let Some((q, d)) = source_pixel(v, &link.src_from_dst, cam.unproject(p, z)) else { break };
-            let back = link.dst_from_src * v.cam.unproject(q, d);
+            let back = link.dst_from_src * v.raw.cam.unproject(q, d);
             if back.z() <= floor {
                 break;
             }
@@ -300,8 +291,8 @@ fn find_source(
             if (pp.u - p.u).abs() <= params.max_reprojection_px
                 && (pp.v - p.v).abs() <= params.max_reprojection_px
             {
-                let i = ((q.v as usize) * v.image.width() as usize + q.u as usize) * 3;
-                let rgb = v.image.as_raw();
+                let i = v.raw.index(q.u as usize, q.v as usize) * 3;
+                let rgb = &v.raw.rgb;
                 return Some(([rgb[i], rgb[i + 1], rgb[i + 2]], back.z()));
             }
             z = back.z();
@@ -317,11 +308,13 @@ fn source_pixel(
     src_from_dst: &Rigid3<OpenCvCamera, OpenCvCamera>,
     x: Point3<OpenCvCamera>,
 ) -> Option<(Pixel, f64)> {
-    let q = v.cam.project_camera_point(*src_from_dst * x).filter(|q| v.cam.contains(*q))?;
+    let cam = &v.raw.cam;
+    let q = cam.project_camera_point(*src_from_dst * x).filter(|q| cam.contains(*q))?;
     let (qc, qr) = (q.u as usize, q.v as usize);
-    if qc >= v.depth.width || qr >= v.depth.height || v.removed.get(qc, qr) != 0 {
+    let depth = &v.raw.depth;
+    if qc >= depth.width || qr >= depth.height || v.removed.get(qc, qr) != 0 {
         return None;
     }
-    let d = f64::from(v.depth.get(qc, qr));
+    let d = f64::from(depth.get(qc, qr));
     (d > 0.0).then(|| (Pixel::new(qc as f64 + 0.5, qr as f64 + 0.5), d))
 }

@@ -17,9 +17,9 @@
 
 use crate::grid::{Grid, dilate_mask, rgb_at};
 use crate::hash::IntMap;
-use image::RgbImage;
+use ringaug_core::CameraRgbd;
 use ringaug_db::model::{ModelParams, ObjectModel, mesh_from_pixels};
-use ringaug_geometry::{Box3, BoxFrame, PinholeCamera, Pixel, Point3, Vehicle};
+use ringaug_geometry::{Box3, BoxFrame, Pixel, Point3, Vehicle};
 
 /// For every pixel of a `w`-wide grid of `inside` flags, the index of the pixel it takes its
 /// values from: itself, except inside pixels within `ring_px` of the outside (or of the grid's
@@ -107,14 +107,8 @@ pub fn clean_edge_depth(
 pub struct CameraContribution<'a> {
     /// Index of the camera in Waymo's order (0 = FRONT).
     pub camera: u8,
-    /// The rectified camera.
-    pub cam: &'a PinholeCamera,
-    /// Its image.
-    pub image: &'a RgbImage,
-    /// Its dense depth.
-    pub depth: &'a Grid<f32>,
-    /// Its instance mask.
-    pub mask: &'a Grid<u16>,
+    /// The rectified camera's image, dense depth and instance mask (its ids).
+    pub view: &'a CameraRgbd,
     /// The rectangle [x0, x1) × [y0, y1) holding this object's mask pixels.
     pub rect: (usize, usize, usize, usize),
 }
@@ -202,15 +196,15 @@ pub fn build_model(
     let inside = |q: &Point3<BoxFrame>| q.x().abs() <= hl && q.y().abs() <= hw && q.z().abs() <= hh;
     let mut model = ObjectModel::default();
     for cc in contributions {
-        let cfv = cc.cam.camera_from_vehicle();
-        let vfc = cc.cam.vehicle_from_camera;
+        let cfv = cc.view.cam.camera_from_vehicle();
+        let vfc = cc.view.cam.vehicle_from_camera;
         // The object's LiDAR points seen by this camera: anchors.
         let anchors: Vec<(Pixel, f64, Point3<Vehicle>)> = lidar
             .iter()
             .filter_map(|p| {
                 let q = cfv * *p;
-                let px = cc.cam.project_camera_point(q)?;
-                cc.cam.contains(px).then_some((px, q.z(), *p))
+                let px = cc.view.cam.project_camera_point(q)?;
+                cc.view.cam.contains(px).then_some((px, q.z(), *p))
             })
             .collect();
         let mut scales = AnchorScales::new(&anchors, n_nb);
@@ -256,10 +250,11 @@ pub fn build_model(
         let mut outlier = Grid::<u8>::new(rw, rh);
         let mut masked: Vec<(usize, usize, f64, Point3<BoxFrame>)> = Vec::new();
         let mut any = false;
-        let cleaned = clean_edge_depth(cc.mask, cc.depth, id, cc.rect, mesh.edge_clean_px);
+        let cleaned = clean_edge_depth(&cc.view.ids, &cc.view.depth, id, cc.rect, mesh.edge_clean_px);
         // Silhouette colours mix in the source's background: they take the colour of the
         // nearest interior pixel.
-        let colour_from = nearest_interior(&inside_of(cc.mask, cc.depth, id, cc.rect), mesh.edge_colour_px);
+        let colour_from =
+            nearest_interior(&inside_of(&cc.view.ids, &cc.view.depth, id, cc.rect), mesh.edge_colour_px);
         for r in y0..y1 {
             for c in x0..x1 {
                 let d = f64::from(cleaned[(r - y0) * rw + (c - x0)]);
@@ -267,7 +262,8 @@ pub fn build_model(
                     // Not this object, or unknown depth: no point for this pixel.
                     continue;
                 }
-                let q = box_from_camera * cc.cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), d);
+                let q =
+                    box_from_camera * cc.view.cam.unproject(Pixel::new(c as f64 + 0.5, r as f64 + 0.5), d);
                 if !inside(&q) {
                     outlier.set(c - x0, r - y0, 1);
                     any = true;
@@ -278,9 +274,9 @@ pub fn build_model(
         if any && outlier_dilation_px > 0 {
             outlier = dilate_mask(&outlier, outlier_dilation_px);
         }
-        let rgb = cc.image.as_raw();
-        let width = cc.image.width() as usize;
-        let f_px = cc.cam.intrinsics.f_x_px;
+        let rgb = &cc.view.rgb;
+        let width = cc.view.size().0;
+        let f_px = cc.view.cam.intrinsics.f_x_px;
         for (c, r, z, mut q) in masked {
             let mut z_final = z;
             if any && outlier.get(c - x0, r - y0) != 0 {
@@ -289,7 +285,7 @@ pub fn build_model(
                 if let Some((z_anchor, s_anchor)) = nearest {
                     let z = (2.0 / (1.0 + (-z).exp()) - 1.0) * s_anchor + z_anchor;
                     model.rectified_pixels += 1;
-                    q = box_from_camera * cc.cam.unproject(px, z);
+                    q = box_from_camera * cc.view.cam.unproject(px, z);
                     z_final = z;
                 }
             }

@@ -2,37 +2,42 @@
 //! per-frame work, the fill from other frames, the writer) and by the tests.
 
 use crate::grid::Grid;
-use image::RgbImage;
+use ringaug_core::CameraRgbd;
 use ringaug_db::model::ObjectModel;
 use ringaug_db::records::QualityFigures;
 use ringaug_decode::CameraName;
 use ringaug_freespace::{FrameInput, FreespaceBuilder, GroundPlane, StaticEvidence};
 use ringaug_geometry::PinholeCamera;
+use std::sync::Arc;
 
 /// Everything computed for one camera of one frame (kept in memory for tests and for writing).
 #[derive(Clone)]
 pub struct CameraProducts {
-    /// Which camera.
-    pub name: CameraName,
-    /// Working pinhole.
-    pub cam: PinholeCamera,
-    /// Rectified image.
-    pub image: RgbImage,
-    /// Dense depth.
-    pub depth: Grid<f32>,
-    /// Instance mask (k = labels[k − 1]).
-    pub mask: Grid<u16>,
-    /// Inpainted image.
-    pub empty_image: RgbImage,
-    /// Empty-scene depth.
-    pub empty_depth: Grid<f32>,
-    /// The pixels the empty scene replaces (the masks grown by the removal dilation).
-    pub removed: Grid<u8>,
+    /// The camera as recorded, at its working pinhole: rectified image, dense depth and instance
+    /// mask as its ids (k = labels[k − 1]); shared with the fill's window of other frames.
+    pub raw: Arc<CameraRgbd>,
+    /// The empty scene: inpainted (or other frames') image and its depth; no ids.
+    pub empty: CameraRgbd,
+    /// The pixels the empty scene replaces (the masks grown by the removal dilation); shared
+    /// with the fill's window.
+    pub removed: Arc<Grid<u8>>,
     /// Per pixel, where the empty scene's colour and depth came from ([`crate::fill::source`]).
     pub empty_source: Grid<u8>,
     /// Per removed pixel, the depth at which its ray leaves the removed objects' boxes
     /// ([`crate::empty::box_exits`]; 0 none): no background estimate is nearer.
     pub exit_depth: Grid<f32>,
+}
+
+impl CameraProducts {
+    /// Which camera.
+    pub fn name(&self) -> CameraName {
+        self.raw.name
+    }
+
+    /// Its working pinhole.
+    pub fn cam(&self) -> &PinholeCamera {
+        &self.raw.cam
+    }
 }
 
 /// An object that passed the filters, before writing.

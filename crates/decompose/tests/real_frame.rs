@@ -20,9 +20,10 @@ fn panoptic_segments_are_associated_with_the_3d_labels() {
     assert!(p.ground.fallback, "the sample has no LiDAR: the ground must be the flagged fallback");
     let mut pairs = 0;
     for c in &p.cameras {
-        assert_eq!(c.cam.width_px, 800);
-        let ids: std::collections::BTreeSet<u16> = c.mask.data.iter().copied().filter(|v| *v != 0).collect();
-        eprintln!("{}: {} labelled objects masked from Waymo's panoptic labels", c.name, ids.len());
+        assert_eq!(c.raw.cam.width_px, 800);
+        let ids: std::collections::BTreeSet<u16> =
+            c.raw.ids.data.iter().copied().filter(|v| *v != 0).collect();
+        eprintln!("{}: {} labelled objects masked from Waymo's panoptic labels", c.raw.name, ids.len());
         pairs += ids.len();
     }
     assert!(pairs >= 15, "only {pairs} (object, camera) masks");
@@ -49,19 +50,19 @@ fn every_label_with_a_free_segment_of_its_class_gets_one() {
         let map = RectifyMap::new(&model, &target);
         let seg = map.apply_nearest_u16(labels.as_raw(), pw, ph, pw as f64 / f64::from(model.width_px));
         let divisor = u16::try_from(pan.divisor).unwrap();
-        let w = c.mask.width;
+        let w = c.raw.ids.width;
         let mut totals = std::collections::BTreeMap::<u16, usize>::new();
         for v in seg.iter().filter(|v| !v.is_multiple_of(divisor)) {
             *totals.entry(*v).or_default() += 1;
         }
         for (k, l) in movable.iter().enumerate() {
             let (Some(hull), Some((u0, v0, u1, v1))) =
-                (projected_hull(&c.cam, &l.box3), projected_rect(&c.cam, &l.box3))
+                (projected_hull(&c.raw.cam, &l.box3), projected_rect(&c.raw.cam, &l.box3))
             else {
                 continue;
             };
             let mut inside = std::collections::BTreeMap::<u16, usize>::new();
-            for r in v0..v1.min(c.mask.height) {
+            for r in v0..v1.min(c.raw.ids.height) {
                 for col in u0..u1.min(w) {
                     let v = seg[r * w + col];
                     if in_hull(&hull, col as f64 + 0.5, r as f64 + 0.5)
@@ -79,7 +80,7 @@ fn every_label_with_a_free_segment_of_its_class_gets_one() {
             }
             eligible += 1;
             let id = (k + 1) as u16;
-            if c.mask.data.contains(&id) {
+            if c.raw.ids.data.contains(&id) {
                 masked += 1;
                 continue;
             }
@@ -88,25 +89,25 @@ fn every_label_with_a_free_segment_of_its_class_gets_one() {
             for s in candidates {
                 let owners: std::collections::BTreeSet<u16> = (0..seg.len())
                     .filter(|i| seg[*i] == s)
-                    .map(|i| c.mask.data[i])
+                    .map(|i| c.raw.ids.data[i])
                     .filter(|m| *m != 0)
                     .collect();
                 if owners.is_empty() {
                     failures.push(format!(
                         "{}: label {k} ({}) lacks a mask but segment {s} went to no label",
-                        c.name, l.id
+                        c.raw.name, l.id
                     ));
                 }
                 for o in owners {
                     let held: std::collections::BTreeSet<u16> = (0..seg.len())
-                        .filter(|i| c.mask.data[*i] == o && !seg[*i].is_multiple_of(divisor))
+                        .filter(|i| c.raw.ids.data[*i] == o && !seg[*i].is_multiple_of(divisor))
                         .map(|i| seg[i])
                         .collect();
                     let owner = movable[usize::from(o) - 1];
                     if held.len() > 1 && owner.class != ringaug_decode::ObjectClass::Cyclist {
                         failures.push(format!(
                             "{}: label {k} ({}) lacks a mask while label {} holds {} segments",
-                            c.name,
+                            c.raw.name,
                             l.id,
                             o - 1,
                             held.len()
@@ -130,10 +131,10 @@ fn every_label_with_a_free_segment_of_its_class_gets_one() {
 fn readme_picture_of_the_panoptic_masks() {
     let frame = FrameReader::open(&sample(), ReaderOptions::default()).unwrap().next().unwrap().unwrap();
     let p = process_frame(&frame, 0, &Stages::default(), &MapCache::default()).unwrap();
-    let c = p.cameras.iter().find(|c| c.name == ringaug_decode::CameraName::FrontLeft).unwrap();
-    let mut img = c.image.clone();
-    for (i, px) in img.pixels_mut().enumerate() {
-        let id = c.mask.data[i];
+    let c = p.cameras.iter().find(|c| c.raw.name == ringaug_decode::CameraName::FrontLeft).unwrap();
+    let mut img = c.raw.rgb.clone();
+    for (i, px) in img.chunks_exact_mut(3).enumerate() {
+        let id = c.raw.ids.data[i];
         if id == 0 {
             continue;
         }
@@ -148,15 +149,15 @@ fn readme_picture_of_the_panoptic_masks() {
             4 => [x, 0.0, 255.0],
             _ => [255.0, 0.0, x],
         };
-        for (c, t) in px.0.iter_mut().zip(tint) {
+        for (c, t) in px.iter_mut().zip(tint) {
             *c = (0.45 * f64::from(*c) + 0.55 * t) as u8;
         }
     }
     let out = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../../docs/img/real_front_left_masks.png");
     let bytes = ringaug_decode::encode::png_rgb(
-        img.width(),
-        img.height(),
-        img.as_raw(),
+        c.raw.cam.width_px,
+        c.raw.cam.height_px,
+        &img,
         ringaug_decode::encode::PngLevel::Default,
     )
     .unwrap();

@@ -2,11 +2,12 @@
 //! working resolution: dense depth, masks, object models, empty scenes; then the database.
 #![allow(clippy::unwrap_used, missing_docs)]
 
+use ringaug_core::CameraRgbd;
 use ringaug_decode::{FrameReader, ReaderOptions, RingFrame};
 use ringaug_decompose::build::{FrameProducts, MapCache, NoProgress};
 use ringaug_decompose::{Stages, build_segment, info, process_frame};
 use ringaug_geometry::{Point3, Rigid3, Vehicle, World as WorldFrame};
-use ringaug_synth::{RenderOutput, SceneGeometry, SynthConfig, World, generate_segment, render};
+use ringaug_synth::{SceneGeometry, SynthConfig, World, generate_segment, render};
 use std::collections::BTreeMap;
 use std::sync::OnceLock;
 
@@ -54,11 +55,12 @@ fn pose(f: &Fixture, index: usize) -> (f64, Rigid3<WorldFrame, Vehicle>) {
     (t, f.world.world_from_vehicle(t))
 }
 
-fn truth(f: &Fixture, index: usize, cam: usize, with_objects: bool) -> RenderOutput {
+fn truth(f: &Fixture, index: usize, cam: usize, with_objects: bool) -> CameraRgbd {
     let (t, pose) = pose(f, index);
     let objects = if with_objects { f.world.objects_at(t) } else { Vec::new() };
     let scene = SceneGeometry::new(&f.world.statics, &objects, f.world.seed);
-    render(&scene, &f.products[index].cameras[cam].cam, &pose)
+    let c = &f.products[index].cameras[cam].raw;
+    render(&scene, c.name, &c.cam, &pose)
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -79,7 +81,7 @@ fn dense_depth_is_within_three_percent() {
                 continue;
             }
             wanted += 1;
-            let d = f64::from(c.depth.data[i]);
+            let d = f64::from(c.raw.depth.data[i]);
             if d <= 0.0 {
                 continue;
             }
@@ -93,12 +95,12 @@ fn dense_depth_is_within_three_percent() {
         let coverage = covered as f64 / wanted as f64;
         eprintln!(
             "{}: depth MAE {mae:.3} m, RMSE {rmse:.3} m, mean relative error {:.2}%, coverage {:.1}% (≤ 50 m)",
-            c.name,
+            c.raw.name,
             mre * 100.0,
             coverage * 100.0
         );
-        assert!(mre < 0.03, "{}: mean relative depth error {mre}", c.name);
-        assert!(coverage > 0.7, "{}: coverage {coverage}", c.name);
+        assert!(mre < 0.03, "{}: mean relative depth error {mre}", c.raw.name);
+        assert!(coverage > 0.7, "{}: coverage {coverage}", c.raw.name);
     }
 }
 
@@ -129,10 +131,10 @@ fn masks_of_one_segment(f: &Fixture) -> (Vec<f64>, Vec<f64>) {
                 let Some(&true_id) = movers.get(l.id.as_str()) else { continue };
                 let id = (k + 1) as u16;
                 let (mut inter, mut ours, mut theirs) = (0usize, 0usize, 0usize);
-                let (w, h) = (c.mask.width, c.mask.height);
+                let (w, h) = (c.raw.ids.width, c.raw.ids.height);
                 let mut cut = false;
-                for (i, &m) in c.mask.data.iter().enumerate() {
-                    let (a, b) = (m == id, t.instance[i] == true_id);
+                for (i, &m) in c.raw.ids.data.iter().enumerate() {
+                    let (a, b) = (m == id, t.ids[i] == true_id);
                     inter += usize::from(a && b);
                     ours += usize::from(a);
                     theirs += usize::from(b);
@@ -150,14 +152,12 @@ fn masks_of_one_segment(f: &Fixture) -> (Vec<f64>, Vec<f64>) {
                 rec.push(inter as f64 / theirs as f64);
                 by_class.entry(l.class.as_str()).or_default().push(iou);
                 let range = l.box3.center.coords.truncate().length();
-                let occluded = ringaug_decompose::masks::projected_rect(&c.cam, &l.box3).is_some_and(
+                let occluded = ringaug_decompose::masks::projected_rect(&c.raw.cam, &l.box3).is_some_and(
                     |(u0, v0, u1, v1)| {
-                        let centre_z = (c.cam.camera_from_vehicle() * l.box3.center).z() as f32;
+                        let centre_z = (c.raw.cam.camera_from_vehicle() * l.box3.center).z() as f32;
                         let covered = (v0..v1)
                             .flat_map(|r| (u0..u1).map(move |col| r * w + col))
-                            .filter(|&i| {
-                                t.instance[i] != 0 && t.instance[i] != true_id && t.depth[i] < centre_z
-                            })
+                            .filter(|&i| t.ids[i] != 0 && t.ids[i] != true_id && t.depth[i] < centre_z)
                             .count();
                         covered * 10 >= (u1 - u0) * (v1 - v0)
                     },
@@ -241,18 +241,18 @@ fn object_models_lie_on_the_true_surfaces() {
         }
         dists.push(median(d));
         // Colours: against the true render of the first contributing camera.
-        let ci = f.products[0].cameras.iter().position(|c| c.name == o.cameras[0]).unwrap();
+        let ci = f.products[0].cameras.iter().position(|c| c.raw.name == o.cameras[0]).unwrap();
         let cam = &f.products[0].cameras[ci];
         let tr = truth(f, 0, ci, true);
-        let cfv = cam.cam.camera_from_vehicle();
+        let cfv = cam.raw.cam.camera_from_vehicle();
         let mut e = Vec::new();
         for (p, col) in o.model.points.iter().zip(&o.model.colours) {
             let q = vehicle_from_box * Point3::new(f64::from(p[0]), f64::from(p[1]), f64::from(p[2]));
-            let Some(px) = cam.cam.project_camera_point(cfv * q) else { continue };
-            if !cam.cam.contains(px) {
+            let Some(px) = cam.raw.cam.project_camera_point(cfv * q) else { continue };
+            if !cam.raw.cam.contains(px) {
                 continue;
             }
-            let i = (px.v as usize) * cam.cam.width_px as usize + px.u as usize;
+            let i = (px.v as usize) * cam.raw.cam.width_px as usize + px.u as usize;
             let tc = &tr.rgb[i * 3..i * 3 + 3];
             e.push((0..3).map(|k| (f64::from(col[k]) - f64::from(tc[k])).abs()).sum::<f64>() / 3.0);
         }
@@ -272,27 +272,26 @@ fn empty_scenes_beat_the_naive_fill() {
     let (mut ours_c, mut naive_c, mut ours_d, mut naive_d, mut n) = (0.0, 0.0, 0.0, 0.0, 0usize);
     for (ci, c) in f.products[0].cameras.iter().enumerate() {
         let t = truth(f, 0, ci, false);
-        let removed: Vec<bool> = c.mask.data.iter().map(|m| *m != 0).collect();
+        let removed: Vec<bool> = c.raw.ids.data.iter().map(|m| *m != 0).collect();
         if !removed.contains(&true) {
             continue;
         }
         // Naive: the mean colour and depth of the pixels around the masks.
         let keep: Vec<usize> = (0..removed.len()).filter(|i| !removed[*i]).collect();
         let mean_c: Vec<f64> = (0..3)
-            .map(|k| {
-                keep.iter().map(|i| f64::from(c.image.as_raw()[i * 3 + k])).sum::<f64>() / keep.len() as f64
-            })
+            .map(|k| keep.iter().map(|i| f64::from(c.raw.rgb[i * 3 + k])).sum::<f64>() / keep.len() as f64)
             .collect();
-        let valid: Vec<f64> = keep.iter().map(|i| f64::from(c.depth.data[*i])).filter(|d| *d > 0.0).collect();
+        let valid: Vec<f64> =
+            keep.iter().map(|i| f64::from(c.raw.depth.data[*i])).filter(|d| *d > 0.0).collect();
         let mean_d = valid.iter().sum::<f64>() / valid.len() as f64;
         for i in (0..removed.len()).filter(|i| removed[*i]) {
             let td = f64::from(t.depth[i]);
-            let ours = &c.empty_image.as_raw()[i * 3..i * 3 + 3];
+            let ours = &c.empty.rgb[i * 3..i * 3 + 3];
             let truth_rgb = &t.rgb[i * 3..i * 3 + 3];
             ours_c += (0..3).map(|k| (f64::from(ours[k]) - f64::from(truth_rgb[k])).abs()).sum::<f64>() / 3.0;
             naive_c += (0..3).map(|k| (mean_c[k] - f64::from(truth_rgb[k])).abs()).sum::<f64>() / 3.0;
             if td > 0.0 && td < 50.0 {
-                ours_d += (f64::from(c.empty_depth.data[i]) - td).abs();
+                ours_d += (f64::from(c.empty.depth.data[i]) - td).abs();
                 naive_d += (mean_d - td).abs();
             }
             n += 1;
@@ -488,13 +487,13 @@ fn empty_scenes_of_one_segment(
         for (ci, c) in p.cameras.iter().enumerate() {
             let raw = truth(f, i, ci, true);
             let t = truth(f, i, ci, false);
-            let cam = by_camera.entry(c.name.to_string()).or_default();
-            for k in 0..raw.instance.len() {
-                if raw.instance[k] == 0 || raw.depth[k] <= 0.0 || raw.depth[k] > 50.0 {
+            let cam = by_camera.entry(c.raw.name.to_string()).or_default();
+            for k in 0..raw.ids.len() {
+                if raw.ids[k] == 0 || raw.depth[k] <= 0.0 || raw.depth[k] > 50.0 {
                     continue;
                 }
                 let px = k * 3..k * 3 + 3;
-                let (rgb, d) = (&c.empty_image.as_raw()[px.clone()], c.empty_depth.data[k]);
+                let (rgb, d) = (&c.empty.rgb[px.clone()], c.empty.depth.data[k]);
                 let (trgb, td) = (&t.rgb[px], t.depth[k]);
                 all.add(rgb, d, trgb, td, range_m);
                 cam.add(rgb, d, trgb, td, range_m);

@@ -365,7 +365,7 @@ pub fn write_sample(
         .frame_record(index as usize)
         .map(|(_, f)| f.timestamp_micros)
         .unwrap_or_default();
-    let r = &sample.rig;
+    let r = &sample.motion;
     let info = InfoSample {
         sample_idx: epoch * recomposer.len() as u64 + index,
         context_name: sample.segment.clone(),

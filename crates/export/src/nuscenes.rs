@@ -8,8 +8,8 @@
 
 use crate::error::ExportError;
 use crate::infos::{InfoFile, class_of_name};
-use ringaug_core::ObjectClass;
-use ringaug_geometry::{Box3, MmdetBox, NuScenesBox, PinholeCamera};
+use ringaug_core::{ObjectClass, Rig};
+use ringaug_geometry::{Box3, MmdetBox, NuScenesBox};
 use serde::{Deserialize, Serialize};
 use serde_json::{Value, json};
 use std::collections::BTreeMap;
@@ -81,7 +81,7 @@ pub fn results_json(samples: &[(String, Vec<ResultBox>)]) -> Value {
 /// The `ringaug eval --rig` file of a set of cameras: per camera its yaw (the azimuth in the
 /// middle of its horizontal field of view) and that field of view, both from the written view's
 /// intrinsics.
-pub fn rig_json(cameras: &[(&str, PinholeCamera)]) -> Value {
+pub fn rig_json(cameras: &Rig) -> Value {
     let cams: Vec<Value> = rig_fov(cameras)
         .into_iter()
         .map(|(name, yaw_deg, hfov_deg)| json!({"name": name, "yaw_deg": yaw_deg, "hfov_deg": hfov_deg}))
@@ -90,13 +90,13 @@ pub fn rig_json(cameras: &[(&str, PinholeCamera)]) -> Value {
 }
 
 /// The same rig as `ringaug eval --rig` applies it.
-pub fn rig_visibility(cameras: &[(&str, PinholeCamera)]) -> Result<ringaug_eval::AzimuthFov, ExportError> {
+pub fn rig_visibility(cameras: &Rig) -> Result<ringaug_eval::AzimuthFov, ExportError> {
     ringaug_eval::AzimuthFov::from_degrees(rig_fov(cameras).iter().map(|(n, y, h)| (n.as_str(), *y, *h)))
         .map_err(ExportError::Invalid)
 }
 
 /// (name, yaw_deg, hfov_deg) per camera.
-fn rig_fov(cameras: &[(&str, PinholeCamera)]) -> Vec<(String, f64, f64)> {
+fn rig_fov(cameras: &Rig) -> Vec<(String, f64, f64)> {
     cameras
         .iter()
         .map(|(name, c)| {
@@ -108,7 +108,7 @@ fn rig_fov(cameras: &[(&str, PinholeCamera)]) -> Vec<(String, f64, f64)> {
             // OpenCV camera: z forward, x right. Azimuth of the axis, counter-clockwise from +x.
             let axis = r.col(2);
             let yaw = axis.y.atan2(axis.x) + (left - right) / 2.0;
-            ((*name).to_string(), yaw.to_degrees(), (left + right).to_degrees())
+            (name.as_str().to_string(), yaw.to_degrees(), (left + right).to_degrees())
         })
         .collect()
 }

@@ -9,11 +9,10 @@ use crate::layout::ViewLayout;
 use crate::nuscenes::{ResultBox, results_json, rig_json, rig_visibility, token};
 use crate::views::ViewOptions;
 use rayon::prelude::*;
-use ringaug_core::{CameraName, ObjectClass};
+use ringaug_core::{CameraName, ObjectClass, Rig};
 use ringaug_eval::Visibility;
-use ringaug_geometry::{Box3, PinholeCamera};
+use ringaug_geometry::Box3;
 use ringaug_recompose::Database;
-use ringaug_recompose::store::pinhole_of;
 use serde::Serialize;
 use std::path::Path;
 
@@ -150,22 +149,10 @@ fn scored_class(class: ObjectClass) -> bool {
     matches!(class, ObjectClass::Vehicle | ObjectClass::Pedestrian | ObjectClass::Cyclist)
 }
 
-/// The cameras of the first frame's written views, those of `cameras` (all when `None`)
+/// The rig of the first frame's written views, of the cameras of `cameras` (all when `None`)
 /// (Waymo's calibrations differ by millimetres between vehicles; the azimuth rule is insensitive
 /// to them).
-fn rig_of<'a>(
-    db: &'a Database,
-    opts: &ViewOptions,
-    cameras: Option<&[CameraName]>,
-) -> Result<Vec<(&'a str, PinholeCamera)>, ExportError> {
-    let records = db.camera_records(0, cameras).map_err(|source| ExportError::Frame { index: 0, source })?;
-    let cams = records
-        .into_iter()
-        .map(|c| {
-            let cam =
-                pinhole_of(c).map_err(|e| ExportError::Invalid(format!("frame 0 camera {}: {e}", c.name)))?;
-            Ok((c.name.as_str(), ViewLayout::new(&cam, opts.size).camera))
-        })
-        .collect::<Result<Vec<(&str, PinholeCamera)>, ExportError>>()?;
-    Ok(cams)
+fn rig_of(db: &Database, opts: &ViewOptions, cameras: Option<&[CameraName]>) -> Result<Rig, ExportError> {
+    let rig = db.rig(0, cameras).map_err(|source| ExportError::Frame { index: 0, source })?;
+    Ok(rig.map(|_, cam| ViewLayout::new(cam, opts.size).camera))
 }

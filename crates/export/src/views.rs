@@ -40,14 +40,10 @@ pub fn lay_out_view(src: &CameraRgbd, layout: &ViewLayout, renumber: &[u16]) -> 
         .into_iter()
         .map(|k| renumber.get(usize::from(k)).copied().unwrap_or(0))
         .collect();
-    CameraRgbd {
-        name: src.name,
-        cam: layout.camera,
-        rgb: layout.rgb(&src.rgb),
-        depth: layout.nearest(&src.depth, 0.0),
-        observed: layout.nearest(&src.observed, false),
-        ids,
-    }
+    let mut out =
+        CameraRgbd::new(src.name, layout.camera, layout.rgb(&src.rgb), layout.nearest(&src.depth, 0.0), ids);
+    out.observed = layout.nearest(&src.observed, false);
+    out
 }
 
 /// Write one laid-out view's files under `root`, named `{stem}_{CAMERA}.jpg` etc. (`stem`

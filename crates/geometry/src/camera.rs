@@ -379,3 +379,37 @@ impl PinholeCamera {
         }
     }
 }
+
+/// What a rig needs of a camera, whatever its lens: its image size and where a vehicle-frame
+/// point lands in its image.
+pub trait CameraModel {
+    /// Width and height (px).
+    fn size_px(&self) -> (u32, u32);
+    /// The pixel a vehicle-frame point projects to; `None` behind the camera (or, for a
+    /// distorted lens, outside its model's range).
+    fn project_vehicle(&self, p: Point3<Vehicle>) -> Option<Pixel>;
+    /// Whether the vehicle-frame point `p` lands inside the image.
+    fn sees(&self, p: Point3<Vehicle>) -> bool {
+        let (w, h) = self.size_px();
+        self.project_vehicle(p)
+            .is_some_and(|px| px.u >= 0.0 && px.v >= 0.0 && px.u < f64::from(w) && px.v < f64::from(h))
+    }
+}
+
+impl CameraModel for PinholeCamera {
+    fn size_px(&self) -> (u32, u32) {
+        (self.width_px, self.height_px)
+    }
+    fn project_vehicle(&self, p: Point3<Vehicle>) -> Option<Pixel> {
+        self.project(p)
+    }
+}
+
+impl CameraModel for WaymoCameraModel {
+    fn size_px(&self) -> (u32, u32) {
+        (self.width_px, self.height_px)
+    }
+    fn project_vehicle(&self, p: Point3<Vehicle>) -> Option<Pixel> {
+        self.project(p)
+    }
+}

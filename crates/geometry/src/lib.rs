@@ -37,8 +37,8 @@ mod transform;
 
 pub use boxes::{Box3, MmdetBox, NuScenesBox, normalize_angle, slab_interval};
 pub use camera::{
-    CameraError, DistortionIntrinsics, PinholeCamera, PinholeIntrinsics, Pixel, Projection, WaymoCameraModel,
-    opencv_from_waymo_camera,
+    CameraError, CameraModel, DistortionIntrinsics, PinholeCamera, PinholeIntrinsics, Pixel, Projection,
+    WaymoCameraModel, opencv_from_waymo_camera,
 };
 pub use frame::{
     BoxFrame, Frame, Global, LidarSensor, MovedVehicle, OpenCvCamera, Vehicle, WaymoCamera, World,

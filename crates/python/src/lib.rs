@@ -102,10 +102,11 @@ impl Augmenter {
         let database = Database::open(&db).map_err(recompose_error)?;
         // In the order the samples hold them (the database's), whatever the settings' order.
         let cameras: Vec<String> = database
-            .camera_records(0, resolved.recompose.camera_subset())
+            .rig(0, resolved.recompose.camera_subset())
             .map_err(recompose_error)?
+            .names()
             .into_iter()
-            .map(|c| c.name.clone())
+            .map(|n| n.as_str().to_string())
             .collect();
         let recomposer = Recomposer::new(database, resolved.recompose).map_err(recompose_error)?;
         Ok(Self { db, config, num_threads, size, recomposer, cameras })
@@ -286,7 +287,7 @@ fn to_dict<'py>(py: Python<'py>, laid: &Laid, depth: bool, observed: bool) -> Py
     d.set_item("timestamp", laid.timestamp)?;
     d.set_item("frame", s.frame)?;
     d.set_item("empty", s.empty)?;
-    let r = &s.rig;
+    let r = &s.motion;
     d.set_item("rig", [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m])?;
     let objects = PyList::empty(py);
     for &k in &f.label_of_instance {

@@ -10,6 +10,7 @@
 
 use crate::key::{SampleKey, Stream};
 use rand::RngExt;
+use ringaug_core::Rig;
 use ringaug_geometry::{Box3, DMat3, DVec3, MovedVehicle, PinholeCamera, Rigid3, Vehicle};
 use serde::{Deserialize, Serialize};
 
@@ -186,6 +187,11 @@ impl RigMotion {
         PinholeCamera { vehicle_from_camera, ..*cam }
     }
 
+    /// The moved rig: every camera of `rig` moved ([`RigMotion::moved_camera`]).
+    pub fn moved_rig(&self, rig: &Rig) -> Rig {
+        rig.map(|_, cam| self.moved_camera(cam))
+    }
+
     /// A box of the nominal vehicle frame in the moved rig's frame: centre moved, heading from
     /// the rotated heading axis (the tilt the rig adds is the motion's pitch and roll, recorded in
     /// the sample, not in the box).
@@ -213,6 +219,36 @@ mod tests {
             Box3 { center: Point3::new(10.0, 0.0, 1.0), length: 4.0, width: 2.0, height: 1.5, heading: 0.3 };
         let moved = m.move_box(&b);
         assert!((moved.center.x() - 8.0).abs() < 1e-12 && (moved.heading - 0.3).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_moved_rig_moves_every_camera_and_keeps_its_names() {
+        let cam = |yaw: f64| PinholeCamera {
+            intrinsics: ringaug_geometry::PinholeIntrinsics {
+                f_x_px: 50.0,
+                f_y_px: 50.0,
+                c_x_px: 50.0,
+                c_y_px: 40.0,
+            },
+            width_px: 100,
+            height_px: 80,
+            vehicle_from_camera: Rigid3::from_parts(DMat3::from_rotation_z(yaw), DVec3::new(1.5, 0.0, 2.0)),
+        };
+        let rig = Rig::new(vec![
+            (ringaug_core::CameraName::Front, cam(0.0)),
+            (ringaug_core::CameraName::SideLeft, cam(1.5)),
+        ])
+        .unwrap();
+        let m = RigMotion { pitch_deg: 1.0, forward_m: -0.5, ..RigMotion::default() };
+        let moved = m.moved_rig(&rig);
+        assert_eq!(moved.names(), rig.names());
+        for ((_, a), (_, b)) in rig.iter().zip(moved.iter()) {
+            assert_eq!(*b, m.moved_camera(a));
+            // The camera centre moves with the rig: 0.5 m back along the vehicle x axis, and
+            // the pitch about the vehicle origin.
+            let dx = b.vehicle_from_camera.translation().x - a.vehicle_from_camera.translation().x;
+            assert!((dx + 0.5).abs() < 0.05, "{dx}");
+        }
     }
 
     #[test]

@@ -16,7 +16,7 @@ use crate::rig::RigMotion;
 use crate::store::{Database, Scene};
 use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
-use ringaug_core::{CameraName, CameraRgbd, ObjectClass};
+use ringaug_core::{CameraName, CameraRgbd, ObjectClass, Rig};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
 use serde::Serialize;
@@ -102,7 +102,7 @@ pub struct Sample {
     pub empty: bool,
     /// Rig motion (the labels are in the moved rig's frame; the cameras keep their nominal
     /// calibration).
-    pub rig: RigMotion,
+    pub motion: RigMotion,
     /// Cameras in Waymo's order: `ids` = 1 + the object's index in [`Sample::objects`];
     /// `observed` all true without rig perturbation, after it the pixels the re-render did not
     /// have to make up (its propagation fill).
@@ -248,9 +248,10 @@ impl Recomposer {
         self.insert(&mut canvas, plans, &mut stats)?;
         let Canvas { mut cameras, mut objects, area, .. } = canvas;
         let mut rewarp = vec![RewarpStats::default(); cameras.len()];
-        let rig = self.move_rig(&key, index, &ground, &mut cameras, &mut rewarp, &mut objects, &mut stats)?;
+        let motion =
+            self.move_rig(&key, index, &ground, &mut cameras, &mut rewarp, &mut objects, &mut stats)?;
         finish_labels(&cameras, &mut objects, &area);
-        Ok(Sample { key, segment, frame, empty, rig, cameras, rewarp, objects, stats, freespace })
+        Ok(Sample { key, segment, frame, empty, motion, cameras, rewarp, objects, stats, freespace })
     }
 
     /// Stage C: the rig motion. Motions are drawn from the key until one leaves at most
@@ -298,7 +299,8 @@ impl Recomposer {
             if worst <= cfg.max_unobserved {
                 stats.rig_unobserved = worst;
                 for ((c, r), w) in cameras.iter_mut().zip(rewarp.iter_mut()).zip(warped) {
-                    (c.rgb, c.depth, c.ids, c.observed, *r) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
+                    (c.rgb, c.depth.data, c.ids.data, c.observed, *r) =
+                        (w.rgb, w.depth, w.ids, w.observed, w.stats);
                 }
                 // The detector takes the moved rig's frame for its vehicle frame.
                 for o in objects.iter_mut() {
@@ -377,10 +379,11 @@ impl Recomposer {
         if self.cfg.camera_subset().is_some() {
             // A rig of fewer cameras than the map was built for: only where one of them sees the
             // ground.
+            let rig = scene.rig().ok();
             cells.retain(|&(r, c)| {
                 let (x, y) = map.cell_center(r, c);
                 let p = scene.ground.ground_point(x, y);
-                scene.cameras.iter().any(|k| k.cam.project(p).is_some_and(|px| k.cam.contains(px)))
+                rig.as_ref().is_some_and(|rig| rig.sees(p))
             });
         }
         stats.freespace_cells = cells.len();
@@ -853,12 +856,18 @@ pub struct ObjectJson<'a> {
 }
 
 impl Sample {
+    /// The rig of its cameras, at their nominal calibration (the moved rig is
+    /// [`RigMotion::moved_rig`] of it).
+    pub fn rig(&self) -> Result<Rig, ringaug_core::RigError> {
+        Rig::of_views(&self.cameras)
+    }
+
     /// The JSON document.
     pub fn to_json(&self) -> SampleJson<'_> {
         SampleJson {
             key: self.key,
             scene: SceneJson { segment: &self.segment, frame: self.frame, empty: self.empty },
-            rig: self.rig,
+            rig: self.motion,
             cameras: self
                 .cameras
                 .iter()

@@ -10,7 +10,7 @@ use crate::raster::{LOD_STRIDES, box_pixel_range};
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_core::grid::{Grid, dilate_mask};
-use ringaug_core::{CameraName, CameraRgbd, ObjectClass};
+use ringaug_core::{CameraName, CameraRgbd, ObjectClass, Rig, RigError};
 use ringaug_db::Manifest;
 use ringaug_db::model::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
 use ringaug_db::pack::{Blob, parse_npy, read_blob, read_json};
@@ -157,6 +157,14 @@ pub struct Scene {
     /// pixels stay in the images as unlabelled content (mask 0), their boxes still keep
     /// insertions away.
     pub unlabelled: Vec<Box3>,
+}
+
+impl Scene {
+    /// The rig of its cameras (their names and pinholes, in order); a scene the database loads
+    /// has one ([`Database::load_scene_of`] refuses a frame of no camera or one camera twice).
+    pub fn rig(&self) -> Result<Rig, RigError> {
+        Rig::of_views(&self.cameras)
+    }
 }
 
 fn parse_class(s: &str) -> ObjectClass {
@@ -328,6 +336,7 @@ impl Database {
             .into_par_iter()
             .map(|c| self.load_camera(&pack, &seg.name, rec.index, c, empty))
             .collect::<Result<Vec<_>, _>>()?;
+        Rig::of_views(&cameras).map_err(|e| corrupt(format!("frame {}", rec.index), e.to_string()))?;
         let [a, b, c, d] = rec.ground_plane;
         let mut ground = GroundPlane::from_coefficients(a, b, c, d).ok_or_else(|| {
             corrupt(format!("frame {}", rec.index), format!("ground plane {:?}", rec.ground_plane))
@@ -360,18 +369,26 @@ impl Database {
         })
     }
 
-    /// The camera records of frame `index` of the scene database that `only` names (all when
-    /// `None`), in stored (Waymo's) order: the cameras its samples hold. An error names a camera
-    /// the frame lacks.
-    pub fn camera_records(
-        &self,
-        index: usize,
-        only: Option<&[CameraName]>,
-    ) -> Result<Vec<&CameraRecord>, RecomposeError> {
+    /// The rig of frame `index` of the scene database: its cameras that `only` names (all when
+    /// `None`), in stored (Waymo's) order, each with its rectified pinhole, the rig its samples
+    /// are rendered for. An error names a camera the frame lacks.
+    pub fn rig(&self, index: usize, only: Option<&[CameraName]>) -> Result<Rig, RecomposeError> {
         let Some((seg, rec)) = self.frame_record(index) else {
             return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
         };
-        self.records_of(seg, rec, only)
+        let (_, corrupt) = self.scene_pack(seg);
+        let cameras = self
+            .records_of(seg, rec, only)?
+            .into_iter()
+            .map(|c| {
+                let item = format!("frame {} camera {}", rec.index, c.name);
+                let name = CameraName::parse(&c.name)
+                    .ok_or_else(|| corrupt(item.clone(), format!("unknown camera {:?}", c.name)))?;
+                let cam = pinhole_of(c).map_err(|m| corrupt(format!("{item} calibration"), m))?;
+                Ok((name, cam))
+            })
+            .collect::<Result<Vec<_>, RecomposeError>>()?;
+        Rig::new(cameras).map_err(|e| corrupt(format!("frame {}", rec.index), e.to_string()))
     }
 
     /// The camera records of `rec` that `only` names (all when `None`), in stored order; an error

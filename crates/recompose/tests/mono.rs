@@ -37,7 +37,7 @@ fn label_figures(cameras: &[CameraName], keys: u64) -> (f64, f64, usize, usize) 
                     o.box3.center.y(),
                     o.box3.center.z() - o.box3.height / 2.0,
                 );
-                let nominal = s.rig.vehicle_from_moved() * bottom;
+                let nominal = s.motion.vehicle_from_moved() * bottom;
                 let seen =
                     s.cameras.iter().any(|c| c.cam.project(nominal).is_some_and(|p| c.cam.contains(p)));
                 assert!(seen, "sample {i} object {k}: placed where no camera of the rig sees");

@@ -7,7 +7,7 @@
 mod common;
 
 use common::*;
-use ringaug_core::Grid;
+use ringaug_core::CameraRgbd;
 use ringaug_db::{ModelParams, ObjectModel};
 use ringaug_decompose::objects::{CameraContribution, build_model};
 use ringaug_geometry::{Box3, DVec3, Point3, Rigid3, Vehicle, World as WorldFrame, normalize_angle};
@@ -41,12 +41,11 @@ fn placed(o: &PlacedObject, b: &Box3) -> PlacedObject {
 fn true_model(o: &PlacedObject, b: &Box3) -> ObjectModel {
     let cams = working_cameras();
     let pose = Rigid3::<WorldFrame, Vehicle>::identity();
-    let renders: Vec<_> =
-        cams.iter().map(|(_, c)| truth_render(&[], &[placed(o, b)], SEED, c, &pose)).collect();
-    let mut images = Vec::new();
-    for ((_, cam), r) in cams.iter().zip(&renders) {
-        let (w, h) = (r.width as usize, r.height as usize);
-        let mask: Vec<u16> = r.instance.iter().map(|i| u16::from(*i == ID)).collect();
+    let renders: Vec<_> = cams.iter().map(|nc| truth_render(&[], &[placed(o, b)], SEED, nc, &pose)).collect();
+    let mut views = Vec::new();
+    for r in &renders {
+        let (w, h) = r.size();
+        let mask: Vec<u16> = r.ids.iter().map(|i| u16::from(*i == ID)).collect();
         let (mut x0, mut y0, mut x1, mut y1) = (w, h, 0, 0);
         for (i, m) in mask.iter().enumerate() {
             if *m != 0 {
@@ -54,27 +53,14 @@ fn true_model(o: &PlacedObject, b: &Box3) -> ObjectModel {
             }
         }
         if x1 > x0 {
-            let image = image::RgbImage::from_raw(r.width, r.height, r.rgb.clone()).unwrap();
-            images.push((
-                cam,
-                image,
-                Grid { width: w, height: h, data: r.depth.clone() },
-                Grid { width: w, height: h, data: mask },
-                (x0, y0, x1, y1),
-            ));
+            let view = CameraRgbd::new(r.name, r.cam, r.rgb.clone(), r.depth.to_vec(), mask);
+            views.push((view, (x0, y0, x1, y1)));
         }
     }
-    let contributions: Vec<CameraContribution<'_>> = images
+    let contributions: Vec<CameraContribution<'_>> = views
         .iter()
         .enumerate()
-        .map(|(i, (cam, image, depth, mask, rect))| CameraContribution {
-            camera: i as u8,
-            cam,
-            image,
-            depth,
-            mask,
-            rect: *rect,
-        })
+        .map(|(i, (view, rect))| CameraContribution { camera: i as u8, view, rect: *rect })
         .collect();
     build_model(
         1,
@@ -156,9 +142,9 @@ fn mesh_renderer_matches_the_true_render_of_moved_objects() {
         // The levels of detail recomposition renders from (as the database loader makes them).
         let levels = ringaug_recompose::store::levels_of_detail(model.clone(), &ModelParams::default());
         // The camera with most of the object, for the seam pose.
-        let main = cams.iter().max_by_key(|(_, c)| {
-            let r = truth_render(&[], &[placed(o, b)], SEED, c, &pose);
-            r.instance.iter().filter(|i| **i == ID).count()
+        let main = cams.iter().max_by_key(|nc| {
+            let r = truth_render(&[], &[placed(o, b)], SEED, nc, &pose);
+            r.ids.iter().filter(|i| **i == ID).count()
         });
         let seam = seam_angle(b, &main.unwrap().1);
         let poses: [(&str, f64, f64); 6] = [
@@ -172,10 +158,11 @@ fn mesh_renderer_matches_the_true_render_of_moved_objects() {
         for (kind, angle, factor) in poses {
             let nb = moved(b, angle, factor);
             let truth_obj = placed(o, &nb);
-            for (_, cam) in &cams {
-                let truth = truth_render(&[], std::slice::from_ref(&truth_obj), SEED, cam, &pose);
+            for nc in &cams {
+                let cam = &nc.1;
+                let truth = truth_render(&[], std::slice::from_ref(&truth_obj), SEED, nc, &pose);
                 let (w, h) = (cam.width_px as usize, cam.height_px as usize);
-                let tm: Vec<bool> = truth.instance.iter().map(|i| *i == ID).collect();
+                let tm: Vec<bool> = truth.ids.iter().map(|i| *i == ID).collect();
                 let camera_from_box = cam.camera_from_vehicle() * nb.frame_from_box();
                 let ours = render_object(&model, cam, &camera_from_box, &params);
                 let reference = render_object_reference(&model, cam, &camera_from_box, &params);

@@ -8,6 +8,7 @@ mod common;
 use common::fixture::{database, long_database, pose, world_of};
 use common::*;
 use rayon::prelude::*;
+use ringaug_decode::CameraName;
 use ringaug_decompose::masks::{in_hull, projected_hull};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, PinholeCamera, Pixel, Rigid3, Vehicle, World as WorldFrame};
@@ -17,7 +18,6 @@ use ringaug_recompose::{
     Database, Neighbours, RewarpParams, Rewarped, RgbdView, RigConfig, RigMotion, rewarp_ring,
     rewarp_ring_with,
 };
-use ringaug_synth::RenderOutput;
 
 /// The scene of the first test: database frame `INDEX` (a raw scene) of the shared fixture and
 /// its world (its segment of three frames has no neighbours at the default stride).
@@ -29,6 +29,7 @@ const LONG_INDEX: usize = 10;
 const LONG_NEIGHBOURS: [isize; 2] = [-2, 2];
 
 struct Truth {
+    names: Vec<CameraName>,
     cams: Vec<PinholeCamera>,
     statics: Vec<ringaug_synth::Primitive>,
     objects: Vec<ringaug_synth::PlacedObject>,
@@ -36,24 +37,25 @@ struct Truth {
     world_from_vehicle: Rigid3<WorldFrame, Vehicle>,
     /// The true ground plane in the vehicle frame.
     ground: GroundPlane,
-    nominal: Vec<RenderOutput>,
+    nominal: Vec<CameraRgbd>,
     /// The neighbouring frames' true static scenes (no movable object): cameras posed in this
     /// frame's vehicle frame, and their renders.
-    neighbours: Vec<(PinholeCamera, RenderOutput)>,
+    neighbours: Vec<(PinholeCamera, CameraRgbd)>,
     /// The same static scene seen from this frame's own pose (what a parked ego's other frames
     /// show).
-    parked: Vec<(PinholeCamera, RenderOutput)>,
+    parked: Vec<(PinholeCamera, CameraRgbd)>,
 }
 
 impl Truth {
     fn new(segment: &str, frame: usize, offsets: &[isize]) -> Self {
         let world = world_of(segment);
         let (t, world_from_vehicle) = pose(&world, frame);
-        let cams: Vec<PinholeCamera> = working_cameras().into_iter().map(|(_, c)| c).collect();
+        let (names, cams): (Vec<CameraName>, Vec<PinholeCamera>) = working_cameras().into_iter().unzip();
         let objects = world.objects_at(t);
-        let nominal = cams
+        let nominal = names
             .par_iter()
-            .map(|c| truth_render_aa(&world.statics, &objects, world.seed, c, &world_from_vehicle))
+            .zip(&cams)
+            .map(|(n, c)| truth_render_aa(&world.statics, &objects, world.seed, *n, c, &world_from_vehicle))
             .collect();
         // World ground z = 0: in the vehicle frame, row 3 of world_from_vehicle.
         let r = world_from_vehicle.rotation();
@@ -65,7 +67,7 @@ impl Truth {
         )
         .unwrap();
         let vehicle_from_world = world_from_vehicle.inverse();
-        let statics_from = |pose: Rigid3<WorldFrame, Vehicle>| -> Vec<(PinholeCamera, RenderOutput)> {
+        let statics_from = |pose: Rigid3<WorldFrame, Vehicle>| -> Vec<(PinholeCamera, CameraRgbd)> {
             let posed: Vec<PinholeCamera> = cams
                 .iter()
                 .map(|c| PinholeCamera {
@@ -77,8 +79,9 @@ impl Truth {
                 .collect();
             posed
                 .into_par_iter()
-                .map(|c| {
-                    let r = truth_render_aa(&world.statics, &[], world.seed, &c, &world_from_vehicle);
+                .zip(names.par_iter())
+                .map(|(c, n)| {
+                    let r = truth_render_aa(&world.statics, &[], world.seed, *n, &c, &world_from_vehicle);
                     (c, r)
                 })
                 .collect()
@@ -89,6 +92,7 @@ impl Truth {
             .collect();
         let parked = statics_from(world_from_vehicle);
         Self {
+            names,
             cams,
             statics: world.statics,
             objects,
@@ -101,14 +105,16 @@ impl Truth {
         }
     }
 
-    fn moved(&self, m: &RigMotion) -> Vec<RenderOutput> {
+    fn moved(&self, m: &RigMotion) -> Vec<CameraRgbd> {
         self.cams
             .par_iter()
-            .map(|c| {
+            .zip(&self.names)
+            .map(|(c, n)| {
                 truth_render_aa(
                     &self.statics,
                     &self.objects,
                     self.seed,
+                    *n,
                     &m.moved_camera(c),
                     &self.world_from_vehicle,
                 )
@@ -120,7 +126,7 @@ impl Truth {
         self.cams
             .iter()
             .zip(&self.nominal)
-            .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.instance })
+            .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.ids })
             .collect()
     }
 }
@@ -131,24 +137,19 @@ fn truth_render_aa(
     statics: &[ringaug_synth::Primitive],
     objects: &[ringaug_synth::PlacedObject],
     seed: u64,
+    name: CameraName,
     cam: &PinholeCamera,
     pose: &Rigid3<WorldFrame, Vehicle>,
-) -> RenderOutput {
+) -> CameraRgbd {
     let (w, h) = (cam.width_px as usize, cam.height_px as usize);
     let fine = cam.resized_cropped(3.0, 0.0, 0.0, cam.width_px * 3, cam.height_px * 3);
-    let r = truth_render(statics, objects, seed, &fine, pose);
-    let mut out = RenderOutput {
-        width: cam.width_px,
-        height: cam.height_px,
-        rgb: vec![0; w * h * 3],
-        depth: vec![0.0; w * h],
-        instance: vec![0; w * h],
-    };
+    let r = truth_render(statics, objects, seed, &(name, fine), pose);
+    let mut out = CameraRgbd::new(name, *cam, vec![0; w * h * 3], vec![0.0; w * h], vec![0; w * h]);
     for i in 0..w * h {
         let (c, row) = (i % w, i / w);
         let centre = (3 * row + 1) * 3 * w + 3 * c + 1;
         out.depth[i] = r.depth[centre];
-        out.instance[i] = r.instance[centre];
+        out.ids[i] = r.ids[centre];
         for ch in 0..3 {
             let mut sum = 0u32;
             for dy in 0..3 {
@@ -178,7 +179,7 @@ enum Seen {
 /// Whether camera `c` (its render `r`) sees the vehicle-frame point `p`: it samples the surface
 /// within a pixel of the projection at a depth within 3% (the nearest pixel alone misjudges
 /// silhouettes by a sub-pixel offset).
-fn sees(c: &PinholeCamera, r: &RenderOutput, p: ringaug_geometry::Point3<Vehicle>) -> bool {
+fn sees(c: &PinholeCamera, r: &CameraRgbd, p: ringaug_geometry::Point3<Vehicle>) -> bool {
     let q = c.camera_from_vehicle() * p;
     c.project_camera_point(q).filter(|_| q.z() > 0.1).is_some_and(|s| {
         let (x, y) = (s.u.floor() as i64, s.v.floor() as i64);
@@ -198,7 +199,7 @@ fn sees(c: &PinholeCamera, r: &RenderOutput, p: ringaug_geometry::Point3<Vehicle
 /// The true surface point of pixel `i` of `target` (its true render `moved`), if not sky.
 fn surface_point(
     target: &PinholeCamera,
-    moved: &RenderOutput,
+    moved: &CameraRgbd,
     i: usize,
 ) -> Option<ringaug_geometry::Point3<Vehicle>> {
     let w = target.width_px as usize;
@@ -209,7 +210,7 @@ fn surface_point(
 
 /// Per target pixel of camera `own`: who sees its true surface point. Sky pixels (no true depth)
 /// are `None`: every figure leaves them out.
-fn covisible(truth: &Truth, own: usize, target: &PinholeCamera, moved: &RenderOutput) -> Vec<Option<Seen>> {
+fn covisible(truth: &Truth, own: usize, target: &PinholeCamera, moved: &CameraRgbd) -> Vec<Option<Seen>> {
     (0..moved.depth.len())
         .map(|i| {
             let p = surface_point(target, moved, i)?;
@@ -229,7 +230,7 @@ fn covisible(truth: &Truth, own: usize, target: &PinholeCamera, moved: &RenderOu
 
 /// Of the pixels of camera `own` that no camera of the frame sees, how many a parked ego's other
 /// frames (the static scene from the frame's own pose) see.
-fn parked_gain(truth: &Truth, target: &PinholeCamera, moved: &RenderOutput, covis: &[Option<Seen>]) -> usize {
+fn parked_gain(truth: &Truth, target: &PinholeCamera, moved: &CameraRgbd, covis: &[Option<Seen>]) -> usize {
     (0..covis.len())
         .filter(|i| matches!(covis[*i], Some(Seen::OtherFrame | Seen::Nobody)))
         .filter_map(|i| surface_point(target, moved, i))
@@ -294,7 +295,7 @@ fn seam_borders(k: usize) -> (bool, bool) {
 fn figure(
     k: usize,
     out: &Rewarped,
-    moved: &RenderOutput,
+    moved: &CameraRgbd,
     covis: &[Option<Seen>],
     frames: bool,
 ) -> CameraFigure {
@@ -310,7 +311,7 @@ fn figure(
     let all_px = px(&|_| true);
     let unobserved = px(&|s| unseen(s));
     let marked = unobserved.iter().filter(|i| !out.observed[**i]).count();
-    let w = moved.width as usize;
+    let w = moved.size().0;
     let (left, right) = seam_borders(k);
     let near_seam = |i: &usize| (left && i % w < SEAM_PX) || (right && i % w >= w - SEAM_PX);
     let (seam_px, interior_px): (Vec<usize>, Vec<usize>) = seen_px.iter().partition(|i| near_seam(i));
@@ -361,7 +362,7 @@ fn line(label: &str, f: &[CameraFigure], pick: impl Fn(&CameraFigure) -> f64) ->
 /// with ≥ 50 px, object-camera pairs with a corner behind the camera).
 fn label_enclosure(
     cams: &[PinholeCamera],
-    renders: &[RenderOutput],
+    renders: &[CameraRgbd],
     boxes: &[(u16, Box3)],
     m: &RigMotion,
 ) -> (usize, usize, f64, usize) {
@@ -369,7 +370,7 @@ fn label_enclosure(
     for (cam, r) in cams.iter().zip(renders) {
         let w = cam.width_px as usize;
         for (instance, b) in boxes {
-            let px: Vec<usize> = (0..r.instance.len()).filter(|i| r.instance[*i] == *instance).collect();
+            let px: Vec<usize> = (0..r.ids.len()).filter(|i| r.ids[*i] == *instance).collect();
             if px.is_empty() {
                 continue;
             }
@@ -410,7 +411,7 @@ fn scene_figures(db: &std::path::Path, index: usize, offsets: &[isize]) -> Scene
     let true_frames: Vec<RgbdView> = truth
         .neighbours
         .iter()
-        .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.instance })
+        .map(|(c, r)| RgbdView { cam: c, rgb: &r.rgb, depth: &r.depth, ids: &r.ids })
         .collect();
     let statics: Vec<CameraRgbd> = offsets
         .iter()
@@ -553,8 +554,7 @@ fn scene_figures(db: &std::path::Path, index: usize, offsets: &[isize]) -> Scene
             let w = truth.cams[k].width_px as usize;
             for (instance, _) in &boxes {
                 let mine: Vec<usize> = (0..o.ids.len()).filter(|i| o.ids[*i] == *instance).collect();
-                let true_px: Vec<usize> =
-                    (0..t.instance.len()).filter(|i| t.instance[*i] == *instance).collect();
+                let true_px: Vec<usize> = (0..t.ids.len()).filter(|i| t.ids[*i] == *instance).collect();
                 if true_px.is_empty() {
                     continue;
                 }

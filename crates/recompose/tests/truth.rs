@@ -93,7 +93,7 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
         }
         let truths: Vec<_> = cams
             .par_iter()
-            .map(|(_, cam)| truth_render(&world.statics, &objects, world.seed, cam, &world_from_vehicle))
+            .map(|nc| truth_render(&world.statics, &objects, world.seed, nc, &world_from_vehicle))
             .collect();
         for (ci, (name, cam)) in cams.iter().enumerate() {
             let truth = &truths[ci];
@@ -103,7 +103,7 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
                 let o = &s.objects[k];
                 let id = (k + 1) as u16;
                 let om: Vec<bool> = ours.ids.iter().map(|v| *v == id).collect();
-                let tm: Vec<bool> = truth.instance.iter().map(|v| *v == base + k as u16).collect();
+                let tm: Vec<bool> = truth.ids.iter().map(|v| *v == base + k as u16).collect();
                 let (n_o, n_t) = (om.iter().filter(|m| **m).count(), tm.iter().filter(|m| **m).count());
                 if n_o.max(n_t) < 50 {
                     continue;
@@ -132,8 +132,8 @@ fn inserted_objects_match_the_true_render_of_the_moved_objects() {
                     );
                     let (am, _) = mask_of(img.as_ref(), w, cam.height_px as usize);
                     let mt = moved_truth(s, k, 1);
-                    let t_alone = truth_render(&[], &[mt], 1, cam, &world_from_vehicle);
-                    let tm: Vec<bool> = t_alone.instance.iter().map(|v| *v == 1).collect();
+                    let t_alone = truth_render(&[], &[mt], 1, &(*name, *cam), &world_from_vehicle);
+                    let tm: Vec<bool> = t_alone.ids.iter().map(|v| *v == 1).collect();
                     iou(&am, &tm).unwrap_or(0.0)
                 };
                 alone_ious.push(alone);
@@ -351,7 +351,10 @@ fn samples_are_a_function_of_the_key() {
         pool.install(|| keys.par_iter().map(|k| r.sample(*k).unwrap()).collect())
     };
     let (one, two) = (on(1), on(2));
-    assert!(one.iter().any(|s| !s.rig.is_identity()), "no key moved the rig: the re-render is untested here");
+    assert!(
+        one.iter().any(|s| !s.motion.is_identity()),
+        "no key moved the rig: the re-render is untested here"
+    );
     assert!(one == two, "samples differ between 1 and 2 threads");
     // Visible fractions stay fractions after rig motion, and a camera that shows an object says so.
     for s in &one {

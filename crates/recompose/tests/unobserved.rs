@@ -46,7 +46,7 @@ fn measure(r: &Recomposer) -> Figures {
         f.redrawn += usize::from(s.stats.rig_draws > 1);
         f.nominal += usize::from(s.stats.rig_nominal);
         f.pairs += s.objects.iter().map(|o| o.per_camera.len()).sum::<usize>();
-        if s.rig.is_identity() {
+        if s.motion.is_identity() {
             continue;
         }
         f.moved += 1;

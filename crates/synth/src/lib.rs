@@ -14,7 +14,7 @@
 //!   or an ideal pinhole — returning colour, optical-axis depth and instance ids. The scene is any
 //!   list of [`PlacedObject`]s over the scenery ([`SceneGeometry`]), so a test can render "the
 //!   world with this object at that pose" or "the world seen from a perturbed rig".
-//! * **Sensors** ([`Rig`]): the real calibrations of the Waymo sample frame (five cameras, five
+//! * **Sensors** ([`SensorRig`]): the real calibrations of the Waymo sample frame (five cameras, five
 //!   LiDARs), images scaled by `--scale`. LiDARs are ray cast into Waymo range images with the
 //!   decoder's own beam geometry; TOP sweeps over 0.1 s with a per-pixel pose image.
 //! * **Segment** ([`generate_segment`]): a real Waymo v1 TFRecord plus the truth, deterministic in
@@ -48,8 +48,8 @@ mod texture;
 mod world;
 
 pub use lidar::{SimulatedLidar, SimulatedReturn};
-pub use render::{Lens, RenderOutput, SceneGeometry, SurfaceHit, cast, render};
-pub use rig::{Rig, RigLidar};
+pub use render::{Lens, SceneGeometry, SurfaceHit, cast, render};
+pub use rig::{RigLidar, SensorRig};
 pub use rng::Rng;
 pub use segment::{
     BEV_CELL_M, BEV_CELLS, FrameSim, LabelTruth, SegmentOutput, SynthConfig, SynthError, bev_occupancy,

@@ -9,12 +9,12 @@ use crate::texture::{albedo, ground_albedo, sky};
 use crate::world::PlacedObject;
 use glam::{DVec3, Vec3};
 use rayon::prelude::*;
-use ringaug_geometry::{PinholeCamera, Pixel, Rigid3, Vehicle, WaymoCameraModel, World};
+use ringaug_core::{CameraName, CameraRgbd};
+use ringaug_geometry::{CameraModel, PinholeCamera, Pixel, Rigid3, Vehicle, WaymoCameraModel, World};
 
-/// A camera model seen as a bundle of rays in the vehicle frame.
-pub trait Lens: Sync {
-    /// Image size (width, height) in pixels.
-    fn size(&self) -> (u32, u32);
+/// A camera model seen as a bundle of rays in the vehicle frame (its image size is the
+/// [`CameraModel`]'s).
+pub trait Lens: CameraModel + Sync {
     /// Unit direction (vehicle frame) of the ray through the centre of pixel (col, row).
     fn direction(&self, col: u32, row: u32) -> DVec3;
     /// Camera centre in the vehicle frame.
@@ -24,9 +24,6 @@ pub trait Lens: Sync {
 }
 
 impl Lens for WaymoCameraModel {
-    fn size(&self) -> (u32, u32) {
-        (self.width_px, self.height_px)
-    }
     fn direction(&self, col: u32, row: u32) -> DVec3 {
         let d = self.ray_direction(Pixel::new(f64::from(col) + 0.5, f64::from(row) + 0.5));
         (self.vehicle_from_camera * d).coords.normalize()
@@ -40,9 +37,6 @@ impl Lens for WaymoCameraModel {
 }
 
 impl Lens for PinholeCamera {
-    fn size(&self) -> (u32, u32) {
-        (self.width_px, self.height_px)
-    }
     fn direction(&self, col: u32, row: u32) -> DVec3 {
         let p = self.unproject(Pixel::new(f64::from(col) + 0.5, f64::from(row) + 0.5), 1.0);
         self.vehicle_from_camera.rotation().mul_vec3(p.coords).normalize()
@@ -182,21 +176,6 @@ fn cuboid_normal(local: DVec3, half: DVec3) -> DVec3 {
     }
 }
 
-/// One rendered view.
-#[derive(Clone, Debug, PartialEq)]
-pub struct RenderOutput {
-    /// Width (px).
-    pub width: u32,
-    /// Height (px).
-    pub height: u32,
-    /// sRGB8, row-major, 3 bytes per pixel.
-    pub rgb: Vec<u8>,
-    /// Depth along the optical axis (m); 0 where the ray hits nothing (sky).
-    pub depth: Vec<f32>,
-    /// Instance id of the movable object seen (0 = scenery, ground or sky).
-    pub instance: Vec<u16>,
-}
-
 const TILE: u32 = 16;
 
 /// One tile's pixels: tile x, tile y, and (colour, depth, instance) in row-major order.
@@ -207,13 +186,16 @@ fn to_srgb8(c: Vec3) -> [u8; 3] {
     [f(c.x), f(c.y), f(c.z)]
 }
 
-/// Render `scene` through `lens` from the vehicle pose `world_from_vehicle`.
-pub fn render(
+/// Render `scene` through camera `name`'s `lens` from the vehicle pose `world_from_vehicle`:
+/// sRGB8, depth along the optical axis (m; 0 where the ray hits nothing, the sky) and the id of
+/// the movable object seen (0 = scenery, ground or sky), every pixel observed.
+pub fn render<L: Lens + Clone>(
     scene: &SceneGeometry,
-    lens: &dyn Lens,
+    name: CameraName,
+    lens: &L,
     world_from_vehicle: &Rigid3<World, Vehicle>,
-) -> RenderOutput {
-    let (w, h) = lens.size();
+) -> CameraRgbd<L> {
+    let (w, h) = lens.size_px();
     let rot = world_from_vehicle.rotation();
     let origin =
         world_from_vehicle.transform_point(ringaug_geometry::Point3::from_coords(lens.origin())).coords;
@@ -248,8 +230,7 @@ pub fn render(
         })
         .collect();
     let n = (w as usize) * (h as usize);
-    let mut out =
-        RenderOutput { width: w, height: h, rgb: vec![0; n * 3], depth: vec![0.0; n], instance: vec![0; n] };
+    let mut out = CameraRgbd::new(name, lens.clone(), vec![0; n * 3], vec![0.0; n], vec![0; n]);
     for (tx, ty, pixels) in rendered {
         let (x0, y0) = (tx * TILE, ty * TILE);
         let (x1, y1) = ((x0 + TILE).min(w), (y0 + TILE).min(h));
@@ -260,7 +241,7 @@ pub fn render(
                 let (rgb, depth, inst) = pixels[k];
                 out.rgb[i * 3..i * 3 + 3].copy_from_slice(&rgb);
                 out.depth[i] = depth;
-                out.instance[i] = inst;
+                out.ids[i] = inst;
                 k += 1;
             }
         }

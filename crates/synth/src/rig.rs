@@ -2,6 +2,7 @@
 //! Waymo sample frame; `scaled` shrinks the images (and intrinsics) for fast runs.
 
 use crate::sample_rig::{CAMERAS, LIDARS};
+use ringaug_core::Rig;
 use ringaug_decode::lidar::LidarCalibration;
 use ringaug_decode::{CameraName, LaserName};
 use ringaug_geometry::{Rigid3, WaymoCameraModel};
@@ -19,11 +20,12 @@ pub struct RigLidar {
     pub max_range_m: f64,
 }
 
-/// Cameras (in Waymo's order) and LiDARs (TOP first).
+/// The synthetic vehicle's sensors: its camera rig (Waymo's lens models, in Waymo's order) and
+/// its LiDARs (TOP first).
 #[derive(Clone, Debug, PartialEq)]
-pub struct Rig {
+pub struct SensorRig {
     /// FRONT, FRONT_LEFT, FRONT_RIGHT, SIDE_LEFT, SIDE_RIGHT.
-    pub cameras: Vec<(CameraName, WaymoCameraModel)>,
+    pub cameras: Rig<WaymoCameraModel>,
     /// TOP, FRONT, SIDE_LEFT, SIDE_RIGHT, REAR.
     pub lidars: Vec<RigLidar>,
 }
@@ -33,7 +35,7 @@ pub struct Rig {
 #[error("rig: {0}")]
 pub struct RigError(String);
 
-impl Rig {
+impl SensorRig {
     /// The sample frame's calibration, images scaled by `scale` (1.0 = 1920×1280 / 1920×886).
     /// TOP is 64 × 2650 with the sample's beam inclinations and 75 m range; the short-range
     /// LiDARs are 200 × 600 with 20 m range.
@@ -72,6 +74,7 @@ impl Rig {
             });
         }
         lidars.sort_by_key(|l| l.calibration.name);
+        let cameras = Rig::new(cameras).map_err(|e| RigError(e.to_string()))?;
         Ok(Self { cameras, lidars })
     }
 }

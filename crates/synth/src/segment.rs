@@ -1,18 +1,21 @@
 //! One synthetic segment: simulate every frame and write the TFRecord and the truth.
 
 use crate::lidar::{LidarSetup, ProjectionRig, SWEEP_S, SimulatedLidar, simulate};
-use crate::render::{RenderOutput, SceneGeometry, render};
-use crate::rig::Rig;
+use crate::render::{SceneGeometry, render};
+use crate::rig::SensorRig;
 use crate::world::{PlacedObject, World};
 use glam::DVec2;
 use prost::Message;
 use rayon::prelude::*;
+use ringaug_core::CameraRgbd;
 use ringaug_decode::encode::{
     EncodeError, PngLevel, depth_png, jpeg_rgb, png_gray8, png_gray16, png_rgb, write_atomic,
 };
 use ringaug_decode::lidar::{compress_matrix_float, compress_matrix_i32};
-use ringaug_decode::{CameraName, ObjectClass, RecordWriter, proto};
-use ringaug_geometry::{Box3, PinholeCamera, Point3, Rigid3, Vector3, Vehicle, World as WorldFrame};
+use ringaug_decode::{ObjectClass, RecordWriter, proto};
+use ringaug_geometry::{
+    Box3, PinholeCamera, Point3, Rigid3, Vector3, Vehicle, WaymoCameraModel, World as WorldFrame,
+};
 use serde::Serialize;
 use std::path::{Path, PathBuf};
 
@@ -106,8 +109,8 @@ pub struct FrameSim {
     pub world_from_vehicle: Rigid3<WorldFrame, Vehicle>,
     /// Objects at the pose time.
     pub objects: Vec<PlacedObject>,
-    /// Per camera: the rendered image as written (distorted).
-    pub images: Vec<(CameraName, RenderOutput)>,
+    /// Per camera: the rendered image as written (through the distorted lens).
+    pub images: Vec<CameraRgbd<WaymoCameraModel>>,
     /// LiDARs.
     pub lidars: Vec<SimulatedLidar>,
     /// Labels.
@@ -126,7 +129,7 @@ fn box_in_vehicle(vehicle_from_world: &Rigid3<Vehicle, WorldFrame>, b: &Box3<Wor
 /// Simulate frame `index`: render the cameras, cast the LiDARs, build the labels.
 pub fn simulate_frame(
     world: &World,
-    rig: &Rig,
+    rig: &SensorRig,
     cfg: &SynthConfig,
     index: usize,
 ) -> Result<FrameSim, SynthError> {
@@ -135,9 +138,10 @@ pub fn simulate_frame(
     let objects = world.objects_at(t_pose);
     let scene = SceneGeometry::new(&world.statics, &objects, world.seed);
     let world_from_vehicle = world.world_from_vehicle(t_pose);
-    let images: Vec<(CameraName, RenderOutput)> =
-        rig.cameras.iter().map(|(name, cam)| (*name, render(&scene, cam, &world_from_vehicle))).collect();
-    let projection = ProjectionRig { cameras: &rig.cameras, world_from_frame_vehicle: world_from_vehicle };
+    let images: Vec<CameraRgbd<WaymoCameraModel>> =
+        rig.cameras.iter().map(|(name, cam)| render(&scene, *name, cam, &world_from_vehicle)).collect();
+    let projection =
+        ProjectionRig { cameras: rig.cameras.as_slice(), world_from_frame_vehicle: world_from_vehicle };
     let lidars = rig
         .lidars
         .par_iter()
@@ -212,7 +216,7 @@ fn transform_proto<D: ringaug_geometry::Frame, S: ringaug_geometry::Frame>(
 /// The `Frame` message of a simulated frame.
 pub fn frame_proto(
     world: &World,
-    rig: &Rig,
+    rig: &SensorRig,
     cfg: &SynthConfig,
     sim: &FrameSim,
 ) -> Result<proto::Frame, SynthError> {
@@ -222,11 +226,12 @@ pub fn frame_proto(
     let images = sim
         .images
         .par_iter()
-        .map(|(name, img)| {
+        .map(|img| {
+            let name = img.name;
             Ok(proto::CameraImage {
                 name: Some(name.to_proto()),
                 image: Some(encoded(
-                    jpeg_rgb(img.width, img.height, &img.rgb, cfg.jpeg_quality),
+                    jpeg_rgb(img.cam.width_px, img.cam.height_px, &img.rgb, cfg.jpeg_quality),
                     format!("camera {name}"),
                 )?),
                 pose: Some(transform_proto(&global_from_vehicle)),
@@ -312,7 +317,7 @@ pub fn frame_proto(
     })
 }
 
-fn context(rig: &Rig, cfg: &SynthConfig) -> proto::Context {
+fn context(rig: &SensorRig, cfg: &SynthConfig) -> proto::Context {
     proto::Context {
         name: Some(segment_name(cfg)),
         camera_calibrations: rig
@@ -414,21 +419,21 @@ fn encoded(r: Result<Vec<u8>, EncodeError>, what: impl std::fmt::Display) -> Res
     r.map_err(|e| SynthError::Encode { what: what.to_string(), message: e.to_string() })
 }
 
-fn write_frame_truth(dir: &Path, world: &World, rig: &Rig, sim: &FrameSim) -> Result<(), SynthError> {
+fn write_frame_truth(dir: &Path, world: &World, rig: &SensorRig, sim: &FrameSim) -> Result<(), SynthError> {
     std::fs::create_dir_all(dir).map_err(|source| SynthError::Io { path: dir.to_path_buf(), source })?;
     let empty = SceneGeometry::new(&world.statics, &[], world.seed);
     let full = SceneGeometry::new(&world.statics, &sim.objects, world.seed);
     let cameras: Vec<_> = rig.cameras.iter().zip(&sim.images).collect();
-    cameras.par_iter().try_for_each(|((name, cam), (_, img))| -> Result<(), SynthError> {
-        let (w, h) = (img.width, img.height);
+    cameras.par_iter().try_for_each(|((name, cam), img)| -> Result<(), SynthError> {
+        let (w, h) = (img.cam.width_px, img.cam.height_px);
         let p = |suffix: &str| dir.join(format!("{name}_{suffix}.png"));
         write(&p("depth"), &encoded(depth_png(w, h, &img.depth, PngLevel::Fast), p("depth").display())?)?;
         write(
             &p("instance"),
-            &encoded(png_gray16(w, h, &img.instance, PngLevel::Fast), p("instance").display())?,
+            &encoded(png_gray16(w, h, &img.ids, PngLevel::Fast), p("instance").display())?,
         )?;
         let pinhole = PinholeCamera::from_waymo(cam);
-        let rect = render(&full, &pinhole, &sim.world_from_vehicle);
+        let rect = render(&full, *name, &pinhole, &sim.world_from_vehicle);
         write(&p("rect_rgb"), &encoded(png_rgb(w, h, &rect.rgb, PngLevel::Fast), p("rect_rgb").display())?)?;
         write(
             &p("rect_depth"),
@@ -436,9 +441,9 @@ fn write_frame_truth(dir: &Path, world: &World, rig: &Rig, sim: &FrameSim) -> Re
         )?;
         write(
             &p("rect_instance"),
-            &encoded(png_gray16(w, h, &rect.instance, PngLevel::Fast), p("rect_instance").display())?,
+            &encoded(png_gray16(w, h, &rect.ids, PngLevel::Fast), p("rect_instance").display())?,
         )?;
-        let e = render(&empty, cam, &sim.world_from_vehicle);
+        let e = render(&empty, *name, cam, &sim.world_from_vehicle);
         write(&p("empty_rgb"), &encoded(png_rgb(w, h, &e.rgb, PngLevel::Fast), p("empty_rgb").display())?)?;
         write(
             &p("empty_depth"),
@@ -499,7 +504,7 @@ pub fn generate_segment(out_dir: &Path, cfg: &SynthConfig) -> Result<SegmentOutp
     if cfg.frames == 0 || cfg.frames > 10_000 {
         return Err(SynthError::Config(format!("frames must be in 1..=10000, got {}", cfg.frames)));
     }
-    let rig = Rig::waymo_sample(cfg.scale).map_err(|e| SynthError::Config(e.to_string()))?;
+    let rig = SensorRig::waymo_sample(cfg.scale).map_err(|e| SynthError::Config(e.to_string()))?;
     let world = World::generate(cfg.seed, cfg.frames as f64 / FRAME_RATE_HZ);
     std::fs::create_dir_all(out_dir)
         .map_err(|source| SynthError::Io { path: out_dir.to_path_buf(), source })?;

@@ -5,7 +5,7 @@
 
 use ringaug_decode::{CameraName, FrameReader, ReaderOptions, RingFrame, point_cloud};
 use ringaug_geometry::{Point3, Projection, World as WorldFrame};
-use ringaug_synth::{Rig, SceneGeometry, SynthConfig, World, generate_segment, simulate_frame};
+use ringaug_synth::{SceneGeometry, SensorRig, SynthConfig, World, generate_segment, simulate_frame};
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::sync::OnceLock;
@@ -46,7 +46,7 @@ fn cfg() -> SynthConfig {
 fn labels_and_calibrations_round_trip() {
     let f = fixture();
     assert_eq!(f.frames.len(), FRAMES);
-    let rig = Rig::waymo_sample(SCALE).unwrap();
+    let rig = SensorRig::waymo_sample(SCALE).unwrap();
     for (k, frame) in f.frames.iter().enumerate() {
         assert_eq!(frame.segment, ringaug_synth::segment_name(&cfg()));
         let truth = &f.json["frame_list"][k];
@@ -100,7 +100,7 @@ fn labels_and_calibrations_round_trip() {
 fn lidar_points_equal_what_was_simulated_and_lie_on_surfaces() {
     let f = fixture();
     let world = World::generate(SEED, FRAMES as f64 / 10.0);
-    let rig = Rig::waymo_sample(SCALE).unwrap();
+    let rig = SensorRig::waymo_sample(SCALE).unwrap();
     let sim = simulate_frame(&world, &rig, &cfg(), 0).unwrap();
     let frame = &f.frames[0];
     let points = point_cloud(frame).unwrap();

@@ -1,14 +1,15 @@
 //! Shared helpers of the recomposition tests: the working cameras, truth renders, metrics.
 #![allow(dead_code, clippy::unwrap_used)]
 
+use ringaug_core::CameraRgbd;
 use ringaug_decode::CameraName;
 use ringaug_geometry::{Box3, PinholeCamera, Rigid3, Vehicle, World as WorldFrame};
 use ringaug_recompose::raster::ObjectImage;
-use ringaug_synth::{PlacedObject, RenderOutput, Rig, SceneGeometry, render};
+use ringaug_synth::{PlacedObject, SceneGeometry, SensorRig, render};
 
 /// The database's working pinholes (800 px wide) of the synthetic rig at scale 0.5.
 pub fn working_cameras() -> Vec<(CameraName, PinholeCamera)> {
-    Rig::waymo_sample(0.5)
+    SensorRig::waymo_sample(0.5)
         .unwrap()
         .cameras
         .iter()
@@ -22,15 +23,15 @@ pub fn box_to_world(world_from_vehicle: &Rigid3<WorldFrame, Vehicle>, b: &Box3) 
     b.transformed(world_from_vehicle)
 }
 
-/// Render `objects` over `statics` through `cam` from `pose`.
+/// Render `objects` over `statics` through camera `name`'s `cam` from `pose`.
 pub fn truth_render(
     statics: &[ringaug_synth::Primitive],
     objects: &[PlacedObject],
     seed: u64,
-    cam: &PinholeCamera,
+    (name, cam): &(CameraName, PinholeCamera),
     pose: &Rigid3<WorldFrame, Vehicle>,
-) -> RenderOutput {
-    render(&SceneGeometry::new(statics, objects, seed), cam, pose)
+) -> CameraRgbd {
+    render(&SceneGeometry::new(statics, objects, seed), *name, cam, pose)
 }
 
 /// A full-frame mask of an object image.
