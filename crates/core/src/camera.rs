@@ -34,6 +34,13 @@ impl<C: CameraModel> CameraRgbd<C> {
     pub fn new(name: CameraName, cam: C, rgb: Vec<u8>, depth: Vec<f32>, ids: Vec<u16>) -> Self {
         let (w, h) = cam.size_px();
         let (width, height) = (w as usize, h as usize);
+        debug_assert!(
+            rgb.len() == 3 * width * height && depth.len() == width * height && ids.len() == width * height,
+            "{name}: buffers of {} colour bytes, {} depths and {} ids for a {width}x{height} camera",
+            rgb.len(),
+            depth.len(),
+            ids.len()
+        );
         let observed = vec![true; depth.len()];
         let depth = Grid { width, height, data: depth };
         let ids = Grid { width, height, data: ids };
@@ -143,7 +150,7 @@ impl<C> Rig<C> {
     }
 
     /// The cameras of this rig that `names` lists (`None`: all), in this rig's order; an error
-    /// names one it lacks.
+    /// names one it lacks ([`RigError::Missing`]), and an empty list is [`RigError::Empty`].
     pub fn subset(&self, names: Option<&[CameraName]>) -> Result<Self, RigError>
     where
         C: Clone,
@@ -169,10 +176,10 @@ impl<C: CameraModel> Rig<C> {
     }
 }
 
-impl Rig {
+impl<C: Clone> Rig<C> {
     /// The rig of the cameras whose pixels `views` hold, in their order.
-    pub fn of_views(views: &[CameraRgbd]) -> Result<Self, RigError> {
-        Self::new(views.iter().map(|v| (v.name, v.cam)).collect())
+    pub fn of_views(views: &[CameraRgbd<C>]) -> Result<Self, RigError> {
+        Self::new(views.iter().map(|v| (v.name, v.cam.clone())).collect())
     }
 }
 

@@ -30,13 +30,6 @@ impl<T: Copy + Default> Grid<T> {
     }
 }
 
-impl<T> Grid<T> {
-    /// `data` as a `width` × `height` grid; `None` unless it holds `width × height` values.
-    pub fn from_vec(width: usize, height: usize, data: Vec<T>) -> Option<Self> {
-        (data.len() == width * height).then_some(Self { width, height, data })
-    }
-}
-
 impl<T> std::ops::Deref for Grid<T> {
     type Target = [T];
     fn deref(&self) -> &[T] {

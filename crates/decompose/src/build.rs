@@ -134,6 +134,20 @@ fn read_luma16(
     Ok(img)
 }
 
+/// An imported inpainted image (any format `image` reads) as sRGB8 of the working size.
+fn read_rgb_png(path: &Path, w: usize, h: usize) -> Result<Vec<u8>, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_rgb8();
+    if (img.width() as usize, img.height() as usize) != (w, h) {
+        return Err(format!(
+            "{}: {}x{} does not match the working size {w}x{h}",
+            path.display(),
+            img.width(),
+            img.height()
+        ));
+    }
+    Ok(img.into_raw())
+}
+
 fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> {
     let img = read_luma16(path, w, h)?;
     Ok(Grid { width: w, height: h, data: img.pixels().map(|p| f32::from(p[0]) / 256.0).collect() })
@@ -350,10 +364,7 @@ pub fn process_frame(
             let exit_depth = box_exits(&target, &boxes, &depth, &removed);
             let empty_depth = empty_depth(&depth, &removed, &ground_d, &exit_depth, &seen);
             let empty_image = match &cfg.import.inpainted {
-                Some(dir) => {
-                    let p = import_path(dir, &frame.segment, index, view.name);
-                    image::open(&p).map_err(|e| format!("{}: {e}", p.display()))?.into_rgb8().into_raw()
-                }
+                Some(dir) => read_rgb_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
                 None => inpaint(&image, &removed, &empty_depth, &target).into_raw(),
             };
             let empty_source =

@@ -223,7 +223,7 @@ impl WaymoCameraModel {
 
     /// Whether `px` lies inside the image rectangle `[0, W) × [0, H)`.
     pub fn contains(&self, px: Pixel) -> bool {
-        px.u >= 0.0 && px.v >= 0.0 && px.u < f64::from(self.width_px) && px.v < f64::from(self.height_px)
+        self.in_image(px)
     }
 
     /// The camera-frame point seen at `px` whose distance along the optical axis is `depth`
@@ -324,7 +324,7 @@ impl PinholeCamera {
 
     /// Whether `px` lies inside the image rectangle.
     pub fn contains(&self, px: Pixel) -> bool {
-        px.u >= 0.0 && px.v >= 0.0 && px.u < f64::from(self.width_px) && px.v < f64::from(self.height_px)
+        self.in_image(px)
     }
 
     /// `cam2img` as a 4×4 row-major matrix [[f_x,0,c_x,0],[0,f_y,c_y,0],[0,0,1,0],[0,0,0,1]].
@@ -388,11 +388,14 @@ pub trait CameraModel {
     /// The pixel a vehicle-frame point projects to; `None` behind the camera (or, for a
     /// distorted lens, outside its model's range).
     fn project_vehicle(&self, p: Point3<Vehicle>) -> Option<Pixel>;
+    /// Whether `px` lies inside the image rectangle `[0, W) × [0, H)`.
+    fn in_image(&self, px: Pixel) -> bool {
+        let (w, h) = self.size_px();
+        px.u >= 0.0 && px.v >= 0.0 && px.u < f64::from(w) && px.v < f64::from(h)
+    }
     /// Whether the vehicle-frame point `p` lands inside the image.
     fn sees(&self, p: Point3<Vehicle>) -> bool {
-        let (w, h) = self.size_px();
-        self.project_vehicle(p)
-            .is_some_and(|px| px.u >= 0.0 && px.v >= 0.0 && px.u < f64::from(w) && px.v < f64::from(h))
+        self.project_vehicle(p).is_some_and(|px| self.in_image(px))
     }
 }
 

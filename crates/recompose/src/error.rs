@@ -72,6 +72,18 @@ pub enum RecomposeError {
         /// The camera asked for.
         camera: ringaug_core::CameraName,
     },
+    /// A frame's cameras make no rig: none at all, or one of them twice.
+    #[error("{path}: segment {segment}, frame {frame}: {source}", path = path.display())]
+    Rig {
+        /// The scene index.
+        path: PathBuf,
+        /// The segment.
+        segment: String,
+        /// The frame.
+        frame: usize,
+        /// What is wrong.
+        source: ringaug_core::RigError,
+    },
     /// The settings are unusable.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),

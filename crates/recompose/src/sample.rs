@@ -230,6 +230,7 @@ impl Recomposer {
             .ok_or(RecomposeError::IndexOutOfRange { index: key.index, frames })?;
         let empty = self.is_empty_scene(&key) || !self.raw_allowed(index);
         let scene = self.db.load_scene_of(index, empty, self.cfg.camera_subset())?;
+        let rig = self.db.rig(index, self.cfg.camera_subset())?;
         let mut stats = Stats {
             occlusion_threshold: *self
                 .cfg
@@ -241,7 +242,7 @@ impl Recomposer {
         let total = key.rng(Stream::Count).random_range(self.cfg.min_objects..=self.cfg.max_objects);
         let area = mask_areas(&scene);
         stats.wanted = total.saturating_sub(self.counted_originals(&scene, &area));
-        let plans = self.plan(&key, &scene, &mut stats);
+        let plans = self.plan(&key, &scene, &rig, &mut stats);
         let (segment, frame, freespace) = (scene.segment.clone(), scene.frame, scene.freespace.clone());
         let ground = scene.ground;
         let mut canvas = Canvas::new(scene, area);
@@ -337,19 +338,19 @@ impl Recomposer {
         Ok(out)
     }
 
-    /// The ring re-rendered from the rig moved by `rig`, on the attached GPU or the CPU.
+    /// The ring re-rendered from the rig moved by `motion`, on the attached GPU or the CPU.
     fn rewarp_ring(
         &self,
         views: &[RgbdView],
         neighbours: &Neighbours,
-        rig: &RigMotion,
+        motion: &RigMotion,
         ground: &GroundPlane,
     ) -> Result<Vec<Rewarped>, RecomposeError> {
         #[cfg(feature = "gpu")]
         if let Some(gpu) = &self.gpu {
-            return Ok(gpu.rewarp_ring_with(views, neighbours, rig, ground, &self.rewarp)?);
+            return Ok(gpu.rewarp_ring_with(views, neighbours, motion, ground, &self.rewarp)?);
         }
-        Ok(rewarp_ring_with(views, neighbours, rig, ground, &self.rewarp)?)
+        Ok(rewarp_ring_with(views, neighbours, motion, ground, &self.rewarp)?)
     }
 
     /// The scene's own objects that count towards a sample's object total: those within
@@ -367,7 +368,7 @@ impl Recomposer {
 
     /// Stage A: positions, objects, boxes; the footprint and collision tests, in draw order,
     /// until `stats.wanted` boxes stand or the attempts run out.
-    fn plan(&self, key: &SampleKey, scene: &Scene, stats: &mut Stats) -> Vec<Plan> {
+    fn plan(&self, key: &SampleKey, scene: &Scene, rig: &Rig, stats: &mut Stats) -> Vec<Plan> {
         let mut plans: Vec<Plan> = Vec::new();
         let Some(map) = &scene.freespace else {
             if stats.wanted > 0 {
@@ -379,11 +380,10 @@ impl Recomposer {
         if self.cfg.camera_subset().is_some() {
             // A rig of fewer cameras than the map was built for: only where one of them sees the
             // ground.
-            let rig = scene.rig().ok();
             cells.retain(|&(r, c)| {
                 let (x, y) = map.cell_center(r, c);
                 let p = scene.ground.ground_point(x, y);
-                rig.as_ref().is_some_and(|rig| rig.sees(p))
+                rig.sees(p)
             });
         }
         stats.freespace_cells = cells.len();
@@ -857,7 +857,7 @@ pub struct ObjectJson<'a> {
 
 impl Sample {
     /// The rig of its cameras, at their nominal calibration (the moved rig is
-    /// [`RigMotion::moved_rig`] of it).
+    /// [`RigMotion::moved_rig`] of it); an error only where `cameras` were emptied or doubled.
     pub fn rig(&self) -> Result<Rig, ringaug_core::RigError> {
         Rig::of_views(&self.cameras)
     }

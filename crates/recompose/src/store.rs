@@ -161,7 +161,8 @@ pub struct Scene {
 
 impl Scene {
     /// The rig of its cameras (their names and pinholes, in order); a scene the database loads
-    /// has one ([`Database::load_scene_of`] refuses a frame of no camera or one camera twice).
+    /// has one ([`Database::load_scene_of`] refuses a frame of no camera or one camera twice), so
+    /// an error only where `cameras` were emptied or doubled since.
     pub fn rig(&self) -> Result<Rig, RigError> {
         Rig::of_views(&self.cameras)
     }
@@ -336,7 +337,7 @@ impl Database {
             .into_par_iter()
             .map(|c| self.load_camera(&pack, &seg.name, rec.index, c, empty))
             .collect::<Result<Vec<_>, _>>()?;
-        Rig::of_views(&cameras).map_err(|e| corrupt(format!("frame {}", rec.index), e.to_string()))?;
+        Rig::of_views(&cameras).map_err(|source| self.rig_error(seg, rec, source))?;
         let [a, b, c, d] = rec.ground_plane;
         let mut ground = GroundPlane::from_coefficients(a, b, c, d).ok_or_else(|| {
             corrupt(format!("frame {}", rec.index), format!("ground plane {:?}", rec.ground_plane))
@@ -376,7 +377,13 @@ impl Database {
         let Some((seg, rec)) = self.frame_record(index) else {
             return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
         };
-        let (_, corrupt) = self.scene_pack(seg);
+        // A record's fields are the scene index's (the JSON), not the pack's.
+        let corrupt = |item: String, message: String| RecomposeError::Corrupt {
+            path: self.scene_index_path(seg),
+            segment: seg.name.clone(),
+            item,
+            message,
+        };
         let cameras = self
             .records_of(seg, rec, only)?
             .into_iter()
@@ -388,7 +395,21 @@ impl Database {
                 Ok((name, cam))
             })
             .collect::<Result<Vec<_>, RecomposeError>>()?;
-        Rig::new(cameras).map_err(|e| corrupt(format!("frame {}", rec.index), e.to_string()))
+        Rig::new(cameras).map_err(|source| self.rig_error(seg, rec, source))
+    }
+
+    fn rig_error(&self, seg: &DbSegment, rec: &FrameRecord, source: RigError) -> RecomposeError {
+        RecomposeError::Rig {
+            path: self.scene_index_path(seg),
+            segment: seg.name.clone(),
+            frame: rec.index,
+            source,
+        }
+    }
+
+    /// The scene index (JSON) of a segment.
+    fn scene_index_path(&self, seg: &DbSegment) -> PathBuf {
+        self.root.join("scenes").join(format!("{}.json", seg.name))
     }
 
     /// The camera records of `rec` that `only` names (all when `None`), in stored order; an error
@@ -402,7 +423,7 @@ impl Database {
         let Some(only) = only else { return Ok(rec.cameras.iter().collect()) };
         if let Some(&camera) = only.iter().find(|n| !rec.cameras.iter().any(|c| c.name == n.as_str())) {
             return Err(RecomposeError::MissingCamera {
-                path: self.root.join("scenes").join(format!("{}.json", seg.name)),
+                path: self.scene_index_path(seg),
                 segment: seg.name.clone(),
                 frame: rec.index,
                 camera,

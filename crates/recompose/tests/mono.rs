@@ -118,3 +118,27 @@ fn a_camera_the_database_lacks_or_none_is_refused() {
         other => panic!("expected a missing camera, got {other:?}"),
     }
 }
+
+#[test]
+fn a_database_frame_holding_a_camera_twice_is_refused_by_name() {
+    let dir = tempfile::tempdir().unwrap();
+    common::fixture::copy_db(&database(), dir.path());
+    let db = Database::open(dir.path()).unwrap();
+    let seg = db.segments()[0].name.clone();
+    let path = dir.path().join("scenes").join(format!("{seg}.json"));
+    let text = std::fs::read_to_string(&path).unwrap().replace("\"FRONT_LEFT\"", "\"FRONT\"");
+    std::fs::write(&path, text).unwrap();
+    let db = Database::open(dir.path()).unwrap();
+    for e in [db.load_scene(0, false).err(), db.rig(0, None).err()] {
+        match e {
+            Some(e @ RecomposeError::Rig { .. }) => {
+                let m = e.to_string();
+                assert!(
+                    m.contains("camera FRONT is in the rig twice") && m.contains(&format!("{seg}.json")),
+                    "{m}"
+                );
+            }
+            other => panic!("expected a camera twice, got {other:?}"),
+        }
+    }
+}

@@ -33,22 +33,22 @@ pub struct SensorRig {
 /// Why a rig cannot be built.
 #[derive(Debug, thiserror::Error)]
 #[error("rig: {0}")]
-pub struct RigError(String);
+pub struct SensorRigError(String);
 
 impl SensorRig {
     /// The sample frame's calibration, images scaled by `scale` (1.0 = 1920×1280 / 1920×886).
     /// TOP is 64 × 2650 with the sample's beam inclinations and 75 m range; the short-range
     /// LiDARs are 200 × 600 with 20 m range.
-    pub fn waymo_sample(scale: f64) -> Result<Self, RigError> {
+    pub fn waymo_sample(scale: f64) -> Result<Self, SensorRigError> {
         if !(scale > 0.0 && scale <= 1.0) {
-            return Err(RigError(format!("scale must be in (0, 1], got {scale}")));
+            return Err(SensorRigError(format!("scale must be in (0, 1], got {scale}")));
         }
         let mut cameras = Vec::new();
         for (name, intrinsic, extrinsic, w, h) in CAMERAS {
-            let name = CameraName::parse(name).ok_or_else(|| RigError(format!("camera {name}")))?;
-            let pose = Rigid3::try_from_row_major(&extrinsic).map_err(|e| RigError(e.to_string()))?;
+            let name = CameraName::parse(name).ok_or_else(|| SensorRigError(format!("camera {name}")))?;
+            let pose = Rigid3::try_from_row_major(&extrinsic).map_err(|e| SensorRigError(e.to_string()))?;
             let model = WaymoCameraModel::new(&intrinsic, pose, i64::from(w), i64::from(h))
-                .map_err(|e| RigError(e.to_string()))?;
+                .map_err(|e| SensorRigError(e.to_string()))?;
             cameras.push((name, model.scaled(scale)));
         }
         cameras.sort_by_key(|(n, _)| *n);
@@ -57,13 +57,13 @@ impl SensorRig {
             let name = LaserName::ALL
                 .into_iter()
                 .find(|l| l.as_str() == name)
-                .ok_or_else(|| RigError(format!("lidar {name}")))?;
+                .ok_or_else(|| SensorRigError(format!("lidar {name}")))?;
             let top = name == LaserName::Top;
             lidars.push(RigLidar {
                 calibration: LidarCalibration {
                     name,
                     vehicle_from_sensor: Rigid3::try_from_row_major(&extrinsic)
-                        .map_err(|e| RigError(e.to_string()))?,
+                        .map_err(|e| SensorRigError(e.to_string()))?,
                     beam_inclinations: beams.to_vec(),
                     beam_inclination_min: min,
                     beam_inclination_max: max,
@@ -74,7 +74,7 @@ impl SensorRig {
             });
         }
         lidars.sort_by_key(|l| l.calibration.name);
-        let cameras = Rig::new(cameras).map_err(|e| RigError(e.to_string()))?;
+        let cameras = Rig::new(cameras).map_err(|e| SensorRigError(e.to_string()))?;
         Ok(Self { cameras, lidars })
     }
 }
