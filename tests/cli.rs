@@ -773,3 +773,45 @@ fn copy_dir(from: &std::path::Path, to: &std::path::Path) {
         }
     }
 }
+
+#[test]
+fn bench_prints_every_figure_and_leaves_nothing_behind() {
+    let dir = tempfile::tempdir().unwrap();
+    synth_segment(dir.path(), "2", "4", "0.25");
+    let seg = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.extension().is_some_and(|e| e == "tfrecord"))
+        .unwrap();
+    let work = dir.path().join("work");
+    std::fs::create_dir_all(&work).unwrap();
+    let (seg, work_s) = (seg.to_str().unwrap(), work.to_str().unwrap());
+    let args = ["bench", "--segment", seg, "--rounds", "1", "--scenes", "1", "--jobs", "2", "--work", work_s];
+    let out = ringaug(&[&args[..], &["--json"]].concat());
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let figures = report["figures"].as_array().unwrap();
+    let names: Vec<&str> = figures.iter().map(|f| f["what"].as_str().unwrap()).collect();
+    assert_eq!(figures.len(), 7, "{names:?}");
+    for f in figures {
+        let one = f["one_core"].as_array().unwrap();
+        let (fast, median) = (one[0].as_f64().unwrap(), one[1].as_f64().unwrap());
+        assert!(fast.is_finite() && fast > 0.0 && median > 0.0, "{f}");
+    }
+    assert_eq!(report["frames"], 2);
+    assert_eq!(report["ratios"].as_array().unwrap().len(), 2);
+    // The scratch folder is gone, databases and epochs with it.
+    assert_eq!(std::fs::read_dir(&work).unwrap().count(), 0);
+    // Bad input: a named error, exit 2.
+    let missing = dir.path().join("no-such-db");
+    let out = ringaug(&["bench", "--db", missing.to_str().unwrap(), "--work", work_s]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("no-such-db"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out = ringaug(&["bench", "--db", missing.to_str().unwrap(), "--only", "build", "--work", work_s]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--only build needs a segment"));
+}

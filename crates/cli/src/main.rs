@@ -1,6 +1,7 @@
 //! The `ringaug` command line. Thin: parse arguments, resolve settings once, call a stage crate,
 //! map the outcome to an exit code (0 success, 1 some inputs failed, 2 the command failed).
 
+mod cmd_bench;
 mod cmd_build;
 mod cmd_convert;
 mod cmd_demo;
@@ -57,6 +58,9 @@ enum Command {
     ExportPreds(cmd_export::ExportPredsArgs),
     /// NDS* of predictions against ground truth (nuScenes detection results format).
     Eval(cmd_eval::EvalArgs),
+    /// Where the time goes on this machine and data: build, epochs, export, the rig re-render
+    /// and insertion, on one core and on all of them.
+    Bench(cmd_bench::BenchArgs),
 }
 
 #[derive(Subcommand, Debug)]
@@ -114,6 +118,10 @@ fn run(cli: &Cli) -> anyhow::Result<ExitCode> {
         }
         Command::Eval(args) => {
             cmd_eval::run(args)?;
+            Ok(ExitCode::SUCCESS)
+        }
+        Command::Bench(args) => {
+            cmd_bench::run(args, &settings)?;
             Ok(ExitCode::SUCCESS)
         }
     }

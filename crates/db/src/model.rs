@@ -60,15 +60,18 @@ pub fn grid_triangles(index: &[u32], depth: &[f32], width: usize, params: &Model
     grid_mesh(depth, width, |i| index[i] != u32::MAX, |i| index[i], |z| continuous(z, params.max_depth_step))
 }
 
-/// The grid mesh of a full grid (a camera image as a mesh): every one of the `depth.len()` pixels
-/// is a vertex, numbered row-major, and a triangle is kept when `same_surface` holds for its
-/// three `depth` values (the quad rule of [`grid_triangles`]).
-pub fn full_grid_triangles(
+/// The grid mesh of a full grid (a camera image as a mesh) into `out` (cleared first: a
+/// caller's reused buffer): every one of the `depth.len()` pixels is a vertex, numbered
+/// row-major, and a triangle is kept when `same_surface` holds for its three `depth` values (the
+/// quad rule of [`grid_triangles`]).
+pub fn full_grid_triangles_into(
+    out: &mut Vec<[u32; 3]>,
     depth: &[f32],
     width: usize,
     same_surface: impl Fn([f32; 3]) -> bool,
-) -> Vec<[u32; 3]> {
-    grid_mesh(depth, width, |_| true, |i| i as u32, same_surface)
+) {
+    out.clear();
+    grid_mesh_into(out, depth, width, |_| true, |i| i as u32, same_surface);
 }
 
 /// The grid mesh over `depth` (`width` columns): which pixels are vertices (`kept`), their ids.
@@ -82,8 +85,22 @@ fn grid_mesh(
     same_surface: impl Fn([f32; 3]) -> bool,
 ) -> Vec<[u32; 3]> {
     let mut out = Vec::with_capacity(2 * depth.len());
+    grid_mesh_into(&mut out, depth, width, kept, id, same_surface);
+    out
+}
+
+/// [`grid_mesh`] appended to `out`.
+fn grid_mesh_into(
+    out: &mut Vec<[u32; 3]>,
+    depth: &[f32],
+    width: usize,
+    kept: impl Fn(usize) -> bool,
+    id: impl Fn(usize) -> u32,
+    same_surface: impl Fn([f32; 3]) -> bool,
+) {
+    out.reserve(2 * depth.len());
     if width < 2 {
-        return out;
+        return;
     }
     let height = depth.len() / width;
     // Corners of a quad:  0 1
@@ -114,7 +131,6 @@ fn grid_mesh(
             }
         }
     }
-    out
 }
 
 /// The triangles of a model from its points' source pixels: per camera, the grid of its pixels

@@ -250,6 +250,18 @@ pub fn process_frame(
     stages: &Stages,
     maps: &MapCache,
 ) -> Result<FrameProducts, String> {
+    process_frame_with(frame, index, stages, maps, true)
+}
+
+/// [`process_frame`], the empty scenes' removed pixels inpainted now (`inpaint`) or left to the
+/// fill that follows ([`CameraProducts::empty_inpainted`]).
+fn process_frame_with(
+    frame: &RingFrame,
+    index: usize,
+    stages: &Stages,
+    maps: &MapCache,
+    inpaint_now: bool,
+) -> Result<FrameProducts, String> {
     let cfg = &stages.build;
     let points: Vec<Point3<Vehicle>> = point_positions(frame).map_err(|e| e.to_string())?;
     let labels: Vec<(usize, Box3)> = frame
@@ -363,9 +375,10 @@ pub fn process_frame(
             let removed = dilate_mask(&removed, REMOVAL_DILATION_PX);
             let exit_depth = box_exits(&target, &boxes, &depth, &removed);
             let empty_depth = empty_depth(&depth, &removed, &ground_d, &exit_depth, &seen);
-            let empty_image = match &cfg.import.inpainted {
-                Some(dir) => read_rgb_png(&import_path(dir, &frame.segment, index, view.name), w, h)?,
-                None => inpaint(&image, &removed, &empty_depth, &target).into_raw(),
+            let (empty_image, empty_inpainted) = match &cfg.import.inpainted {
+                Some(dir) => (read_rgb_png(&import_path(dir, &frame.segment, index, view.name), w, h)?, true),
+                None if inpaint_now => (inpaint(&image, &removed, &empty_depth, &target).into_raw(), true),
+                None => (image.as_raw().clone(), false),
             };
             let empty_source =
                 Grid {
@@ -388,6 +401,7 @@ pub fn process_frame(
             Ok(CameraProducts {
                 raw: Arc::new(raw),
                 empty,
+                empty_inpainted,
                 removed: Arc::new(removed),
                 empty_source,
                 exit_depth,
@@ -681,10 +695,9 @@ pub fn build_segment_from(
                 .par_iter()
                 .enumerate()
                 .map(|(k, f)| {
-                    process_frame(f, index + k, stages, &maps).map_err(|message| BuildError::Frame {
-                        path: input.into(),
-                        index: index + k,
-                        message,
+                    // The fill below inpaints what no other frame saw, once.
+                    process_frame_with(f, index + k, stages, &maps, false).map_err(|message| {
+                        BuildError::Frame { path: input.into(), index: index + k, message }
                     })
                 })
                 .collect::<Result<_, _>>()?;

@@ -127,6 +127,7 @@ pub fn fill_frame(
     params: &FillParams,
 ) -> FillCounts {
     if sources.is_empty() {
+        p.cameras.par_iter_mut().filter(|c| !c.empty_inpainted).for_each(|c| inpaint_left(c, params));
         let inpainted = p.cameras.iter().map(|c| c.removed.data.iter().filter(|m| **m != 0).count()).sum();
         return FillCounts { from_frames: 0, inpainted };
     }
@@ -231,16 +232,26 @@ pub fn fill_from_frames(
             }
         }
     }
-    // What no frame saw is inpainted again, now also from the pixels other frames gave.
-    if params.inpaint_rest && counts.from_frames > 0 && counts.inpainted > 0 {
-        let left = Grid {
-            width: w,
-            height: h,
-            data: c.empty_source.data.iter().map(|s| u8::from(*s == source::INPAINTED)).collect(),
-        };
-        c.empty.rgb = crate::empty::inpaint_rgb(&c.empty, &left);
+    // What no frame saw is inpainted (again, where the frame was inpainted before the fill), now
+    // also from the pixels other frames gave.
+    if counts.from_frames > 0 || !c.empty_inpainted {
+        inpaint_left(c, params);
     }
     counts
+}
+
+/// Inpaint the removed pixels of `c` that no other frame gave (unless the inpainted images are
+/// imported, or there are none).
+fn inpaint_left(c: &mut CameraProducts, params: &FillParams) {
+    let left = Grid {
+        width: c.empty_source.width,
+        height: c.empty_source.height,
+        data: c.empty_source.data.iter().map(|s| u8::from(*s == source::INPAINTED)).collect(),
+    };
+    if params.inpaint_rest && left.data.contains(&1) {
+        c.empty.rgb = crate::empty::inpaint_rgb(&c.empty, &left);
+    }
+    c.empty_inpainted = true;
 }
 
 /// The source cameras in the order they are tried: frames as given, the target camera's own

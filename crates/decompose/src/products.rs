@@ -18,6 +18,11 @@ pub struct CameraProducts {
     pub raw: Arc<CameraRgbd>,
     /// The empty scene: inpainted (or other frames') image and its depth; no ids.
     pub empty: CameraRgbd,
+    /// Whether `empty`'s removed pixels are inpainted yet: [`crate::build::process_frame`]
+    /// inpaints them, the streaming build leaves that to the fill ([`crate::fill::fill_frame`]),
+    /// which inpaints what no other frame saw once, from the pixels they gave (the inpainting
+    /// reads known pixels only, so the bytes are the same).
+    pub empty_inpainted: bool,
     /// The pixels the empty scene replaces (the masks grown by the removal dilation); shared
     /// with the fill's window.
     pub removed: Arc<Grid<u8>>,

@@ -50,6 +50,7 @@ pub mod raster;
 pub mod rewarp;
 pub mod rig;
 pub mod sample;
+mod scratch;
 pub mod store;
 
 pub use config::{ClassBalance, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};

@@ -14,6 +14,7 @@
 //! The paper's recipe (1-px splat without a z-test, then a 3×3 dilation that copies the nearest
 //! splatted pixel) is kept as [`render_object_reference`] so tests can measure against it.
 
+use crate::scratch;
 use ringaug_db::ObjectModel;
 use ringaug_geometry::{Box3, BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
 
@@ -155,18 +156,22 @@ fn may_reach(
     hull_pixel_rect(&corners, f64::from(near), cam).is_some_and(|r| overlaps_image(r, cam, f64::from(grow)))
 }
 
-/// `points` (in frame `F`) projected into `cam` placed by `camera_from_src`; chunks that cannot
+/// `points` (in frame `F`) projected into `cam` placed by `camera_from_src`, into `out` (cleared
+/// first; a buffer of [`crate::scratch`]'s, say); chunks that cannot
 /// reach the image (grown by `grow` px) are not projected and come out hidden. Points with
 /// `z ≥ far_from` (a scene's pixels without depth, all at one far distance) are bounded apart
 /// from the others, so a chunk's sky does not make its bounding box reach everywhere.
-pub(crate) fn project<F: Frame>(
+pub(crate) fn project_into<F: Frame>(
+    out: &mut Vec<Vertex>,
     points: &[[f32; 3]],
     cam: &PinholeCamera,
     camera_from_src: &Rigid3<OpenCvCamera, F>,
     near: f32,
     grow: f32,
     far_from: f32,
-) -> Vec<Vertex> {
+) {
+    out.clear();
+    out.reserve(points.len());
     let r = camera_from_src.rotation();
     let t = camera_from_src.translation();
     let m = [
@@ -178,7 +183,6 @@ pub(crate) fn project<F: Frame>(
     let i = &cam.intrinsics;
     let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
     let hidden = Vertex { u: 0.0, v: 0.0, iz: 0.0 };
-    let mut out = Vec::with_capacity(points.len());
     for chunk in points.chunks(CHUNK) {
         // [near points, far points]: (lo, hi, any).
         let mut b = [([f32::MAX; 3], [f32::MIN; 3], false); 2];
@@ -211,7 +215,6 @@ pub(crate) fn project<F: Frame>(
             };
         }
     }
-    out
 }
 
 /// The pixel rectangle [x0, x1) × [y0, y1) that the projected vertices (grown by `grow` px) can
@@ -284,9 +287,18 @@ pub(crate) struct ZBuffer {
 }
 
 impl ZBuffer {
+    /// An empty z-buffer, its buffers from this thread's pool ([`crate::scratch`]).
     pub(crate) fn new(width: usize, height: usize) -> Self {
         let n = width * height;
-        Self { width, height, inv_depth: vec![0.0; n], winner: vec![(NO_TRIANGLE, [0.0; 2]); n] }
+        let (inv_depth, winner) = (scratch::take(n, 0.0), scratch::take(n, (NO_TRIANGLE, [0.0; 2])));
+        Self { width, height, inv_depth, winner }
+    }
+}
+
+impl Drop for ZBuffer {
+    fn drop(&mut self) {
+        scratch::give(std::mem::take(&mut self.inv_depth));
+        scratch::give(std::mem::take(&mut self.winner));
     }
 }
 
@@ -493,7 +505,8 @@ pub fn render_object(
     params: &RasterParams,
 ) -> Option<ObjectImage> {
     let grow = params.max_footprint_px / 2.0 + 1.0;
-    let mut verts = project(&model.points, cam, camera_from_box, params.near_m, grow, f32::INFINITY);
+    let mut verts = Vec::new();
+    project_into(&mut verts, &model.points, cam, camera_from_box, params.near_m, grow, f32::INFINITY);
     let rect = bounds(&verts, grow, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
@@ -621,7 +634,8 @@ pub fn render_object_reference(
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     params: &RasterParams,
 ) -> Option<ObjectImage> {
-    let verts = project(&model.points, cam, camera_from_box, params.near_m, 2.0, f32::INFINITY);
+    let mut verts = Vec::new();
+    project_into(&mut verts, &model.points, cam, camera_from_box, params.near_m, 2.0, f32::INFINITY);
     let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     let (ox, oy) = (img.x0 as f32, img.y0 as f32);

@@ -29,12 +29,13 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, box_pixel_range, fixed, mix_colours, perspective_weights, project,
+    NO_TRIANGLE, Vertex, ZBuffer, box_pixel_range, fixed, mix_colours, perspective_weights, project_into,
     raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
+use crate::scratch;
 use rayon::prelude::*;
-use ringaug_db::model::full_grid_triangles;
+use ringaug_db::model::full_grid_triangles_into;
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, BoxFrame, DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use serde::Serialize;
@@ -199,13 +200,13 @@ fn rays(cam: &PinholeCamera) -> (Vec<f32>, Vec<f32>) {
     (xs, ys)
 }
 
-/// Every pixel of `view` as a point of its camera frame, row-major ([`point_at`]).
-fn view_points(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
+/// Every pixel of `view` as a point of its camera frame, row-major ([`point_at`]), into `out`.
+fn view_points_into(out: &mut Vec<[f32; 3]>, view: &RgbdView, p: &RewarpParams) {
     let (xs, ys) = rays(view.cam);
-    (0..ys.len())
-        .flat_map(|r| (0..xs.len()).map(move |c| (c, r)))
-        .map(|(c, r)| point_at(view, &xs, &ys, c, r, p))
-        .collect()
+    out.clear();
+    for r in 0..ys.len() {
+        out.extend((0..xs.len()).map(|c| point_at(view, &xs, &ys, c, r, p)));
+    }
 }
 
 /// The probes of [`reaches`]: every `PROBE_STEP`-th pixel of every `PROBE_STEP`-th row, and the
@@ -221,17 +222,28 @@ pub(crate) fn probes(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
 
 fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
-    let points = view_points(view, p);
-    let inv: Vec<f32> = points.iter().map(|q| 1.0 / q[2]).collect();
+    let mut points = scratch::take_empty(w * h);
+    view_points_into(&mut points, view, p);
+    let mut inv: Vec<f32> = scratch::take_empty(points.len());
+    inv.extend(points.iter().map(|q| 1.0 / q[2]));
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
     // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo. A vertex
     // that is no source pixel (NaN) cuts every triangle it is part of.
-    let triangles = full_grid_triangles(&inv, w, |z| {
+    let mut triangles = scratch::take_empty(2 * inv.len());
+    full_grid_triangles_into(&mut triangles, &inv, w, |z| {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
         !z.iter().any(|v| v.is_nan()) && (hi - lo <= step || hi - lo <= ratio * lo)
     });
+    scratch::give(inv);
     let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
     SourceMesh { width: w, points, triangles, row_start }
+}
+
+impl Drop for SourceMesh {
+    fn drop(&mut self) {
+        scratch::give(std::mem::take(&mut self.points));
+        scratch::give(std::mem::take(&mut self.triangles));
+    }
 }
 
 /// Whether any of a source's `probes` lands in `target` (grown by a probe step). (The GPU path's
@@ -410,7 +422,8 @@ fn raster_pass(
             continue;
         }
         let mesh = src.mesh(s);
-        let mut v = project(&mesh.points, target, &target_from_source, 0.1, 1.0, p.far_m);
+        let mut v = scratch::take_empty(mesh.points.len());
+        project_into(&mut v, &mesh.points, target, &target_from_source, 0.1, 1.0, p.far_m);
         for q in v.iter_mut() {
             q.u -= 0.5;
             q.v -= 0.5;
@@ -419,7 +432,8 @@ fn raster_pass(
         // Only the quads that can touch the rectangle: a triangle no larger than max_triangle_px
         // that reaches it has every vertex within that distance of it.
         let cols = reaching_columns(&v, mesh.width, rect, p.max_triangle_px);
-        let fx: Vec<[i32; 2]> = v.iter().map(fixed).collect();
+        let mut fx: Vec<[i32; 2]> = scratch::take_empty(v.len());
+        fx.extend(v.iter().map(fixed));
         for r in 0..cols.len().saturating_sub(1) {
             let (c0, c1) = (cols[r].0.min(cols[r + 1].0), cols[r].1.max(cols[r + 1].1));
             if c0 >= c1 {
@@ -434,6 +448,7 @@ fn raster_pass(
             let tag = ((s as u32) << SOURCE_SHIFT) + (mesh.row_start[r] + lo) as u32;
             raster_triangles(into, &v, &fx, &row[lo..hi], tag, p.max_triangle_px);
         }
+        scratch::give(fx);
         verts[s] = Some((v, cols));
     }
     if own.is_some() {
@@ -448,7 +463,7 @@ fn raster_pass(
     }
     drop(own_zb);
     // 2. 1-px points into what the meshes left empty.
-    let mut point = vec![(0f32, NO_TRIANGLE); n];
+    let mut point = scratch::take(n, (0f32, NO_TRIANGLE));
     let own_tag = own.map(|o| (o as u32) << SOURCE_SHIFT);
     let order = own.into_iter().chain((0..src.views.len()).filter(|s| Some(*s) != own));
     for s in order {
@@ -479,6 +494,15 @@ fn raster_pass(
         }
     }
     Pass { zb, point, verts }
+}
+
+impl Drop for Pass {
+    fn drop(&mut self) {
+        scratch::give(std::mem::take(&mut self.point));
+        for (v, _) in self.verts.drain(..).flatten() {
+            scratch::give(v);
+        }
+    }
 }
 
 impl Pass {
@@ -571,7 +595,7 @@ impl Rewarped {
             observed: vec![false; n],
             stats: RewarpStats::default(),
         };
-        (out, vec![0f32; n])
+        (out, scratch::take(n, 0f32))
     }
 }
 
@@ -607,6 +631,7 @@ pub(crate) fn finish_target(
     for (d, v) in out.depth.iter_mut().zip(&z) {
         *d = if v.is_finite() { *v } else { 0.0 };
     }
+    scratch::give(z);
     out
 }
 
