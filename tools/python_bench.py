@@ -11,7 +11,9 @@ it. Prints, in one run:
     with cv2 (when installed);
   * the return path of one sample: `Augmenter.sample` minus the Rust work, measured as
     `sample()` against `sample_into()` of the same key;
-  * the peak RSS of each DataLoader worker (aim: at most 300 MB).
+  * the memory of each DataLoader worker: its peak RSS, and at its last item its PSS (shared
+    pages split between the processes that map them) and its private memory (the pages no other
+    process maps: what the worker costs beyond the shared mappings; aim: at most 300 MB).
 """
 
 from __future__ import annotations
@@ -35,6 +37,19 @@ def rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
+def memory() -> dict:
+    """This process's peak RSS, PSS and private memory (MB; the last two from smaps_rollup)."""
+    out = {"rss": rss_mb(), "pss": float("nan"), "private": float("nan")}
+    try:
+        with open("/proc/self/smaps_rollup") as f:
+            kb = {k.rstrip(":"): int(v) for k, v, *_ in (line.split() for line in f if line[0].isupper())}
+    except OSError:
+        return out
+    out["pss"] = kb.get("Pss", 0) / 1024
+    out["private"] = (kb.get("Private_Clean", 0) + kb.get("Private_Dirty", 0)) / 1024
+    return out
+
+
 class JpegEpoch:
     """The pre-cached epoch's five JPEGs per sample, decoded (what a loader of `ringaug epochs`
     output does before mmdet3d's own transforms)."""
@@ -55,20 +70,28 @@ class JpegEpoch:
         else:
             from PIL import Image
             img = np.stack([np.asarray(Image.open(self.root / v["img_path"]).convert("RGB")) for v in views])
-        return {"img": img, "rss": rss_mb()}
+        return {"img": img, "mem": memory()}
 
 
-def loop(ds, workers: int, n: int) -> tuple[float, list[float]]:
+def loop(ds, workers: int, n: int) -> tuple[float, dict]:
     import torch.utils.data
 
     keys = [i % len(ds) for i in range(n)]
     dl = torch.utils.data.DataLoader(ds, batch_size=None, sampler=keys, num_workers=workers,
                                      multiprocessing_context="fork" if workers else None)
     t0 = time.perf_counter()
-    rss = []
+    mems = []
     for item in dl:
-        rss.append(float(item["rss"]))
-    return n / (time.perf_counter() - t0), rss
+        mems.append(item["mem"])
+    rate = n / (time.perf_counter() - t0)
+    # Peak RSS over the items; PSS and private memory of the last items (one per worker).
+    last = mems[-max(workers, 1):]
+    return rate, {"rss": max(m["rss"] for m in mems), "pss": max(m["pss"] for m in last),
+                  "private": max(m["private"] for m in last)}
+
+
+def mem_text(m: dict) -> str:
+    return f"peak RSS {m['rss']:.0f} MB, PSS {m['pss']:.0f} MB, private {m['private']:.0f} MB per process"
 
 
 class Ring:
@@ -81,7 +104,7 @@ class Ring:
 
     def __getitem__(self, i: int) -> dict:
         s = self.ds[(0, i)]
-        return {"img": s["img"], "rss": rss_mb()}
+        return {"img": s["img"], "mem": memory()}
 
 
 def main() -> None:
@@ -95,15 +118,15 @@ def main() -> None:
 
     print(f"{os.cpu_count()} CPUs; {args.samples} samples per loop")
     for workers in (0, 2):
-        rate, rss = loop(Ring(args.db, args.config), workers, args.samples)
-        print(f"RingDataset (on-line), {workers} workers: {rate:.2f} samples/s; peak RSS per process {max(rss):.0f} MB")
+        rate, mem = loop(Ring(args.db, args.config), workers, args.samples)
+        print(f"RingDataset (on-line), {workers} workers: {rate:.2f} samples/s; {mem_text(mem)}")
         for dec in ("pil", "cv2"):
             try:
-                rate_j, rss_j = loop(JpegEpoch(args.epochs_dir, dec), workers, args.samples)
+                rate_j, mem_j = loop(JpegEpoch(args.epochs_dir, dec), workers, args.samples)
             except ImportError:
                 continue
             print(f"  pre-cached JPEGs ({dec}), {workers} workers: {rate_j:.2f} samples/s "
-                  f"({rate_j / rate:.1f}x on-line); peak RSS {max(rss_j):.0f} MB")
+                  f"({rate_j / rate:.1f}x on-line); {mem_text(mem_j)}")
     aug = ringaug.Augmenter(args.db, config=args.config, num_threads=1)
     h, w = aug.size
     out = np.empty((5, h, w, 3), np.uint8)

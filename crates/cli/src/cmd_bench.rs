@@ -190,15 +190,12 @@ pub fn run(args: &BenchArgs, settings: &Settings) -> anyhow::Result<()> {
         figures.push(plain);
         figures.push(inserted);
     }
-    let report = Report {
-        database: db_path.display().to_string(),
-        frames,
-        cameras,
-        threads,
-        rounds: args.rounds,
-        figures,
-        ratios,
+    let database = match (&args.db, &args.segment) {
+        (Some(db), _) => db.display().to_string(),
+        (None, Some(seg)) => format!("the database of {}, built here", seg.display()),
+        (None, None) => format!("a synthetic {}-frame segment of the demo's shape, built here", args.frames),
     };
+    let report = Report { database, frames, cameras, threads, rounds: args.rounds, figures, ratios };
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
