@@ -89,6 +89,8 @@ pub(crate) struct Vertex {
     pub(crate) iz: f32,
 }
 
+scratch::pooled!(Vertex => VERTICES);
+
 /// Points are projected in chunks of this many; a chunk whose bounding box cannot reach the image
 /// is not projected at all (a vehicle that only grazes a camera costs that camera little).
 const CHUNK: usize = 256;

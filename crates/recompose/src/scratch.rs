@@ -5,7 +5,6 @@
 //! request of its type on the same thread ([`take`]); each thread keeps at most [`KEEP`] of a
 //! type, so what stays mapped is bounded (a few tens of MB a thread).
 
-use crate::raster::{Vertex, Winner};
 use std::cell::RefCell;
 
 /// Buffers of one type a thread keeps for reuse.
@@ -17,24 +16,27 @@ pub(crate) trait Pooled: Copy + 'static {
     fn with_pool<R>(f: impl FnOnce(&RefCell<Vec<Vec<Self>>>) -> R) -> R;
 }
 
+/// Give each listed type its per-thread pool (`pooled!(Type => STATIC_NAME, ...)`); a module's
+/// own element types are listed where they are defined.
 macro_rules! pooled {
     ($($t:ty => $name:ident),* $(,)?) => {
         $(
-            thread_local!(static $name: RefCell<Vec<Vec<$t>>> = const { RefCell::new(Vec::new()) });
-            impl Pooled for $t {
-                fn with_pool<R>(f: impl FnOnce(&RefCell<Vec<Vec<Self>>>) -> R) -> R {
+            thread_local!(static $name: std::cell::RefCell<Vec<Vec<$t>>> =
+                const { std::cell::RefCell::new(Vec::new()) });
+            impl $crate::scratch::Pooled for $t {
+                fn with_pool<R>(f: impl FnOnce(&std::cell::RefCell<Vec<Vec<Self>>>) -> R) -> R {
                     $name.with(f)
                 }
             }
         )*
     };
 }
+pub(crate) use pooled;
 
 pooled!(
     f32 => F32S,
-    Winner => WINNERS,
+    (u32, [f32; 2]) => WINNERS,
     (f32, u32) => POINTS,
-    Vertex => VERTICES,
     [i32; 2] => FIXED,
     [f32; 3] => POINTS3,
     [u32; 3] => TRIANGLES,
