@@ -116,13 +116,9 @@ fn import_path(dir: &Path, segment: &str, index: usize, cam: CameraName) -> Path
     dir.join(segment).join(format!("{index:06}_{cam}.png"))
 }
 
-/// An imported 16-bit grey PNG, checked to be at the working size.
-fn read_luma16(
-    path: &Path,
-    w: usize,
-    h: usize,
-) -> Result<image::ImageBuffer<image::Luma<u16>, Vec<u16>>, String> {
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_luma16();
+/// An imported image (any format `image` reads), checked to be at the working size.
+fn read_working_size(path: &Path, w: usize, h: usize) -> Result<image::DynamicImage, String> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?;
     if (img.width() as usize, img.height() as usize) != (w, h) {
         return Err(format!(
             "{}: {}x{} does not match the working size {w}x{h}",
@@ -134,18 +130,18 @@ fn read_luma16(
     Ok(img)
 }
 
-/// An imported inpainted image (any format `image` reads) as sRGB8 of the working size.
+/// An imported 16-bit grey PNG at the working size.
+fn read_luma16(
+    path: &Path,
+    w: usize,
+    h: usize,
+) -> Result<image::ImageBuffer<image::Luma<u16>, Vec<u16>>, String> {
+    Ok(read_working_size(path, w, h)?.into_luma16())
+}
+
+/// An imported inpainted image as sRGB8 at the working size.
 fn read_rgb_png(path: &Path, w: usize, h: usize) -> Result<Vec<u8>, String> {
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.into_rgb8();
-    if (img.width() as usize, img.height() as usize) != (w, h) {
-        return Err(format!(
-            "{}: {}x{} does not match the working size {w}x{h}",
-            path.display(),
-            img.width(),
-            img.height()
-        ));
-    }
-    Ok(img.into_raw())
+    Ok(read_working_size(path, w, h)?.into_rgb8().into_raw())
 }
 
 fn read_depth_png(path: &Path, w: usize, h: usize) -> Result<Grid<f32>, String> {

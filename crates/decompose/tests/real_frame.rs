@@ -163,3 +163,18 @@ fn readme_picture_of_the_panoptic_masks() {
     .unwrap();
     std::fs::write(out, bytes).unwrap();
 }
+
+#[test]
+fn an_imported_image_of_another_size_is_a_named_error() {
+    let frame = FrameReader::open(&sample(), ReaderOptions::default()).unwrap().next().unwrap().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let seg = dir.path().join(&frame.segment);
+    std::fs::create_dir_all(&seg).unwrap();
+    for name in frame.cameras.keys() {
+        image::RgbImage::new(4, 3).save(seg.join(format!("000000_{name}.png"))).unwrap();
+    }
+    let mut stages = Stages::default();
+    stages.build.import.inpainted = Some(dir.path().to_path_buf());
+    let e = process_frame(&frame, 0, &stages, &MapCache::default()).err().unwrap();
+    assert!(e.contains("4x3 does not match the working size") && e.contains("000000_"), "{e}");
+}
