@@ -118,6 +118,16 @@ fn timed(rounds: usize, mut f: impl FnMut(usize) -> anyhow::Result<()>) -> anyho
     Ok((t[0], t[t.len() / 2]))
 }
 
+/// Milliseconds an item from the fastest and median time (s) of `items`.
+fn ms_each(items: usize, (fast, median): (f64, f64)) -> (f64, f64) {
+    (fast * 1e3 / items as f64, median * 1e3 / items as f64)
+}
+
+/// A figure measured on one thread alone.
+fn one_core(what: &str, unit: &'static str, t: (f64, f64)) -> Figure {
+    Figure { what: what.into(), unit, one_core: t, all_cores: None }
+}
+
 /// Items per second from the fastest and median time of `items`.
 fn rate(items: usize, (fast, median): (f64, f64)) -> (f64, f64) {
     (items as f64 / fast, items as f64 / median)
@@ -301,12 +311,7 @@ fn bench_export(
         let _ = std::fs::remove_dir_all(&out);
         Ok(())
     })?;
-    Ok(Figure {
-        what: format!("ringaug export, the same frames un-augmented ({n})"),
-        unit: "frames/s",
-        one_core: rate(n, one),
-        all_cores: None,
-    })
+    Ok(one_core(&format!("ringaug export, the same frames un-augmented ({n})"), "frames/s", rate(n, one)))
 }
 
 /// The rig re-render of whole rings of the first `scenes` raw scenes, on one thread, for a
@@ -334,13 +339,10 @@ fn bench_rewarp(
         })
     };
     eprintln!("bench: rig re-render of {scenes} rings ({rounds} rounds on 1 thread)");
-    let ms = |(fast, median): (f64, f64)| (fast * 1e3 / scenes as f64, median * 1e3 / scenes as f64);
-    let r = ms(ring(&rotation)?);
-    let s = ms(ring(&shift)?);
-    let fig = |what: &str, t| Figure { what: what.into(), unit: "ms a ring", one_core: t, all_cores: None };
+    let (r, s) = (ms_each(scenes, ring(&rotation)?), ms_each(scenes, ring(&shift)?));
     Ok((
-        fig("rig re-render, rotation (pitch 1°, roll −1°)", r),
-        fig("rig re-render, rotation and 1 m forward", s),
+        one_core("rig re-render, rotation (pitch 1°, roll −1°)", "ms a ring", r),
+        one_core("rig re-render, rotation and 1 m forward", "ms a ring", s),
     ))
 }
 
@@ -372,11 +374,9 @@ fn bench_insertion(
         }
         Ok(())
     })?;
-    let ms = |(fast, median): (f64, f64)| (fast * 1e3 / scenes as f64, median * 1e3 / scenes as f64);
-    let fig = |what: &str, t| Figure { what: what.into(), unit: "ms a sample", one_core: t, all_cores: None };
     Ok((
-        fig("plain loading of a scene", ms(plain)),
-        fig("a sample with objects inserted, no rig motion", ms(inserted)),
+        one_core("plain loading of a scene", "ms a sample", ms_each(scenes, plain)),
+        one_core("a sample with objects inserted, no rig motion", "ms a sample", ms_each(scenes, inserted)),
     ))
 }
 

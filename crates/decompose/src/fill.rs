@@ -243,15 +243,16 @@ pub fn fill_from_frames(
 /// Inpaint the removed pixels of `c` that no other frame gave (unless the inpainted images are
 /// imported, or there are none).
 fn inpaint_left(c: &mut CameraProducts, params: &FillParams) {
+    c.empty_inpainted = true;
+    if !params.inpaint_rest || !c.empty_source.contains(&source::INPAINTED) {
+        return;
+    }
     let left = Grid {
         width: c.empty_source.width,
         height: c.empty_source.height,
         data: c.empty_source.data.iter().map(|s| u8::from(*s == source::INPAINTED)).collect(),
     };
-    if params.inpaint_rest && left.data.contains(&1) {
-        c.empty.rgb = crate::empty::inpaint_rgb(&c.empty, &left);
-    }
-    c.empty_inpainted = true;
+    c.empty.rgb = crate::empty::inpaint_rgb(&c.empty, &left);
 }
 
 /// The source cameras in the order they are tried: frames as given, the target camera's own

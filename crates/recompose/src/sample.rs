@@ -18,7 +18,7 @@ use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
 use ringaug_core::{CameraName, CameraRgbd, ObjectClass, Rig};
 use ringaug_freespace::GroundPlane;
-use ringaug_geometry::{Box3, MmdetBox, PinholeCamera};
+use ringaug_geometry::{Box3, CameraModel, MmdetBox, PinholeCamera};
 use serde::Serialize;
 use std::collections::BTreeMap;
 
@@ -230,7 +230,6 @@ impl Recomposer {
             .ok_or(RecomposeError::IndexOutOfRange { index: key.index, frames })?;
         let empty = self.is_empty_scene(&key) || !self.raw_allowed(index);
         let scene = self.db.load_scene_of(index, empty, self.cfg.camera_subset())?;
-        let rig = self.db.rig(index, self.cfg.camera_subset())?;
         let mut stats = Stats {
             occlusion_threshold: *self
                 .cfg
@@ -242,7 +241,7 @@ impl Recomposer {
         let total = key.rng(Stream::Count).random_range(self.cfg.min_objects..=self.cfg.max_objects);
         let area = mask_areas(&scene);
         stats.wanted = total.saturating_sub(self.counted_originals(&scene, &area));
-        let plans = self.plan(&key, &scene, &rig, &mut stats);
+        let plans = self.plan(&key, &scene, &mut stats);
         let (segment, frame, freespace) = (scene.segment.clone(), scene.frame, scene.freespace.clone());
         let ground = scene.ground;
         let mut canvas = Canvas::new(scene, area);
@@ -368,7 +367,7 @@ impl Recomposer {
 
     /// Stage A: positions, objects, boxes; the footprint and collision tests, in draw order,
     /// until `stats.wanted` boxes stand or the attempts run out.
-    fn plan(&self, key: &SampleKey, scene: &Scene, rig: &Rig, stats: &mut Stats) -> Vec<Plan> {
+    fn plan(&self, key: &SampleKey, scene: &Scene, stats: &mut Stats) -> Vec<Plan> {
         let mut plans: Vec<Plan> = Vec::new();
         let Some(map) = &scene.freespace else {
             if stats.wanted > 0 {
@@ -383,7 +382,7 @@ impl Recomposer {
             cells.retain(|&(r, c)| {
                 let (x, y) = map.cell_center(r, c);
                 let p = scene.ground.ground_point(x, y);
-                rig.sees(p)
+                scene.cameras.iter().any(|k| k.cam.sees(p))
             });
         }
         stats.freespace_cells = cells.len();

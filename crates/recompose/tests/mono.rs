@@ -92,6 +92,18 @@ fn rigs_of_one_or_three_cameras_label_what_they_show_as_the_ring_does() {
     }
 }
 
+/// A copy of the test database whose first segment's scene index has `from` replaced by `to`;
+/// and that segment's name.
+fn database_with_scene_index_edit(from: &str, to: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    common::fixture::copy_db(&database(), dir.path());
+    let seg = Database::open(dir.path()).unwrap().segments()[0].name.clone();
+    let path = dir.path().join("scenes").join(format!("{seg}.json"));
+    let text = std::fs::read_to_string(&path).unwrap().replace(from, to);
+    std::fs::write(&path, text).unwrap();
+    (dir, seg)
+}
+
 #[test]
 fn a_camera_the_database_lacks_or_none_is_refused() {
     let none = RecomposeConfig { cameras: Vec::new(), ..RecomposeConfig::default() };
@@ -101,13 +113,7 @@ fn a_camera_the_database_lacks_or_none_is_refused() {
         RecomposeConfig { cameras: vec![CameraName::Front, CameraName::Front], ..RecomposeConfig::default() };
     assert!(Recomposer::new(Database::open(&database()).unwrap(), twice).is_err());
     // A database frame without the camera asked for: its index names the frame and the camera.
-    let dir = tempfile::tempdir().unwrap();
-    common::fixture::copy_db(&database(), dir.path());
-    let db = Database::open(dir.path()).unwrap();
-    let seg = db.segments()[0].name.clone();
-    let path = dir.path().join("scenes").join(format!("{seg}.json"));
-    let text = std::fs::read_to_string(&path).unwrap().replace("\"SIDE_LEFT\"", "\"SIDE_LEFT_GONE\"");
-    std::fs::write(&path, text).unwrap();
+    let (dir, seg) = database_with_scene_index_edit("\"SIDE_LEFT\"", "\"SIDE_LEFT_GONE\"");
     let cfg = RecomposeConfig { cameras: vec![CameraName::SideLeft], ..RecomposeConfig::default() };
     let r = Recomposer::new(Database::open(dir.path()).unwrap(), cfg).unwrap();
     match r.sample(SampleKey::new(0, 0, 0)) {
@@ -121,13 +127,7 @@ fn a_camera_the_database_lacks_or_none_is_refused() {
 
 #[test]
 fn a_database_frame_holding_a_camera_twice_is_refused_by_name() {
-    let dir = tempfile::tempdir().unwrap();
-    common::fixture::copy_db(&database(), dir.path());
-    let db = Database::open(dir.path()).unwrap();
-    let seg = db.segments()[0].name.clone();
-    let path = dir.path().join("scenes").join(format!("{seg}.json"));
-    let text = std::fs::read_to_string(&path).unwrap().replace("\"FRONT_LEFT\"", "\"FRONT\"");
-    std::fs::write(&path, text).unwrap();
+    let (dir, seg) = database_with_scene_index_edit("\"FRONT_LEFT\"", "\"FRONT\"");
     let db = Database::open(dir.path()).unwrap();
     for e in [db.load_scene(0, false).err(), db.rig(0, None).err()] {
         match e {
