@@ -548,3 +548,106 @@ fn a_sparse_database_annotates_each_track_once_at_its_nearest_frame() {
         }
     }
 }
+
+#[test]
+fn clips_are_the_same_bytes_for_any_jobs_resume_and_refuse_what_they_cannot_cut() {
+    let dir = tempfile::tempdir().unwrap();
+    let (db, config) = small_db(dir.path());
+    let clips =
+        |out: &Path, jobs: &str, len: &str| {
+            let mut c = Command::new(env!("CARGO_BIN_EXE_ringaug"));
+            c.args(["--config", s(&config), "epochs", "--db", s(&db), "--out", s(out), "--epochs", "3"])
+                .args(["--seed", "2", "--size", SIZE, "--jobs", jobs, "--clip-len", len]);
+            c
+        };
+    let one = dir.path().join("one");
+    ok(&clips(&one, "1", "3").output().unwrap());
+    let two = dir.path().join("two");
+    let t0 = Instant::now();
+    ok(&clips(&two, "2", "3").output().unwrap());
+    let full = t0.elapsed();
+    let reference = tree(&one);
+    same_tree(&reference, &tree(&two), "clips: --jobs 1 vs --jobs 2");
+    // 3 epochs × 1 clip × 3 frames × 5 views, one part per clip.
+    assert_eq!(reference.keys().filter(|k| k.ends_with(".jpg")).count(), 3 * 3 * 5);
+    assert_eq!(reference.keys().filter(|k| k.starts_with("parts/") && k.contains("clip_")).count(), 3);
+    let infos: serde_json::Value = serde_json::from_slice(&reference["infos/all_epochs.json"]).unwrap();
+    let list = infos["data_list"].as_array().unwrap();
+    assert_eq!(list.len(), 9, "every frame of every clip, none left out");
+    for (k, f) in list.iter().enumerate() {
+        let i = k % 3;
+        assert_eq!(f["frame_idx"], i);
+        assert_eq!(f["scene_token"], list[k - i]["scene_token"]);
+        assert_eq!(f["prev"], if i == 0 { serde_json::json!("") } else { list[k - 1]["token"].clone() });
+        assert_eq!(f["next"], if i == 2 { serde_json::json!("") } else { list[k + 1]["token"].clone() });
+        assert_eq!(f["ego2global"].as_array().unwrap().len(), 4);
+        assert_eq!(f["ringaug"]["frame"], i, "a clip's frames in time order");
+        for inst in f["instances"].as_array().unwrap() {
+            assert!(
+                inst["instance_id"].is_u64() && inst["track_id"].is_string() && inst["velocity"].is_array()
+            );
+        }
+    }
+    // Killed in the middle, then restarted: the same tree.
+    for (trial, frac) in [0.3, 0.6].into_iter().enumerate() {
+        let out = dir.path().join(format!("kill{trial}"));
+        let mut child = clips(&out, "2", "3").stderr(std::process::Stdio::null()).spawn().unwrap();
+        std::thread::sleep(full.mul_f64(frac));
+        child.kill().ok();
+        child.wait().unwrap();
+        ok(&clips(&out, "2", "3").output().unwrap());
+        same_tree(&reference, &tree(&out), &format!("clips killed at {:.0}%", frac * 100.0));
+    }
+    let err = |o: &Output| String::from_utf8_lossy(&o.stderr).into_owned();
+    // Clips longer than the segment: a named error, nothing written.
+    let long = dir.path().join("long");
+    let o = clips(&long, "1", "4").output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("no segment holds a clip of 4 frames"), "{}", err(&o));
+    assert!(!long.join("infos").exists());
+    // A folder of another clip length, or of single samples, is another run.
+    let o = clips(&one, "1", "2").output().unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("manifest.json") && err(&o).contains("clip_len"), "{}", err(&o));
+    // Single samples into the clip folder, with settings that give the same sample count (the
+    // clip length at its default, as a settings file): refused by the key only the clips write.
+    let four = dir.path().join("four.toml");
+    std::fs::write(&four, "[build]\nworking_width_px = 320\n[recompose.clip]\nlen = 3\n").unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_ringaug"))
+        .args(["--config", s(&four), "epochs", "--db", s(&db), "--out", s(&one), "--epochs", "3"])
+        .args(["--seed", "2", "--size", SIZE])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("clip_len"), "{}", err(&o));
+    same_tree(&reference, &tree(&one), "after refused runs");
+    // `ringaug sample --clip`: each frame's pictures and the clip's montage; a clip beyond the
+    // database's is named.
+    let png = dir.path().join("png");
+    let o = ringaug(&["--config", s(&config), "sample", "--db", s(&db), "--clip", "0", "--clip-len", "3"]);
+    ok(&o);
+    let o = ringaug(&[
+        "--config",
+        s(&config),
+        "sample",
+        "--db",
+        s(&db),
+        "--clip",
+        "0",
+        "--clip-len",
+        "3",
+        "--png",
+        s(&png),
+        "--json",
+    ]);
+    ok(&o);
+    for k in 0..3 {
+        assert!(png.join(format!("frame_{k}/montage.png")).exists());
+    }
+    assert!(png.join("clip.png").exists());
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(doc["frames"].as_array().unwrap().len(), 3);
+    let o = ringaug(&["--config", s(&config), "sample", "--db", s(&db), "--clip", "1", "--clip-len", "3"]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(err(&o).contains("clip 1 is out of range"), "{}", err(&o));
+}

@@ -43,7 +43,7 @@ pub struct BenchArgs {
     /// Where the scratch files go (a fresh folder inside it, removed at the end).
     #[arg(long, value_name = "DIR")]
     pub work: Option<PathBuf>,
-    /// Only these figures (comma-separated): build, epochs, rewarp, insertion.
+    /// Only these figures (comma-separated): build, epochs, rewarp, insertion, clip.
     #[arg(long, value_delimiter = ',', value_enum)]
     pub only: Vec<Part>,
     /// Print JSON instead of a table.
@@ -62,6 +62,8 @@ pub enum Part {
     Rewarp,
     /// Insertion against plain loading.
     Insertion,
+    /// A clip's frames (`[recompose.clip]`) against independent samples of the same frames.
+    Clip,
 }
 
 /// One figure: its fastest and median round, per core and on all cores.
@@ -200,6 +202,20 @@ pub fn run(args: &BenchArgs, settings: &Settings) -> anyhow::Result<()> {
         figures.push(plain);
         figures.push(inserted);
     }
+    if wants(Part::Clip) && recomposer.clip_frames().is_empty() && args.only.is_empty() {
+        eprintln!(
+            "bench: no clip figures: no segment of the database holds {} frames (recompose.clip.len)",
+            cfg.clip.len
+        );
+    } else if wants(Part::Clip) {
+        let (clip, single) = bench_clip(&recomposer, scenes, args.rounds)?;
+        ratios.push((
+            "a clip's frame / an independent sample of the same frame".into(),
+            clip.one_core.1 / single.one_core.1,
+        ));
+        figures.push(clip);
+        figures.push(single);
+    }
     let database = match (&args.db, &args.segment) {
         (Some(db), _) => db.display().to_string(),
         (None, Some(seg)) => format!("the database of {}, built here", seg.display()),
@@ -280,6 +296,7 @@ fn bench_epochs(
             jobs,
             stage: Stage::Full,
             views: *views,
+            clips: false,
         };
         run_epochs(recomposer, &job, &Quiet)?;
         let _ = std::fs::remove_dir_all(&out);
@@ -377,6 +394,44 @@ fn bench_insertion(
     Ok((
         one_core("plain loading of a scene", "ms a sample", ms_each(scenes, plain)),
         one_core("a sample with objects inserted, no rig motion", "ms a sample", ms_each(scenes, inserted)),
+    ))
+}
+
+/// Up to `clips` clips of the settings' `[recompose.clip]`, against independent samples of the
+/// same frames (same settings, rig perturbation included), on one thread: ms a frame.
+fn bench_clip(recomposer: &Recomposer, clips: usize, rounds: usize) -> anyhow::Result<(Figure, Figure)> {
+    let all = recomposer.clip_frames();
+    anyhow::ensure!(
+        !all.is_empty(),
+        "no segment of the database holds a clip of {} frames (recompose.clip.len)",
+        recomposer.config().clip.len
+    );
+    let chosen: Vec<(u64, &Vec<usize>)> =
+        all.iter().take(clips).enumerate().map(|(c, f)| (c as u64, f)).collect();
+    let frames: usize = chosen.iter().map(|(_, f)| f.len()).sum();
+    let one = pool(1)?;
+    eprintln!(
+        "bench: {} clips of {} frames ({rounds} rounds on 1 thread)",
+        chosen.len(),
+        recomposer.config().clip.len
+    );
+    let clip = timed(rounds, |_| {
+        for (c, _) in &chosen {
+            one.install(|| recomposer.clip(ringaug_recompose::ClipKey::new(0, 0, *c)))?;
+        }
+        Ok(())
+    })?;
+    let single = timed(rounds, |_| {
+        for (_, f) in &chosen {
+            for &i in *f {
+                one.install(|| recomposer.sample(SampleKey::new(0, 0, i as u64)))?;
+            }
+        }
+        Ok(())
+    })?;
+    Ok((
+        one_core("a frame of a clip", "ms a frame", ms_each(frames, clip)),
+        one_core("an independent sample of the same frame", "ms a frame", ms_each(frames, single)),
     ))
 }
 

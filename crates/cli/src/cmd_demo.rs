@@ -54,7 +54,9 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
     cmd_build::run_info(&DbInfoArgs { db: db.clone(), json: false })?;
     let sample = SampleArgs {
         db,
-        index: 0,
+        index: Some(0),
+        clip: None,
+        clip_len: None,
         epoch: 0,
         seed: args.seed,
         no_rig: false,

@@ -80,6 +80,12 @@ pub struct EpochsArgs {
     /// Only assemble the info files of a folder whose shards have all finished.
     #[arg(long)]
     pub merge: bool,
+    /// Write clips of L consecutive frames for temporal detectors (StreamPETR, PETRv2): each
+    /// clip's objects placed once in the world, one rig motion per clip, infos with `prev`/`next`,
+    /// `scene_token`, `ego2global`, instance ids and velocities (stride and motion settings:
+    /// `[recompose.clip]`).
+    #[arg(long, value_name = "L")]
+    pub clip_len: Option<usize>,
     #[command(flatten)]
     pub layers: LayerArgs,
 }
@@ -117,6 +123,9 @@ pub fn run_epochs(args: &EpochsArgs, settings: &Settings) -> anyhow::Result<()> 
     };
     let mut cfg = crate::settings::with_cameras(&settings.recompose, args.layers.cameras.as_deref())?;
     stage.apply(&mut cfg, db.manifest().sparse)?;
+    if let Some(len) = args.clip_len {
+        cfg.clip.len = len;
+    }
     let recomposer = Recomposer::new(db, cfg)?;
     let shard: Shard = args.shard.parse()?;
     let job = EpochsJob {
@@ -127,6 +136,7 @@ pub fn run_epochs(args: &EpochsArgs, settings: &Settings) -> anyhow::Result<()> 
         jobs: args.layers.jobs()?,
         stage,
         views: args.layers.views(settings)?,
+        clips: args.clip_len.is_some(),
     };
     let bar = Bar::new("epochs");
     let report = ringaug_export::run_epochs(&recomposer, &job, &bar)?;

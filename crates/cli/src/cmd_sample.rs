@@ -4,7 +4,7 @@ use crate::settings::Settings;
 use anyhow::Context as _;
 use image::{Rgb, RgbImage};
 use ringaug_decode::encode::{PngLevel, depth_png, png_gray8, png_gray16, png_rgb, write_atomic};
-use ringaug_recompose::{Database, Recomposer, Sample, SampleKey};
+use ringaug_recompose::{Clip, ClipKey, Database, Recomposer, Sample, SampleKey};
 use ringaug_viz::canvas;
 use ringaug_viz::montage::PANORAMA_ORDER;
 use std::path::{Path, PathBuf};
@@ -16,8 +16,16 @@ pub struct SampleArgs {
     #[arg(long, value_name = "DB")]
     pub db: PathBuf,
     /// Sample index: frame i of the scene database.
-    #[arg(long)]
-    pub index: u64,
+    #[arg(long, required_unless_present = "clip", conflicts_with = "clip")]
+    pub index: Option<u64>,
+    /// A clip instead of a sample: clip C of the database's clips of `[recompose.clip]` (L
+    /// consecutive frames of one segment recomposed together); with `--png`, each frame in
+    /// `frame_K/` and the frames' montages one above the other in `clip.png`.
+    #[arg(long, value_name = "C")]
+    pub clip: Option<u64>,
+    /// Frames per clip (default `[recompose.clip] len`).
+    #[arg(long, value_name = "L", requires = "clip")]
+    pub clip_len: Option<usize>,
     /// Epoch.
     #[arg(long, default_value_t = 0)]
     pub epoch: u64,
@@ -88,8 +96,14 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
     if args.no_rig {
         cfg.rig.enabled = false;
     }
+    if let Some(len) = args.clip_len {
+        cfg.clip.len = len;
+    }
     let recomposer = with_device(Recomposer::new(db, cfg)?, args.gpu);
-    let key = SampleKey::new(args.seed, args.epoch, args.index);
+    let (Some(index), None) = (args.index, args.clip) else {
+        return run_clip(args, &recomposer, args.clip.unwrap_or_default());
+    };
+    let key = SampleKey::new(args.seed, args.epoch, index);
     let sample = recomposer.sample(key).with_context(|| format!("sample {key:?}"))?;
     if let Some(dir) = &args.png {
         write_pngs(dir, &sample)?;
@@ -115,6 +129,101 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
         r.forward_m
     );
     Ok(())
+}
+
+/// `ringaug sample --clip C`.
+fn run_clip(args: &SampleArgs, recomposer: &Recomposer, clip: u64) -> anyhow::Result<()> {
+    let key = ClipKey::new(args.seed, args.epoch, clip);
+    let c = recomposer.clip(key)?;
+    if let Some(dir) = &args.png {
+        let mut montages = Vec::with_capacity(c.frames.len());
+        for (k, f) in c.frames.iter().enumerate() {
+            write_pngs(&dir.join(format!("frame_{k}")), &f.sample)?;
+            montages.push(montage(&f.sample));
+        }
+        let path = dir.join("clip.png");
+        ringaug_viz::write_png(&path, &stacked(&montages))
+            .with_context(|| format!("writing {}", path.display()))?;
+        eprintln!(
+            "each frame's images in {}/frame_K, the frames' montages in {}",
+            dir.display(),
+            path.display()
+        );
+    }
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&clip_json(&c))?);
+    }
+    let s = &c.stats;
+    let r = &c.motion;
+    let moving = c.tracks.iter().filter(|t| t.moving()).count();
+    eprintln!(
+        "{} frames {}..={} ({}): {} inserted ({} moving) of {} wanted ({} positions tried; rejected {:?}); one rig for the clip: pitch {:.2}° roll {:.2}° forward {:.2} m",
+        c.segment,
+        c.frames.first().map_or(0, |f| f.sample.frame),
+        c.frames.last().map_or(0, |f| f.sample.frame),
+        if c.empty { "empty" } else { "raw" },
+        s.placed,
+        moving,
+        s.wanted,
+        s.tried,
+        s.rejected,
+        r.pitch_deg,
+        r.roll_deg,
+        r.forward_m
+    );
+    Ok(())
+}
+
+/// The `ringaug sample --clip --json` document (docs/formats.md).
+fn clip_json(c: &Clip) -> serde_json::Value {
+    let frames: Vec<serde_json::Value> = c
+        .frames
+        .iter()
+        .map(|f| {
+            serde_json::json!({
+                "index": f.index,
+                "timestamp_micros": f.timestamp_micros,
+                "global_from_vehicle": f.global_from_vehicle.to_rows(),
+                "sample": f.sample.to_json(),
+            })
+        })
+        .collect();
+    let tracks: Vec<serde_json::Value> = c
+        .tracks
+        .iter()
+        .map(|t| {
+            serde_json::json!({
+                "track": t.track,
+                "db_object": t.db_object,
+                "class": t.class.as_str(),
+                "box_global": t.box_global.to_waymo_array(),
+                "velocity_global": t.velocity_global,
+                "t_ref_micros": t.t_ref_micros,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "key": c.key,
+        "segment": c.segment,
+        "empty": c.empty,
+        "rig": c.motion,
+        "stats": c.stats,
+        "tracks": tracks,
+        "frames": frames,
+    })
+}
+
+/// Images one above the other, left-aligned.
+fn stacked(images: &[RgbImage]) -> RgbImage {
+    let width = images.iter().map(RgbImage::width).max().unwrap_or(1).max(1);
+    let height = images.iter().map(RgbImage::height).sum::<u32>().max(1);
+    let mut out = RgbImage::from_pixel(width, height, Rgb([20, 20, 20]));
+    let mut y0 = 0;
+    for img in images {
+        image::imageops::replace(&mut out, img, 0, i64::from(y0));
+        y0 += img.height();
+    }
+    out
 }
 
 fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<()> {

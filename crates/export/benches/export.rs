@@ -83,6 +83,7 @@ fn epochs_one_sample(b: Bencher) {
         jobs: 1,
         stage: Stage::Full,
         views: ViewOptions { size: SIZE, jpeg_quality: 90, extras: Extras::default() },
+        clips: false,
     };
     let n = f.recomposer.len() as u64;
     b.bench(|| {

@@ -7,13 +7,20 @@
 //! sample's info entry as `parts/epoch_EEE/IIIIII.json`, last, so a part marks a finished
 //! sample); then, once every part of every shard exists, the info files assembled.
 //!
+//! With clips (`--clip-len L`, [`EpochsJob::clips`]) the unit is a clip: its L frames' views,
+//! then one part `parts/epoch_EEE/clip_CCCCCC.json` holding the L frames' entries in time order;
+//! the info files hold the clips in a shuffled order, each clip's frames consecutive and in time
+//! order, none left out (a temporal loader follows `prev`/`next`).
+//!
 //! Every file is written to a temporary sibling and renamed, and a finished sample is never
 //! written again, so a run killed at any moment and started again gives the same tree as an
 //! uninterrupted one; the tree does not depend on `jobs` either (each sample is a function of
 //! its key; the order in an info file is drawn from (seed, epoch)).
 
 use crate::error::{ExportError, io};
-use crate::infos::{CamInstance, CameraMap, Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta};
+use crate::infos::{
+    CamInstance, CameraMap, ClipInfo, Images, InfoFile, InfoSample, Instance, MetaInfo, SampleMeta,
+};
 use crate::layout::{Size, ViewLayout};
 use crate::views::{ViewOptions, lay_out_view, write_view};
 use rand::seq::SliceRandom;
@@ -21,7 +28,10 @@ use rayon::prelude::*;
 use ringaug_core::CameraRgbd;
 use ringaug_core::encode::write_atomic;
 use ringaug_geometry::Box3;
-use ringaug_recompose::{RawScenes, RecomposeConfig, Recomposer, Sample, SampleKey, SampleObject, Stream};
+use ringaug_recompose::{
+    Clip, ClipFrame, ClipKey, RawScenes, RecomposeConfig, Recomposer, RigMotion, Sample, SampleKey,
+    SampleObject, Stream,
+};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -99,6 +109,8 @@ pub struct EpochsJob {
     pub stage: Stage,
     /// Views.
     pub views: ViewOptions,
+    /// Write clips of the recomposer's `[recompose.clip]` length instead of single samples.
+    pub clips: bool,
 }
 
 /// What makes two runs the same run: a folder holds one.
@@ -108,8 +120,14 @@ pub struct RunIdentity {
     pub format: String,
     /// Hash of the database's indexes (db.json, scenes/*.json, objects/*.json).
     pub database: String,
-    /// Samples per epoch (the scene database's frames).
+    /// Samples per epoch (the scene database's frames; with clips, clips × their length).
     pub samples_per_epoch: usize,
+    /// With clips: frames per clip.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_len: Option<usize>,
+    /// With clips: clips per epoch (the unit of work and of the part files).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clips_per_epoch: Option<usize>,
     /// Seed.
     pub seed: u64,
     /// Epochs.
@@ -185,8 +203,20 @@ pub struct EpochsReport {
     pub assembled: Option<InfosSummary>,
 }
 
-fn part_path(out: &Path, epoch: u64, index: u64) -> PathBuf {
-    out.join(format!("parts/epoch_{epoch:03}/{index:06}.json"))
+/// The part of unit `index` of `epoch`: a sample, or with clips a clip.
+fn part_path(out: &Path, epoch: u64, index: u64, clips: bool) -> PathBuf {
+    let sub = if clips { format!("clip_{index:06}") } else { format!("{index:06}") };
+    out.join(format!("parts/epoch_{epoch:03}/{sub}.json"))
+}
+
+/// The part of unit `index` of `epoch` of the run `id`.
+fn part_of(out: &Path, id: &RunIdentity, epoch: u64, index: u64) -> PathBuf {
+    part_path(out, epoch, index, id.clip_len.is_some())
+}
+
+/// Units of work per epoch: samples, or clips.
+fn units_per_epoch(id: &RunIdentity) -> u64 {
+    id.clips_per_epoch.unwrap_or(id.samples_per_epoch) as u64
 }
 
 fn manifest_path(out: &Path) -> PathBuf {
@@ -200,10 +230,26 @@ fn shard_path(out: &Path, shard: Shard) -> PathBuf {
 /// The identity of the run `job` over `recomposer`'s database.
 pub fn identity(recomposer: &Recomposer, job: &EpochsJob) -> Result<RunIdentity, ExportError> {
     let root = recomposer.database().root();
+    let (clip_len, clips) = if job.clips {
+        let len = recomposer.config().clip.len;
+        let n = recomposer.clip_frames().len();
+        if n == 0 {
+            return Err(ExportError::Invalid(format!(
+                "{}: no segment holds a clip of {len} frames {} apart (recompose.clip.len, recompose.clip.stride)",
+                root.display(),
+                recomposer.config().clip.stride
+            )));
+        }
+        (Some(len), Some(n))
+    } else {
+        (None, None)
+    };
     Ok(RunIdentity {
         format: FORMAT.into(),
         database: database_identity(root)?,
-        samples_per_epoch: recomposer.len(),
+        samples_per_epoch: clips.zip(clip_len).map_or(recomposer.len(), |(n, l)| n * l),
+        clip_len,
+        clips_per_epoch: clips,
         seed: job.seed,
         epochs: job.epochs,
         stage: job.stage,
@@ -227,13 +273,13 @@ pub fn run_epochs(
     let db_path = recomposer.database().root().display().to_string();
     let manifest = open_manifest(&job.out, &id, &db_path)?;
     remove_stale_temporaries(&job.out)?;
-    let n = recomposer.len() as u64;
+    let n = units_per_epoch(&id);
     let mine: Vec<(u64, u64)> = (0..job.epochs)
         .flat_map(|e| (0..n).map(move |i| (e, i)))
         .filter(|(e, i)| job.shard.owns(e * n + i))
         .collect();
     let todo: Vec<(u64, u64)> =
-        mine.iter().copied().filter(|(e, i)| !part_path(&job.out, *e, *i).exists()).collect();
+        mine.iter().copied().filter(|(e, i)| !part_of(&job.out, &id, *e, *i).exists()).collect();
     progress.start(mine.len(), mine.len() - todo.len());
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(job.jobs.max(1))
@@ -245,7 +291,11 @@ pub fn run_epochs(
             if failed.load(Ordering::Relaxed) {
                 return Ok(());
             }
-            let r = write_sample(recomposer, job, e, i);
+            let r = if job.clips {
+                write_clip(recomposer, job, e, i)
+            } else {
+                write_sample(recomposer, job, e, i)
+            };
             if r.is_err() {
                 failed.store(true, Ordering::Relaxed);
             } else {
@@ -254,7 +304,7 @@ pub fn run_epochs(
             r
         })
     });
-    let finished = mine.iter().filter(|(e, i)| part_path(&job.out, *e, *i).exists()).count();
+    let finished = mine.iter().filter(|(e, i)| part_of(&job.out, &id, *e, *i).exists()).count();
     let assembled = locked(&job.out, || {
         write_json(&shard_path(&job.out, job.shard), &ShardStatus { samples: mine.len(), finished })?;
         result?;
@@ -287,10 +337,10 @@ pub fn merge(out: &Path) -> Result<InfosSummary, ExportError> {
 
 /// (missing, total, first missing epoch, index), or None when every part exists.
 fn missing(out: &Path, id: &RunIdentity) -> Option<(usize, usize, u64, u64)> {
-    let n = id.samples_per_epoch as u64;
+    let n = units_per_epoch(id);
     let absent: Vec<(u64, u64)> = (0..id.epochs)
         .flat_map(|e| (0..n).map(move |i| (e, i)))
-        .filter(|(e, i)| !part_path(out, *e, *i).exists())
+        .filter(|(e, i)| !part_of(out, id, *e, *i).exists())
         .collect();
     let first = absent.first()?;
     Some((absent.len(), (id.epochs * n) as usize, first.0, first.1))
@@ -321,8 +371,13 @@ fn check_identity(path: &Path, found: &RunIdentity, expected: &RunIdentity) -> R
     let (Ok(serde_json::Value::Object(f)), Ok(serde_json::Value::Object(e))) = (f, e) else {
         return Err(ExportError::Invalid("run identity does not serialise".into()));
     };
-    for (k, v) in &e {
-        let w = f.get(k).cloned().unwrap_or(serde_json::Value::Null);
+    // Every key of either (a key only one run writes, such as `clip_len`, differs too).
+    let keys = e.keys().chain(f.keys().filter(|k| !e.contains_key(*k)));
+    for k in keys {
+        let (w, v) = (
+            f.get(k).cloned().unwrap_or(serde_json::Value::Null),
+            &e.get(k).cloned().unwrap_or(serde_json::Value::Null),
+        );
         if &w != v {
             let what =
                 if k == "database" { "the database (its indexes' hash)".to_string() } else { k.clone() };
@@ -380,12 +435,102 @@ pub fn write_sample(
             empty: sample.empty,
             rig: [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m],
         },
+        clip: None,
     };
-    let part = part_path(&job.out, epoch, index);
+    let part = part_path(&job.out, epoch, index, false);
     if let Some(d) = part.parent() {
         std::fs::create_dir_all(d).map_err(io(d))?;
     }
     write_json(&part, &info)
+}
+
+/// Recompose clip (epoch, clip) of `job` and write its frames' views, then its part: the
+/// frames' entries in time order, with their clip keys, ego poses, instance ids, tracks and
+/// velocities.
+pub fn write_clip(
+    recomposer: &Recomposer,
+    job: &EpochsJob,
+    epoch: u64,
+    clip: u64,
+) -> Result<(), ExportError> {
+    let c = recomposer.clip(ClipKey::new(job.seed, epoch, clip)).map_err(|source| ExportError::Sample {
+        epoch,
+        index: clip,
+        source,
+    })?;
+    let dir = job.out.join(format!("images/epoch_{epoch:03}"));
+    std::fs::create_dir_all(&dir).map_err(io(&dir))?;
+    let ids = instance_ids(&c);
+    let len = c.frames.len();
+    let token = |k: usize| format!("e{epoch:03}-c{clip:06}-f{k:02}");
+    let frames_per_epoch = recomposer.config().clip.len as u64 * recomposer.clip_frames().len() as u64;
+    let mut infos = Vec::with_capacity(len);
+    for (k, f) in c.frames.iter().enumerate() {
+        let laid = lay_out_sample(&f.sample, job.views.size);
+        let stem = format!("images/epoch_{epoch:03}/clip_{clip:06}_{k:02}");
+        let images = write_frame(&job.out, &stem, &laid, &job.views)?;
+        let cam_instances =
+            laid.cam_instances().ok_or_else(|| ExportError::Invalid("a clip frame without views".into()))?;
+        let mut instances = laid.instances;
+        label_clip_instances(&mut instances, &laid.label_of_instance, &f.sample, &ids);
+        let r = &c.motion;
+        infos.push(InfoSample {
+            sample_idx: epoch * frames_per_epoch + clip * len as u64 + k as u64,
+            context_name: f.sample.segment.clone(),
+            timestamp: f.timestamp_micros,
+            images,
+            instances,
+            cam_instances,
+            ringaug: SampleMeta {
+                epoch: Some(epoch),
+                index: f.index as u64,
+                frame: f.sample.frame,
+                empty: f.sample.empty,
+                rig: [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m],
+            },
+            clip: Some(ClipInfo {
+                token: token(k),
+                prev: if k > 0 { token(k - 1) } else { String::new() },
+                next: if k + 1 < len { token(k + 1) } else { String::new() },
+                scene_token: format!("e{epoch:03}-c{clip:06}"),
+                frame_idx: k,
+                clip_len: len,
+                ego2global: ego2global(f, &c.motion),
+            }),
+        });
+    }
+    write_json(&part_path(&job.out, epoch, clip, true), &infos)
+}
+
+/// The instance ids of a clip: its tracks (every frame's), sorted, numbered 0, 1, ….
+pub fn instance_ids(c: &Clip) -> BTreeMap<String, u64> {
+    let mut t: Vec<&str> =
+        c.frames.iter().flat_map(|f| f.sample.objects.iter().filter_map(|o| o.track.as_deref())).collect();
+    t.sort_unstable();
+    t.dedup();
+    t.into_iter().map(str::to_string).zip(0..).collect()
+}
+
+/// Give a clip frame's instances their track, instance id (`ids`: [`instance_ids`]) and velocity
+/// (null components where unknown); `label_of_instance` maps them to the frame's objects.
+pub fn label_clip_instances(
+    instances: &mut [Instance],
+    label_of_instance: &[usize],
+    sample: &Sample,
+    ids: &BTreeMap<String, u64>,
+) {
+    for (inst, &label) in instances.iter_mut().zip(label_of_instance) {
+        let o = &sample.objects[label];
+        inst.track_id = o.track.clone();
+        inst.instance_id = o.track.as_ref().and_then(|t| ids.get(t).copied());
+        inst.velocity = Some(o.velocity.map_or([None, None], |[x, y]| [Some(x), Some(y)]));
+    }
+}
+
+/// A clip frame's `ego2global`, 4×4: its pose times the rig motion (the ego frame is the moved
+/// rig's).
+pub fn ego2global(f: &ClipFrame, motion: &RigMotion) -> [[f64; 4]; 4] {
+    f.global_from_vehicle.then_from(&motion.vehicle_from_moved()).to_rows()
 }
 
 /// Which labels of a frame become its instances.
@@ -518,7 +663,7 @@ pub(crate) fn write_frame(
 fn assemble(out: &Path, mut manifest: EpochsManifest) -> Result<InfosSummary, ExportError> {
     let id = manifest.identity.clone();
     let meta = MetaInfo::new(serde_json::to_value(&id).map_err(|e| ExportError::Invalid(e.to_string()))?);
-    let n = id.samples_per_epoch as u64;
+    let n = units_per_epoch(&id);
     let mut all = Vec::new();
     let mut summary = InfosSummary { samples_per_epoch: Vec::new(), dropped_without_labels: 0, instances: 0 };
     for e in 0..id.epochs {
@@ -526,7 +671,15 @@ fn assemble(out: &Path, mut manifest: EpochsManifest) -> Result<InfosSummary, Ex
         order.shuffle(&mut SampleKey::new(id.seed, e, 0).block_rng(Stream::Order, u64::MAX));
         let mut list = Vec::with_capacity(order.len());
         for i in order {
-            let s: InfoSample = read_json(&part_path(out, e, i))?;
+            let path = part_of(out, &id, e, i);
+            if id.clip_len.is_some() {
+                // A clip's frames stay together and in order, labelled or not.
+                let frames: Vec<InfoSample> = read_json(&path)?;
+                summary.instances += frames.iter().map(|s| s.instances.len()).sum::<usize>();
+                list.extend(frames);
+                continue;
+            }
+            let s: InfoSample = read_json(&path)?;
             if s.instances.is_empty() {
                 summary.dropped_without_labels += 1;
                 continue;

@@ -101,6 +101,31 @@ pub struct InfoSample {
     pub cam_instances: CameraMap<Vec<CamInstance>>,
     /// Where the sample came from.
     pub ringaug: SampleMeta,
+    /// In a clip (`ringaug epochs --clip-len`): where the frame sits in it, for temporal loaders.
+    #[serde(flatten, default, skip_serializing_if = "Option::is_none")]
+    pub clip: Option<ClipInfo>,
+}
+
+/// The keys of a clip's frame (`ringaug epochs --clip-len L`), the ones temporal mmdet3d loaders
+/// (PETRv2, StreamPETR) read from nuScenes-style infos.
+#[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
+pub struct ClipInfo {
+    /// This frame's token: `e<epoch>-c<clip>-f<k>`.
+    pub token: String,
+    /// The previous frame's token in the clip ("" for the first).
+    pub prev: String,
+    /// The next frame's token in the clip ("" for the last).
+    pub next: String,
+    /// The clip's token, one per clip: `e<epoch>-c<clip>`.
+    pub scene_token: String,
+    /// Position in the clip, 0 … L − 1.
+    pub frame_idx: usize,
+    /// Frames in the clip (L).
+    pub clip_len: usize,
+    /// Global from ego, 4×4: the frame's pose times the rig motion (the ego frame is the
+    /// moved rig's, the frame of `instances` and `lidar2cam`), so that a box of one frame taken
+    /// to the global frame by its `ego2global` lands where the same object is in another's.
+    pub ego2global: [[f64; 4]; 4],
 }
 
 /// One value per view, keyed by mmdet3d's camera names (`CAM_FRONT`, …), in Waymo's (=
@@ -236,12 +261,30 @@ pub struct Instance {
     pub bbox_label_3d: i64,
     /// Inserted by recomposition (false: an original label of the scene).
     pub inserted: bool,
+    /// In a clip: the object's id, the same in every frame of the clip and unique in it (0, 1, …
+    /// in the order of [`Instance::track_id`]s sorted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub instance_id: Option<u64>,
+    /// In a clip: its track: an original's Waymo label id, `ringaug-<clip>-<k>` for an insertion.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub track_id: Option<String>,
+    /// In a clip: its velocity over the ground [v_x, v_y] in the ego frame (m/s, nuScenes'
+    /// `velocity`); each null where unknown (an original labelled in no neighbouring frame).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<[Option<f64>; 2]>,
 }
 
 impl Instance {
     /// The label of `box3` of `class`, if mmdet3d's Waymo classes hold it.
     pub fn new(class: ObjectClass, box3: &Box3, inserted: bool) -> Option<Self> {
-        Some(Self { bbox_3d: MmdetBox::from(box3).to_array(), bbox_label_3d: label_of(class)?, inserted })
+        Some(Self {
+            bbox_3d: MmdetBox::from(box3).to_array(),
+            bbox_label_3d: label_of(class)?,
+            inserted,
+            instance_id: None,
+            track_id: None,
+            velocity: None,
+        })
     }
 }
 

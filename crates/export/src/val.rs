@@ -140,6 +140,7 @@ fn export_frame(
             empty: false,
             rig: [0.0; 6],
         },
+        clip: None,
     };
     Ok((info, gt))
 }

@@ -19,9 +19,9 @@ use pyo3::exceptions::{PyIndexError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use ringaug_export::Size;
-use ringaug_export::epochs::{LaidFrame, lay_out_sample};
+use ringaug_export::epochs::{LaidFrame, ego2global, instance_ids, label_clip_instances, lay_out_sample};
 use ringaug_export::infos::InfoCamera;
-use ringaug_recompose::{Database, RecomposeError, Recomposer, Sample, SampleKey};
+use ringaug_recompose::{ClipKey, Database, RecomposeError, Recomposer, Sample, SampleKey};
 use std::path::PathBuf;
 
 /// One recomposed sample, laid out, ready to become arrays.
@@ -31,8 +31,8 @@ struct Laid {
     timestamp: i64,
 }
 
-/// The constructor's arguments (db, config, num_threads, size), for pickling.
-type NewArgs = (PathBuf, Option<PathBuf>, Option<usize>, String);
+/// The constructor's arguments (db, config, num_threads, size, clip_len), for pickling.
+type NewArgs = (PathBuf, Option<PathBuf>, Option<usize>, String, Option<usize>);
 
 /// Recomposed ring samples of a database.
 #[pyclass(module = "ringaug._native", frozen)]
@@ -41,6 +41,7 @@ struct Augmenter {
     config: Option<PathBuf>,
     num_threads: Option<usize>,
     size: Size,
+    clip_len: Option<usize>,
     recomposer: Recomposer,
     /// The cameras of every sample, in order (`[recompose] cameras`, or the database's).
     cameras: Vec<String>,
@@ -52,7 +53,9 @@ fn value_error(e: impl std::fmt::Display) -> PyErr {
 
 fn recompose_error(e: RecomposeError) -> PyErr {
     match e {
-        RecomposeError::IndexOutOfRange { .. } => PyIndexError::new_err(e.to_string()),
+        RecomposeError::IndexOutOfRange { .. } | RecomposeError::ClipOutOfRange { .. } => {
+            PyIndexError::new_err(e.to_string())
+        }
         RecomposeError::NotADatabase { .. } => PyOSError::new_err(e.to_string()),
         _ => PyValueError::new_err(e.to_string()),
     }
@@ -87,17 +90,21 @@ impl Augmenter {
     /// `ringaug --config`); `num_threads` (default: see `set_num_threads`); `size` "HxW" of
     /// every view (default: `[export] size`).
     #[new]
-    #[pyo3(signature = (db, config=None, num_threads=None, size=None))]
+    #[pyo3(signature = (db, config=None, num_threads=None, size=None, clip_len=None))]
     fn new(
         db: PathBuf,
         config: Option<PathBuf>,
         num_threads: Option<usize>,
         size: Option<String>,
+        clip_len: Option<usize>,
     ) -> PyResult<Self> {
         if num_threads == Some(0) {
             return Err(value_error("num_threads must be at least 1"));
         }
-        let resolved = settings::resolve(config.as_deref()).map_err(value_error)?;
+        let mut resolved = settings::resolve(config.as_deref()).map_err(value_error)?;
+        if let Some(len) = clip_len {
+            resolved.recompose.clip.len = len;
+        }
         let size: Size = size.as_deref().unwrap_or(&resolved.size).parse().map_err(value_error)?;
         let database = Database::open(&db).map_err(recompose_error)?;
         // In the order the samples hold them (the database's), whatever the settings' order.
@@ -109,7 +116,7 @@ impl Augmenter {
             .map(|n| n.as_str().to_string())
             .collect();
         let recomposer = Recomposer::new(database, resolved.recompose).map_err(recompose_error)?;
-        Ok(Self { db, config, num_threads, size, recomposer, cameras })
+        Ok(Self { db, config, num_threads, size, clip_len, recomposer, cameras })
     }
 
     /// Samples per epoch (the scene database's frames).
@@ -149,7 +156,7 @@ impl Augmenter {
         let me = slf.get();
         Ok((
             slf.get_type().into_any(),
-            (me.db.clone(), me.config.clone(), me.num_threads, me.size.to_string()),
+            (me.db.clone(), me.config.clone(), me.num_threads, me.size.to_string(), me.clip_len),
         ))
     }
 
@@ -180,6 +187,95 @@ impl Augmenter {
         let img = Array4::from_shape_vec((laid.frame.views.len(), h, w, 3), img).map_err(value_error)?;
         d.set_item("img", img.into_pyarray(py))?;
         Ok(d)
+    }
+
+    /// Clips per epoch: each segment's frames cut into clips of `clip_len` frames
+    /// (`[recompose.clip]` `len` and `stride`).
+    #[getter]
+    fn num_clips(&self) -> usize {
+        self.recomposer.clip_frames().len()
+    }
+
+    /// Frames per clip.
+    #[getter]
+    fn clip_len(&self) -> usize {
+        self.recomposer.config().clip.len
+    }
+
+    /// The clip of (seed, epoch, clip), as `ringaug epochs --clip-len` lays it out: a list of its
+    /// frames in time order, each a dict as `sample` gives, plus `ego2global` (4×4, global from
+    /// the frame's ego frame), `frame_idx`, `scene_token`, and per instance `instance_ids` (stable
+    /// over the clip), `track_ids` and `velocities` ((n, 2) m/s in the ego frame, NaN where
+    /// unknown).
+    #[pyo3(signature = (clip, epoch=0, seed=0, *, bgr=false, depth=false, observed=false, num_threads=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn clip<'py>(
+        &self,
+        py: Python<'py>,
+        clip: u64,
+        epoch: u64,
+        seed: u64,
+        bgr: bool,
+        depth: bool,
+        observed: bool,
+        num_threads: Option<usize>,
+    ) -> PyResult<Bound<'py, PyList>> {
+        let threads = pool::resolve_threads(num_threads.or(self.num_threads));
+        let frames = py
+            .detach(|| {
+                pool::with_pool(threads, || {
+                    let c = self.recomposer.clip(ClipKey::new(seed, epoch, clip))?;
+                    let ids = instance_ids(&c);
+                    let motion = c.motion;
+                    let frames: Vec<(Laid, Vec<u8>, [[f64; 4]; 4])> = c
+                        .frames
+                        .into_iter()
+                        .map(|f| {
+                            let pose = ego2global(&f, &motion);
+                            let mut frame = lay_out_sample(&f.sample, self.size);
+                            label_clip_instances(
+                                &mut frame.instances,
+                                &frame.label_of_instance,
+                                &f.sample,
+                                &ids,
+                            );
+                            let img = stack_rgb(&frame, bgr);
+                            (Laid { sample: f.sample, frame, timestamp: f.timestamp_micros }, img, pose)
+                        })
+                        .collect();
+                    Ok::<_, RecomposeError>(frames)
+                })
+            })
+            .map_err(recompose_error)?;
+        let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
+        let out = PyList::empty(py);
+        for (k, (laid, img, pose)) in frames.into_iter().enumerate() {
+            let d = to_dict(py, &laid, depth, observed)?;
+            let img = Array4::from_shape_vec((laid.frame.views.len(), h, w, 3), img).map_err(value_error)?;
+            d.set_item("img", img.into_pyarray(py))?;
+            let pose: Vec<f64> = pose.iter().flatten().copied().collect();
+            d.set_item(
+                "ego2global",
+                Array2::from_shape_vec((4, 4), pose).map_err(value_error)?.into_pyarray(py),
+            )?;
+            d.set_item("frame_idx", k)?;
+            d.set_item("scene_token", format!("e{epoch:03}-c{clip:06}"))?;
+            let inst = &laid.frame.instances;
+            let ids: Vec<i64> = inst.iter().map(|i| i.instance_id.map_or(-1, |v| v as i64)).collect();
+            d.set_item("instance_ids", Array1::from_vec(ids).into_pyarray(py))?;
+            let tracks: Vec<String> = inst.iter().map(|i| i.track_id.clone().unwrap_or_default()).collect();
+            d.set_item("track_ids", tracks)?;
+            let v: Vec<f64> = inst
+                .iter()
+                .flat_map(|i| i.velocity.unwrap_or_default().map(|c| c.unwrap_or(f64::NAN)))
+                .collect();
+            d.set_item(
+                "velocities",
+                Array2::from_shape_vec((inst.len(), 2), v).map_err(value_error)?.into_pyarray(py),
+            )?;
+            out.append(d)?;
+        }
+        Ok(out)
     }
 
     /// As `sample`, with the images written into `out`, a writable C-contiguous (N, H, W, 3)

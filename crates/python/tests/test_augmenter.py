@@ -193,6 +193,70 @@ def test_dataloader_results_do_not_depend_on_workers(db: Path, context: str) -> 
         assert got == want, f"{context} workers={workers}"
 
 
+def test_clips_are_the_epochs_clips_and_a_temporal_loader_sees_the_world_hold_still(db: Path, tmp_path: Path) -> None:
+    from ringaug.torch import ClipDataset, EpochSampler
+
+    run("epochs", "--db", str(db), "--out", str(tmp_path / "ep"), "--epochs", "2", "--seed", "4", "--size", SIZE,
+        "--clip-len", "3")
+    infos = json.loads((tmp_path / "ep/infos/all_epochs.json").read_text())["data_list"]
+    ds = ClipDataset(str(db), seed=4, size=SIZE, clip_len=3)
+    assert len(ds) == 1 and ds.augmenter.clip_len == 3 and len(infos) == 2 * 3
+    # A minimal temporal pipeline, as StreamPETR's consumes its infos: frames grouped by scene token,
+    # followed from the one without `prev` along `next`; each frame's ego pose; the previous frame's
+    # boxes carried into the current ego frame by the relative pose (ego_k ← global ← ego_{k-1}).
+    by_token = {i["token"]: i for i in infos}
+    scenes = sorted({i["scene_token"] for i in infos})
+    assert len(scenes) == 2
+    checked = 0
+    for scene in scenes:
+        first = [i for i in infos if i["scene_token"] == scene and i["prev"] == ""]
+        assert len(first) == 1
+        chain = [first[0]]
+        while chain[-1]["next"]:
+            chain.append(by_token[chain[-1]["next"]])
+        assert [c["frame_idx"] for c in chain] == [0, 1, 2]
+        assert [c["timestamp"] for c in chain] == sorted(c["timestamp"] for c in chain)
+        epoch = chain[0]["ringaug"]["epoch"]
+        frames = ds[(epoch, 0)]
+        assert len(frames) == 3
+        for prev, cur, f in zip([None] + chain[:-1], chain, frames):
+            # ClipDataset gives what `ringaug epochs --clip-len` wrote.
+            assert np.array_equal(f["ego2global"], np.array(cur["ego2global"]))
+            assert np.array_equal(f["gt_bboxes_3d"], np.array([x["bbox_3d"] for x in cur["instances"]]).reshape(-1, 7))
+            assert f["instance_ids"].tolist() == [x["instance_id"] for x in cur["instances"]]
+            assert f["scene_token"] == scene and f["timestamp"] == cur["timestamp"]
+            if prev is None:
+                continue
+            cur_from_prev = np.linalg.inv(np.array(cur["ego2global"])) @ np.array(prev["ego2global"])
+            dt = (cur["timestamp"] - prev["timestamp"]) * 1e-6
+            now = {x["instance_id"]: x for x in cur["instances"] if x["inserted"]}
+            for x in prev["instances"]:
+                if not x["inserted"] or x["instance_id"] not in now:
+                    continue
+                # The box's bottom centre carried over, plus its own motion over dt (the velocity label
+                # of the previous frame, in its ego frame, turned into the current one).
+                c = cur_from_prev @ np.array([*x["bbox_3d"][:3], 1.0])
+                v = cur_from_prev[:3, :3] @ np.array([*x["velocity"], 0.0])
+                want = np.array(now[x["instance_id"]]["bbox_3d"][:3])
+                assert np.abs(c[:2] + v[:2] * dt - want[:2]).max() < 0.02, (scene, x["track_id"])
+                checked += 1
+    assert checked >= 5, checked
+    # A pure function of (seed, epoch, clip): again, in another order, and through a DataLoader.
+    again = ds[(1, 0)]
+    assert [digest(a) for a in again] == [digest(b) for b in ds[(1, 0)]]
+    loader = torch_loader(ds, EpochSampler(ds))
+    assert [digest(f) for f in next(iter(loader))] == [digest(f) for f in ds[(0, 0)]]
+    with pytest.raises(IndexError, match="clip 1 is out of range"):
+        ds.augmenter.clip(1)
+    assert pickle.loads(pickle.dumps(ds.augmenter)).clip_len == 3
+
+
+def torch_loader(ds, sampler):
+    import torch.utils.data
+
+    return torch.utils.data.DataLoader(ds, sampler=sampler, batch_size=None, num_workers=1)
+
+
 def test_import_does_not_import_torch_and_stubs_match() -> None:
     r = subprocess.run([sys.executable, "-c", "import ringaug, sys; assert 'torch' not in sys.modules"],
                        capture_output=True, text=True)

@@ -103,6 +103,10 @@ pub struct RecomposeConfig {
     pub cameras: Vec<CameraName>,
     /// Rig perturbation (`[recompose.rig]`).
     pub rig: crate::rig::RigConfig,
+    /// Clips for temporal detectors (`[recompose.clip]`; [`Recomposer::clip`](crate::Recomposer::clip)).
+    /// Absent from the resolved settings a run records while at its defaults.
+    #[serde(default, skip_serializing_if = "crate::clip::ClipConfig::is_default")]
+    pub clip: crate::clip::ClipConfig,
 }
 
 fn all_cameras() -> Vec<CameraName> {
@@ -138,6 +142,7 @@ impl Default for RecomposeConfig {
             max_footprint_px: 6.0,
             cameras: all_cameras(),
             rig: crate::rig::RigConfig::default(),
+            clip: crate::clip::ClipConfig::default(),
         }
     }
 }
@@ -211,6 +216,7 @@ impl RecomposeConfig {
         if self.cameras.is_empty() || names.len() != self.cameras.len() {
             return bad("cameras", "must name at least one camera, each once");
         }
+        self.clip.validate().map_err(|(key, message)| ConfigError { key, message: message.into() })?;
         self.rig.validate().map_err(|(key, message)| ConfigError { key, message: message.into() })
     }
 }

@@ -48,6 +48,23 @@ pub enum RecomposeError {
         /// Frames available.
         frames: usize,
     },
+    /// The clip index is beyond the database's clips.
+    #[error(
+        "{path}: clip {clip} is out of range: the database holds {clips} clips of {len} frames {stride} apart (0..{clips}; recompose.clip.len, recompose.clip.stride)",
+        path = path.display()
+    )]
+    ClipOutOfRange {
+        /// The database.
+        path: PathBuf,
+        /// Requested clip.
+        clip: u64,
+        /// Clips available.
+        clips: usize,
+        /// Frames per clip.
+        len: usize,
+        /// Frames apart.
+        stride: usize,
+    },
     /// A stored item could not be decoded.
     #[error("{path}: segment {segment}, {item}: {message}", path = path.display())]
     Corrupt {

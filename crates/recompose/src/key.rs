@@ -39,6 +39,8 @@ pub enum Stream {
     Rig = 6,
     /// The order of an epoch's samples in an exported info file (`ringaug epochs`).
     Order = 7,
+    /// Whether an inserted object of a clip moves, and how fast.
+    Motion = 8,
 }
 
 fn mix64(mut z: u64) -> u64 {
@@ -78,6 +80,40 @@ impl SampleKey {
     pub fn block_rng(&self, stream: Stream, block_size: u64) -> Pcg64 {
         let block = self.index / block_size.max(1);
         Pcg64::from_seed(seed_words(&[self.seed, self.epoch, u64::MAX - block, stream as u64]))
+    }
+}
+
+/// The key of one clip ([`Recomposer::clip`](crate::Recomposer::clip)): L consecutive frames
+/// of one segment recomposed together, a pure function of (databases, configuration, seed,
+/// epoch, clip). Its streams are apart from every sample's.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, Serialize)]
+pub struct ClipKey {
+    /// User seed.
+    pub seed: u64,
+    /// Epoch.
+    pub epoch: u64,
+    /// Index into the database's clips ([`Recomposer::clip_frames`](crate::Recomposer::clip_frames)).
+    pub clip: u64,
+}
+
+/// The word that sets a clip's streams apart from a sample's ("CLIP").
+const CLIP_DOMAIN: u64 = 0x434C_4950;
+
+impl ClipKey {
+    /// The key (seed, epoch, clip).
+    pub const fn new(seed: u64, epoch: u64, clip: u64) -> Self {
+        Self { seed, epoch, clip }
+    }
+
+    /// The generator of `stream` for this clip.
+    pub fn rng(&self, stream: Stream) -> Pcg64 {
+        Pcg64::from_seed(seed_words(&[self.seed, self.epoch, self.clip, stream as u64, CLIP_DOMAIN]))
+    }
+
+    /// The generator of `stream` for the block of `block_size` consecutive clips holding this one.
+    pub fn block_rng(&self, stream: Stream, block_size: u64) -> Pcg64 {
+        let block = self.clip / block_size.max(1);
+        Pcg64::from_seed(seed_words(&[self.seed, self.epoch, u64::MAX - block, stream as u64, CLIP_DOMAIN]))
     }
 }
 

@@ -40,6 +40,7 @@
 //! # Ok(()) }
 //! ```
 
+pub mod clip;
 pub mod config;
 mod error;
 #[cfg(feature = "gpu")]
@@ -53,9 +54,10 @@ pub mod sample;
 mod scratch;
 pub mod store;
 
+pub use clip::{Clip, ClipConfig, ClipFrame, ClipTrack};
 pub use config::{ClassBalance, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};
 pub use error::RecomposeError;
-pub use key::{SampleKey, Stream};
+pub use key::{ClipKey, SampleKey, Stream};
 pub use rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_with};
 pub use rig::{RigConfig, RigMotion};
 pub use ringaug_core::CameraRgbd;

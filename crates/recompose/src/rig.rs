@@ -143,7 +143,16 @@ impl RigMotion {
     /// on with probability `p_on`, from the key's rig stream (always six draws and six gates per
     /// motion, in a fixed order). Without rig perturbation, the identity once.
     pub fn draws(key: &SampleKey, cfg: &RigConfig) -> impl Iterator<Item = Self> {
-        let mut rng = cfg.enabled.then(|| key.rng(Stream::Rig));
+        Self::draws_from(cfg.enabled.then(|| key.rng(Stream::Rig)), cfg)
+    }
+
+    /// The motions of a clip (one rig for all its frames), as [`RigMotion::draws`] from the
+    /// clip's rig stream.
+    pub fn clip_draws(key: &crate::ClipKey, cfg: &RigConfig) -> impl Iterator<Item = Self> {
+        Self::draws_from(cfg.enabled.then(|| key.rng(Stream::Rig)), cfg)
+    }
+
+    fn draws_from(mut rng: Option<rand_pcg::Pcg64>, cfg: &RigConfig) -> impl Iterator<Item = Self> + use<> {
         let cfg = cfg.clone();
         let mut first = true;
         std::iter::from_fn(move || {

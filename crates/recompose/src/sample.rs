@@ -62,6 +62,13 @@ pub struct SampleObject {
     pub visible: f64,
     /// Per camera where any pixel is visible, in Waymo's camera order.
     pub per_camera: Vec<(CameraName, CameraView)>,
+    /// In a clip ([`Recomposer::clip`]), its track id, the same in every frame of the clip: an
+    /// original's label id, `ringaug-<clip>-<k>` for the k-th insertion; `None` in a sample.
+    pub track: Option<String>,
+    /// In a clip, its velocity over the ground [v_x, v_y] in the sample's vehicle frame (m/s,
+    /// nuScenes' `velocity`: the object's own motion, not relative to the ego), where known;
+    /// `None` in a sample.
+    pub velocity: Option<[f64; 2]>,
 }
 
 /// What placement did.
@@ -131,23 +138,23 @@ pub struct Recomposer {
 
 /// A planned insertion: the database object and its new box.
 #[derive(Clone, Debug)]
-struct Plan {
-    object: usize,
-    box3: Box3,
+pub(crate) struct Plan {
+    pub(crate) object: usize,
+    pub(crate) box3: Box3,
 }
 
 /// The sample being composed: per camera the images, and per object its pixel bookkeeping.
-struct Canvas {
-    cameras: Vec<CameraRgbd>,
-    objects: Vec<SampleObject>,
+pub(crate) struct Canvas {
+    pub(crate) cameras: Vec<CameraRgbd>,
+    pub(crate) objects: Vec<SampleObject>,
     /// Per object: pixels it would cover unoccluded, per camera (inserted) or its stored mask
     /// pixels (originals).
-    area: Vec<Vec<usize>>,
+    pub(crate) area: Vec<Vec<usize>>,
     /// Per object: pixels taken from it by later insertions.
-    taken: Vec<usize>,
+    pub(crate) taken: Vec<usize>,
 }
 
-fn reject(stats: &mut Stats, reason: &str) {
+pub(crate) fn reject(stats: &mut Stats, reason: &str) {
     *stats.rejected.entry(reason.to_string()).or_default() += 1;
 }
 
@@ -191,6 +198,11 @@ impl Recomposer {
         &self.cfg
     }
 
+    /// The objects insertion may use.
+    pub(crate) fn candidates(&self) -> &Candidates {
+        &self.candidates
+    }
+
     /// Samples per epoch: the frames of the scene database.
     pub fn len(&self) -> usize {
         self.db.frames().len()
@@ -212,7 +224,7 @@ impl Recomposer {
     }
 
     /// Whether frame `index` may give its raw scene (`raw_scenes`).
-    fn raw_allowed(&self, index: usize) -> bool {
+    pub(crate) fn raw_allowed(&self, index: usize) -> bool {
         match self.cfg.raw_scenes {
             RawScenes::All => true,
             RawScenes::FullyAnnotated => {
@@ -280,32 +292,11 @@ impl Recomposer {
                 Some(s) => s,
                 None => statics.insert(self.neighbour_statics(index)?),
             };
-            // Nearest to the moved rig first.
-            let origin = motion.vehicle_from_moved().translation();
-            for s in statics.iter_mut() {
-                s.0 = (s.1.cam.vehicle_from_camera.translation() - origin).length();
-            }
-            statics.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let neighbours: Vec<RgbdView> = statics.iter().map(|(_, v)| v.view()).collect();
-            let views: Vec<RgbdView> = cameras
-                .iter()
-                .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids })
-                .collect();
-            let boxes: Vec<Box3> = objects.iter().map(|o| o.box3).collect();
-            let frames =
-                Neighbours { views: &neighbours, objects: &boxes, decimation: cfg.neighbour_decimation };
-            let warped = self.rewarp_ring(&views, &frames, &motion, ground)?;
+            let warped = self.rewarp_frame(&motion, statics, ground, cameras, objects)?;
             let worst = warped.iter().map(unobserved_share).fold(0.0, f64::max);
             if worst <= cfg.max_unobserved {
                 stats.rig_unobserved = worst;
-                for ((c, r), w) in cameras.iter_mut().zip(rewarp.iter_mut()).zip(warped) {
-                    (c.rgb, c.depth.data, c.ids.data, c.observed, *r) =
-                        (w.rgb, w.depth, w.ids, w.observed, w.stats);
-                }
-                // The detector takes the moved rig's frame for its vehicle frame.
-                for o in objects.iter_mut() {
-                    o.box3 = motion.move_box(&o.box3).cast_frame();
-                }
+                apply_motion(&motion, warped, cameras, rewarp, objects);
                 return Ok(motion);
             }
         }
@@ -313,10 +304,38 @@ impl Recomposer {
         Ok(RigMotion::default())
     }
 
+    /// The cameras of one frame re-rendered from the rig moved by `motion`, from the frame's own
+    /// cameras, then from `statics` (its neighbouring frames' static views, re-sorted here
+    /// nearest to the moved rig first).
+    pub(crate) fn rewarp_frame(
+        &self,
+        motion: &RigMotion,
+        statics: &mut [(f64, CameraRgbd)],
+        ground: &GroundPlane,
+        cameras: &[CameraRgbd],
+        objects: &[SampleObject],
+    ) -> Result<Vec<Rewarped>, RecomposeError> {
+        // Nearest to the moved rig first.
+        let origin = motion.vehicle_from_moved().translation();
+        for s in statics.iter_mut() {
+            s.0 = (s.1.cam.vehicle_from_camera.translation() - origin).length();
+        }
+        statics.sort_by(|a, b| a.0.total_cmp(&b.0));
+        let neighbours: Vec<RgbdView> = statics.iter().map(|(_, v)| v.view()).collect();
+        let views: Vec<RgbdView> = cameras
+            .iter()
+            .map(|c| RgbdView { cam: &c.cam, rgb: &c.rgb, depth: &c.depth, ids: &c.ids })
+            .collect();
+        let boxes: Vec<Box3> = objects.iter().map(|o| o.box3).collect();
+        let frames =
+            Neighbours { views: &neighbours, objects: &boxes, decimation: self.cfg.rig.neighbour_decimation };
+        self.rewarp_ring(&views, &frames, motion, ground)
+    }
+
     /// The static scenes of the frames `neighbour_stride`, 2·`neighbour_stride`, … up to
     /// `neighbour_frames` strides before and after database frame `index` in its segment, each
     /// camera with its distance key (set per motion).
-    fn neighbour_statics(&self, index: usize) -> Result<Vec<(f64, CameraRgbd)>, RecomposeError> {
+    pub(crate) fn neighbour_statics(&self, index: usize) -> Result<Vec<(f64, CameraRgbd)>, RecomposeError> {
         let cfg = &self.cfg.rig;
         let frames = self.db.frames();
         let Some(&(seg, at)) = frames.get(index) else { return Ok(Vec::new()) };
@@ -354,7 +373,7 @@ impl Recomposer {
 
     /// The scene's own objects that count towards a sample's object total: those within
     /// `max_range_m` that some camera sees (mask pixels in the stored scene).
-    fn counted_originals(&self, scene: &Scene, area: &[Vec<usize>]) -> usize {
+    pub(crate) fn counted_originals(&self, scene: &Scene, area: &[Vec<usize>]) -> usize {
         scene
             .movable
             .iter()
@@ -429,36 +448,18 @@ impl Recomposer {
         mut plans: Vec<Plan>,
         stats: &mut Stats,
     ) -> Result<(), RecomposeError> {
-        let range = |b: &Box3| b.center.coords.truncate().length();
-        plans.sort_by(|a, b| range(&a.box3).total_cmp(&range(&b.box3)));
+        plans.sort_by(|a, b| range_of(&a.box3).total_cmp(&range_of(&b.box3)));
         let tau = stats.occlusion_threshold;
         let previews: Vec<PinholeCamera> = canvas.cameras.iter().map(|c| preview_camera(&c.cam)).collect();
         for plan in plans {
             let model = self.db.model(plan.object)?;
-            let render = |cams: &[PinholeCamera], max_footprint_px: f32| -> Vec<Option<ObjectImage>> {
-                cams.iter()
-                    .map(|cam| {
-                        let camera_from_box = cam.camera_from_vehicle() * plan.box3.frame_from_box();
-                        sees_box(cam, &plan.box3)
-                            .then(|| {
-                                render_object_lod(
-                                    &model,
-                                    cam,
-                                    &camera_from_box,
-                                    &self.raster,
-                                    max_footprint_px,
-                                )
-                            })
-                            .flatten()
-                    })
-                    .collect()
-            };
             // A quick look first, at a quarter of the resolution and a coarse level of detail: an
             // object hidden far beyond τ_o there is rejected without its full render. (With
             // τ_o + margin ≥ 1 the look could only reject on the coarse silhouettes' excess.)
             if tau + PREVIEW_MARGIN < 1.0 {
-                let mut preview = render(&previews, PREVIEW_FOOTPRINT_PX);
-                if let Err(reason) = self.occlusion(canvas, &mut preview, PREVIEW_SCALE, tau + PREVIEW_MARGIN)
+                let mut preview = self.render_object(&model, &plan.box3, &previews, PREVIEW_FOOTPRINT_PX);
+                let test = self.occlusion(canvas, &mut preview, PREVIEW_SCALE);
+                if let Err(reason) = self.judge(&[(&*canvas, &test)], tau + PREVIEW_MARGIN)
                     && reason != "not_visible"
                 {
                     reject(stats, reason);
@@ -466,29 +467,12 @@ impl Recomposer {
                 }
             }
             let cams: Vec<PinholeCamera> = canvas.cameras.iter().map(|c| c.cam).collect();
-            let mut renders = render(&cams, LOD_MAX_FOOTPRINT_PX);
-            match self.occlusion(canvas, &mut renders, 1, tau) {
+            let mut renders = self.render_object(&model, &plan.box3, &cams, LOD_MAX_FOOTPRINT_PX);
+            let test = self.occlusion(canvas, &mut renders, 1);
+            match self.judge(&[(&*canvas, &test)], tau) {
                 Err(reason) => reject(stats, reason),
-                Ok(test) => {
-                    let o = &self.db.objects()[plan.object];
-                    let seg = &self.db.segments()[o.segment];
-                    canvas.accept(
-                        SampleObject {
-                            class: o.class,
-                            box3: plan.box3,
-                            inserted: true,
-                            source: Some(Source {
-                                segment: seg.name.clone(),
-                                frame: o.record.frame,
-                                track_id: o.record.track_id.clone(),
-                            }),
-                            db_object: Some(plan.object),
-                            visible: 0.0,
-                            per_camera: Vec::new(),
-                        },
-                        &renders,
-                        test,
-                    );
+                Ok(()) => {
+                    canvas.accept(self.inserted_object(plan.object, plan.box3), &renders, test);
                     stats.placed += 1;
                 }
             }
@@ -496,19 +480,58 @@ impl Recomposer {
         Ok(())
     }
 
-    /// The occlusion filter: own pixels over all cameras, the share hidden by what is already
-    /// there, and the pixels it would take from each object present. `renders` are at
+    /// Database object `object` rendered at `box3` into each of `cams` that can see it, at the
+    /// level of detail whose source pixel covers up to `max_footprint_px`.
+    pub(crate) fn render_object(
+        &self,
+        model: &[ringaug_db::ObjectModel],
+        box3: &Box3,
+        cams: &[PinholeCamera],
+        max_footprint_px: f32,
+    ) -> Vec<Option<ObjectImage>> {
+        cams.iter()
+            .map(|cam| {
+                let camera_from_box = cam.camera_from_vehicle() * box3.frame_from_box();
+                sees_box(cam, box3)
+                    .then(|| render_object_lod(model, cam, &camera_from_box, &self.raster, max_footprint_px))
+                    .flatten()
+            })
+            .collect()
+    }
+
+    /// The label of database object `object` inserted at `box3` (its pixels come later).
+    pub(crate) fn inserted_object(&self, object: usize, box3: Box3) -> SampleObject {
+        let o = &self.db.objects()[object];
+        let seg = &self.db.segments()[o.segment];
+        SampleObject {
+            class: o.class,
+            box3,
+            inserted: true,
+            source: Some(Source {
+                segment: seg.name.clone(),
+                frame: o.record.frame,
+                track_id: o.record.track_id.clone(),
+            }),
+            db_object: Some(object),
+            visible: 0.0,
+            per_camera: Vec::new(),
+            track: None,
+            velocity: None,
+        }
+    }
+
+    /// The occlusion figures of a candidate: own pixels per camera, the share hidden by what is
+    /// already there, and the pixels it would take from each object present. `renders` are at
     /// 1/`scale` of the canvas resolution: each of their pixels tests the canvas pixel under its
     /// centre and stands for `scale²` canvas pixels. At full resolution, the covered pixels that
     /// something already there hides are marked in `renders` by a negative 1/z, for
     /// [`Canvas::accept`].
-    fn occlusion(
+    pub(crate) fn occlusion(
         &self,
         canvas: &Canvas,
         renders: &mut [Option<ObjectImage>],
         scale: usize,
-        tau: f64,
-    ) -> Result<Occlusion, &'static str> {
+    ) -> Occlusion {
         let mut t = Occlusion { own: vec![0; canvas.cameras.len()], ..Occlusion::default() };
         let weight = scale * scale;
         for (k, (cam, r)) in canvas.cameras.iter().zip(renders).enumerate() {
@@ -535,33 +558,49 @@ impl Recomposer {
                 }
             }
         }
-        let own: usize = t.own.iter().sum();
+        t
+    }
+
+    /// The occlusion filter at threshold `tau` over the figures of one candidate in one or more
+    /// canvases (a sample's, or each frame's of a clip): its own pixels and the hidden ones
+    /// summed over all of them, and in each, the pixels it would take from each object present
+    /// against that object's pixels there.
+    pub(crate) fn judge(&self, tests: &[(&Canvas, &Occlusion)], tau: f64) -> Result<(), &'static str> {
+        let own: usize = tests.iter().map(|(_, t)| t.own.iter().sum::<usize>()).sum();
+        let hidden: usize = tests.iter().map(|(_, t)| t.hidden).sum();
         if own < self.cfg.min_pixels {
             return Err("not_visible");
         }
-        if t.hidden as f64 > tau * own as f64 {
+        if hidden as f64 > tau * own as f64 {
             return Err("occluded");
         }
-        for (&j, &n) in &t.takes {
-            let area: usize = canvas.area[j].iter().sum();
-            if (canvas.taken[j] + n) as f64 > tau * area as f64 {
-                return Err("occludes_other");
+        for (canvas, t) in tests {
+            for (&j, &n) in &t.takes {
+                let area: usize = canvas.area[j].iter().sum();
+                if (canvas.taken[j] + n) as f64 > tau * area as f64 {
+                    return Err("occludes_other");
+                }
             }
         }
-        Ok(t)
+        Ok(())
     }
 }
 
+/// BEV range of a box from the vehicle origin.
+pub(crate) fn range_of(b: &Box3) -> f64 {
+    b.center.coords.truncate().length()
+}
+
 /// The preview of the occlusion filter renders at 1/`PREVIEW_SCALE` of the resolution ...
-const PREVIEW_SCALE: usize = 4;
+pub(crate) const PREVIEW_SCALE: usize = 4;
 /// ... the level of detail whose source pixel covers up to this many preview pixels ...
-const PREVIEW_FOOTPRINT_PX: f32 = 4.0;
+pub(crate) const PREVIEW_FOOTPRINT_PX: f32 = 4.0;
 /// ... and rejects only beyond τ_o plus this margin (coarse silhouettes are a little larger).
-const PREVIEW_MARGIN: f64 = 0.15;
+pub(crate) const PREVIEW_MARGIN: f64 = 0.15;
 
 /// The occlusion figures of one candidate.
 #[derive(Default)]
-struct Occlusion {
+pub(crate) struct Occlusion {
     /// Per camera of the canvas.
     own: Vec<usize>,
     hidden: usize,
@@ -570,7 +609,7 @@ struct Occlusion {
 
 /// `cam` at 1/[`PREVIEW_SCALE`] of its resolution (pixel k of the preview spans the canvas
 /// pixels [k·s, (k+1)·s)).
-fn preview_camera(cam: &PinholeCamera) -> PinholeCamera {
+pub(crate) fn preview_camera(cam: &PinholeCamera) -> PinholeCamera {
     let s = PREVIEW_SCALE as u32;
     cam.resized_cropped(1.0 / f64::from(s), 0.0, 0.0, cam.width_px.div_ceil(s), cam.height_px.div_ceil(s))
 }
@@ -586,7 +625,7 @@ fn sees_box(cam: &PinholeCamera, b: &Box3) -> bool {
 }
 
 /// Per object of the scene, its mask pixels in each camera of the scene (in its order).
-fn mask_areas(scene: &Scene) -> Vec<Vec<usize>> {
+pub(crate) fn mask_areas(scene: &Scene) -> Vec<Vec<usize>> {
     let n = scene.movable.len();
     let mut area = vec![vec![0usize; scene.cameras.len()]; n];
     if n == 0 {
@@ -621,7 +660,7 @@ fn for_each_nonzero(ids: &[u16], mut f: impl FnMut(usize, u16)) {
 
 impl Canvas {
     /// The canvas of `scene`, whose objects' pixels per camera are `area` ([`mask_areas`]).
-    fn new(scene: Scene, area: Vec<Vec<usize>>) -> Self {
+    pub(crate) fn new(scene: Scene, area: Vec<Vec<usize>>) -> Self {
         let n = scene.movable.len();
         let cameras: Vec<CameraRgbd> = scene
             .cameras
@@ -649,6 +688,8 @@ impl Canvas {
                 db_object: None,
                 visible: 0.0,
                 per_camera: Vec::new(),
+                track: None,
+                velocity: None,
             })
             .collect();
         Self { cameras, objects, area, taken: vec![0; n] }
@@ -673,7 +714,7 @@ impl Canvas {
 
     /// Add an object that passed the filter and draw the pixels of it that the filter found
     /// unhidden (1/z > 0; hidden ones it marked negative).
-    fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: Occlusion) {
+    pub(crate) fn accept(&mut self, object: SampleObject, renders: &[Option<ObjectImage>], test: Occlusion) {
         self.objects.push(object);
         let id = u16::try_from(self.objects.len()).unwrap_or(u16::MAX);
         self.area.push(test.own);
@@ -726,13 +767,36 @@ impl Canvas {
     }
 }
 
+/// Take the re-render of a kept `motion` into the frame: its cameras' pixels and stages, and
+/// the labels (boxes and velocities) in the moved rig's frame, which the detector takes for its
+/// vehicle frame.
+pub(crate) fn apply_motion(
+    motion: &RigMotion,
+    warped: Vec<Rewarped>,
+    cameras: &mut [CameraRgbd],
+    rewarp: &mut [RewarpStats],
+    objects: &mut [SampleObject],
+) {
+    for ((c, r), w) in cameras.iter_mut().zip(rewarp.iter_mut()).zip(warped) {
+        (c.rgb, c.depth.data, c.ids.data, c.observed, *r) = (w.rgb, w.depth, w.ids, w.observed, w.stats);
+    }
+    let moved_from_vehicle = motion.vehicle_from_moved().inverse();
+    for o in objects.iter_mut() {
+        o.box3 = motion.move_box(&o.box3).cast_frame();
+        if let Some([x, y]) = o.velocity {
+            let v = moved_from_vehicle.rotation() * ringaug_geometry::DVec3::new(x, y, 0.0);
+            o.velocity = Some([v.x, v.y]);
+        }
+    }
+}
+
 /// The share of a re-rendered camera's pixels that no source explains.
-fn unobserved_share(w: &Rewarped) -> f64 {
+pub(crate) fn unobserved_share(w: &Rewarped) -> f64 {
     w.observed.iter().filter(|o| !**o).count() as f64 / w.observed.len().max(1) as f64
 }
 
 /// Per object and camera: the final pixels, their 2D box and visible fractions.
-fn finish_labels(cameras: &[CameraRgbd], objects: &mut [SampleObject], area: &[Vec<usize>]) {
+pub(crate) fn finish_labels(cameras: &[CameraRgbd], objects: &mut [SampleObject], area: &[Vec<usize>]) {
     let n = objects.len();
     // Per object, per camera: (x0, y0, x1, y1, pixels).
     let mut boxes = vec![vec![(u32::MAX, u32::MAX, 0u32, 0u32, 0usize); cameras.len()]; n];
@@ -852,6 +916,12 @@ pub struct ObjectJson<'a> {
     pub visible: f64,
     /// Per camera.
     pub per_camera: BTreeMap<&'static str, &'a CameraView>,
+    /// Track id (clips only).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub track: Option<&'a str>,
+    /// Velocity [v_x, v_y] in the vehicle frame (m/s; clips only, null where unknown).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub velocity: Option<Option<[f64; 2]>>,
 }
 
 impl Sample {
@@ -893,6 +963,8 @@ impl Sample {
                     source: o.source.as_ref(),
                     visible: o.visible,
                     per_camera: o.per_camera.iter().map(|(n, v)| (n.as_str(), v)).collect(),
+                    track: o.track.as_deref(),
+                    velocity: o.track.is_some().then_some(o.velocity),
                 })
                 .collect(),
             stats: &self.stats,

@@ -513,8 +513,7 @@ impl Database {
         div: usize,
         only: Option<&[CameraName]>,
     ) -> Result<Vec<CameraRgbd>, RecomposeError> {
-        let (Some((seg, rec)), Some((into_seg, into_rec))) =
-            (self.frame_record(index), self.frame_record(into))
+        let (Some((seg, rec)), Some((into_seg, _))) = (self.frame_record(index), self.frame_record(into))
         else {
             let bad = if self.frame_record(index).is_none() { index } else { into };
             return Err(RecomposeError::IndexOutOfRange { index: bad as u64, frames: self.frames.len() });
@@ -526,12 +525,7 @@ impl Database {
                 format!("is no neighbour of a frame of segment {}", into_seg.name),
             ));
         }
-        let pose = |r: &FrameRecord| {
-            let m: Vec<f64> = r.global_from_vehicle.iter().flatten().copied().collect();
-            Rigid3::<Global, Vehicle>::try_from_row_major(&m)
-                .map_err(|e| corrupt(format!("frame {} pose", r.index), e.to_string()))
-        };
-        let into_from_this = pose(into_rec)?.inverse().then_from(&pose(rec)?);
+        let into_from_this = self.pose(into)?.inverse().then_from(&self.pose(index)?);
         let boxes: Vec<Box3> =
             movable_labels(&rec.labels).into_iter().map(|(_, b, _)| b.grown(STATIC_BOX_MARGIN_M)).collect();
         self.records_of(seg, rec, only)?
@@ -544,6 +538,16 @@ impl Database {
                 Ok(view)
             })
             .collect()
+    }
+
+    /// The pose of database frame `index` (`global_from_vehicle`), checked to be rigid.
+    pub fn pose(&self, index: usize) -> Result<Rigid3<Global, Vehicle>, RecomposeError> {
+        let Some((seg, rec)) = self.frame_record(index) else {
+            return Err(RecomposeError::IndexOutOfRange { index: index as u64, frames: self.frames.len() });
+        };
+        let m: Vec<f64> = rec.global_from_vehicle.iter().flatten().copied().collect();
+        Rigid3::<Global, Vehicle>::try_from_row_major(&m)
+            .map_err(|e| (self.scene_pack(seg).1)(format!("frame {} pose", rec.index), e.to_string()))
     }
 
     /// The point model of object `i` and its coarser levels of detail ([`levels_of_detail`]),

@@ -40,6 +40,32 @@ class RingDataset(torch.utils.data.Dataset):
         return s
 
 
+class ClipDataset(torch.utils.data.Dataset):
+    """`dataset[(epoch, clip)]` (or `dataset[clip]` for epoch 0) is `Augmenter.clip`: a clip of
+    `clip_len` consecutive frames of one segment recomposed together, as a list of samples in
+    time order (each with `ego2global`, `frame_idx`, `scene_token`, `instance_ids`, `track_ids`,
+    `velocities`), for temporal detectors (StreamPETR, PETRv2). `len` is the clips of an epoch;
+    `EpochSampler` serves it as it serves `RingDataset`."""
+
+    def __init__(self, db: str, seed: int = 0, config: Optional[str] = None, size: Optional[str] = None,
+                 clip_len: Optional[int] = None, bgr: bool = False, depth: bool = False,
+                 observed: bool = False) -> None:
+        self.augmenter = Augmenter(db, config=config, size=size, clip_len=clip_len)
+        self.seed, self.bgr, self.depth, self.observed = seed, bgr, depth, observed
+
+    def __len__(self) -> int:
+        return self.augmenter.num_clips
+
+    def __getitem__(self, key: Key) -> list[dict[str, Any]]:
+        epoch, clip = key if isinstance(key, tuple) else (0, key)
+        threads = 1 if torch.utils.data.get_worker_info() is not None else None
+        frames = self.augmenter.clip(int(clip), int(epoch), self.seed, bgr=self.bgr, depth=self.depth,
+                                     observed=self.observed, num_threads=threads)
+        for f in frames:
+            f["epoch"], f["clip"] = int(epoch), int(clip)
+        return frames
+
+
 class EpochSampler(torch.utils.data.Sampler):
     """Yields `(epoch, index)`; `set_epoch` (called in the main process, as mmengine and DDP do)
     changes the epoch of the next iteration. `shuffle` draws the order from (seed, epoch)."""
