@@ -185,7 +185,7 @@ fn moved_truth(s: &Sample, k: usize, instance: u16) -> PlacedObject {
 fn truth_pairs(
     s: &Sample,
     cams: &[(ringaug_decode::CameraName, ringaug_geometry::PinholeCamera)],
-) -> (Vec<f64>, Vec<f64>) {
+) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let world = world_of(&s.segment);
     let (t, world_from_vehicle) = pose(&world, s.frame);
     let inserted: Vec<usize> = (0..s.objects.len()).filter(|k| s.objects[*k].inserted).collect();
@@ -198,7 +198,7 @@ fn truth_pairs(
         .par_iter()
         .map(|nc| truth_render(&world.statics, &objects, world.seed, nc, &world_from_vehicle))
         .collect();
-    let (mut ious, mut psnrs) = (Vec::new(), Vec::new());
+    let (mut ious, mut psnrs, mut visible) = (Vec::new(), Vec::new(), Vec::new());
     for (cam_i, truth) in truths.iter().enumerate() {
         let ours = &s.cameras[cam_i];
         for &k in &inserted {
@@ -212,9 +212,13 @@ fn truth_pairs(
             let union = (0..om.len()).filter(|i| om[*i] || tm[*i]);
             ious.push(iou(&om, &tm).unwrap());
             psnrs.push(psnr(union, |i| px(&ours.rgb, i), |i| px(&truth.rgb, i)));
+            let name = cams[cam_i].0;
+            visible.push(
+                s.objects[k].per_camera.iter().find(|(n, _)| *n == name).map_or(0.0, |(_, v)| v.visible),
+            );
         }
     }
-    (ious, psnrs)
+    (ious, psnrs, visible)
 }
 
 /// Largest minus smallest of the per-item medians of items with ≥ 5 values.
@@ -228,15 +232,15 @@ fn every_frame_of_a_clip_matches_the_true_render() {
     // Against the truth at the nominal rig.
     let r = recomposer(clip_cfg(4, RigConfig::off()));
     let cams = working_cameras();
-    // The first clips with at least two insertions, three raw and three empty where there are.
+    // The first clips with at least two insertions, eight raw and eight empty where there are.
     let mut picked: Vec<Clip> = Vec::new();
-    'search: for e in 0..4 {
+    'search: for e in 0..8 {
         for c in 0..r.clip_frames().len() as u64 {
             let clip = r.clip(ClipKey::new(0, e, c)).unwrap();
-            if clip.tracks.len() >= 2 && picked.iter().filter(|p| p.empty == clip.empty).count() < 3 {
+            if clip.tracks.len() >= 2 && picked.iter().filter(|p| p.empty == clip.empty).count() < 8 {
                 picked.push(clip);
             }
-            if picked.len() == 6 {
+            if picked.len() == 16 {
                 break 'search;
             }
         }
@@ -245,10 +249,12 @@ fn every_frame_of_a_clip_matches_the_true_render() {
     // Per (clip, frame): the figures of its pairs; beside them, independent samples of the same
     // frames (the single-frame path, same settings).
     let mut clip_frames: Vec<(usize, usize, Vec<f64>, Vec<f64>)> = Vec::new();
-    let mut singles: Vec<(Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut singles: Vec<(Vec<f64>, Vec<f64>, Vec<f64>)> = Vec::new();
+    let mut clip_visible: Vec<f64> = Vec::new();
     for (ci, clip) in picked.iter().enumerate() {
         for (f, frame) in clip.frames.iter().enumerate() {
-            let (i, p) = truth_pairs(&frame.sample, &cams);
+            let (i, p, v) = truth_pairs(&frame.sample, &cams);
+            clip_visible.extend(v);
             clip_frames.push((ci, f, i, p));
             singles.push(truth_pairs(
                 &r.sample(SampleKey::new(0, clip.key.epoch, frame.index as u64)).unwrap(),
@@ -282,6 +288,17 @@ fn every_frame_of_a_clip_matches_the_true_render() {
         "",
         summary(&one_psnr)
     );
+    // Beside the whole, the pairs whose label is at least 80% visible in that camera: an object
+    // is judged once per clip, so in some frames it stands more hidden than τ_o lets a sample's.
+    let one_visible: Vec<f64> = singles.iter().flat_map(|p| p.2.iter().copied()).collect();
+    let seen = |ious: &[f64], vis: &[f64]| -> Vec<f64> {
+        ious.iter().zip(vis).filter(|(_, v)| **v >= 0.8).map(|(i, _)| *i).collect()
+    };
+    eprintln!(
+        "  pairs ≥ 80% visible: clips IoU {} · independent samples IoU {}",
+        summary(&seen(&all_iou, &clip_visible)),
+        summary(&seen(&one_iou, &one_visible))
+    );
     for (ci, f, ious, psnrs) in &clip_frames {
         eprintln!("  clip {ci} frame {f}: IoU {} · PSNR {}", summary(ious), summary(psnrs));
     }
@@ -299,11 +316,12 @@ fn every_frame_of_a_clip_matches_the_true_render() {
     eprintln!(
         "  spread of per-frame medians (frames with ≥ 5 pairs): within a clip, worst IoU {iou_spread:.3} · PSNR {psnr_spread:.2} dB; across the independent samples IoU {one_iou_spread:.3} · PSNR {one_psnr_spread:.2} dB"
     );
-    assert!(all_iou.len() >= 150, "{} pairs", all_iou.len());
-    // Measured (2026-12-24): clips 0.893, independent samples of the same frames 0.915, the
-    // single-frame bar 0.90. An object is judged once per clip, over its pixels in every frame,
-    // so it may stand hidden beyond τ_o in some of them (with τ_o per frame as well: 0.899).
-    assert!(median(&all_iou) >= 0.88, "median IoU {}", median(&all_iou));
+    assert!(all_iou.len() >= 400, "{} pairs", all_iou.len());
+    // Measured (2026-12-24, 16 clips, 685 pairs): median IoU 0.911 against 0.917 for independent
+    // samples of the same frames, union PSNR 23.05 dB against 22.63. (With 6 clips the medians
+    // were 0.893 and 0.915: a clip's pairs are its objects L times over, so it takes more clips
+    // to measure as closely.)
+    assert!(median(&all_iou) >= 0.90, "median IoU {}", median(&all_iou));
     assert!(
         median(&all_iou) >= median(&one_iou) - 0.03,
         "median IoU {} against {}",
