@@ -144,17 +144,35 @@ pub fn footprint_cells(map: &FreespaceMap, b: &Box3) -> Vec<(usize, usize)> {
     let idx = |v: f64| ((half - v) / map.cell_m()).floor() as i64;
     let (r0, r1) = (idx(x1).max(0), idx(x0).min(n - 1));
     let (c0, c1) = (idx(y1).max(0), idx(y0).min(n - 1));
+    // The footprint's edges with inward unit normals (its corners run either way round).
+    let turn = (corners[1] - corners[0]).perp_dot(corners[2] - corners[1]).signum();
+    let edges: [(DVec2, DVec2); 4] = std::array::from_fn(|k| {
+        let (a, b) = (corners[k], corners[(k + 1) % 4]);
+        (a, (b - a).perp().normalize_or_zero() * turn)
+    });
     let mut out = Vec::new();
     for r in r0..=r1 {
         for c in c0..=c1 {
             let sq = cell_square(map, r as usize, c as usize);
-            if convex_intersection_area(&sq, &corners) > 1e-9 {
+            // Two cases decide without clipping, with the clipped area's answer: a cell wholly
+            // outside one edge shares no area; a cell whose centre lies inside by more than
+            // INSIDE_M shares at least (2·INSIDE_M)² > 1e-9 m². Only cells on an edge are clipped.
+            if edges.iter().any(|(a, n)| sq.iter().all(|q| (*q - *a).dot(*n) <= 0.0)) {
+                continue;
+            }
+            let centre = (sq[0] + sq[2]) / 2.0;
+            if edges.iter().all(|(a, n)| (centre - *a).dot(*n) >= INSIDE_M)
+                || convex_intersection_area(&sq, &corners) > 1e-9
+            {
                 out.push((r as usize, c as usize));
             }
         }
     }
     out
 }
+
+/// A cell centre this far inside every edge of a footprint overlaps it (m).
+const INSIDE_M: f64 = 1e-4;
 
 /// Whether the box stands on valid freespace, by the configured test. A footprint leaving the
 /// grid fails.
@@ -179,4 +197,38 @@ pub fn collides(a: &Box3, b: &Box3, margin_m: f64) -> bool {
     let reach = (a.length.hypot(a.width) + b.length.hypot(b.width)) / 2.0;
     (a.center.coords.truncate() - b.center.coords.truncate()).length() < reach
         && a.bev_intersection(&b) > 1e-9
+}
+
+#[cfg(test)]
+#[allow(clippy::unwrap_used)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn footprint_cells_are_the_cells_of_positive_clipped_area() {
+        let map = FreespaceMap::from_states(64, 0.4, vec![0; 64 * 64]).unwrap();
+        let mut state = 0x2545_F491_4F6C_DD1Du64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        for k in 0..500 {
+            // Boxes of every size and heading, some on cell edges and corners exactly.
+            let snap = |v: f64| if k % 5 == 0 { (v / 0.4).round() * 0.4 } else { v };
+            let b = Box3 {
+                center: Point3::new(snap(next() * 16.0 - 8.0), snap(next() * 16.0 - 8.0), 0.0),
+                length: if k % 7 == 0 { 0.8 } else { 0.05 + next() * 6.0 },
+                width: if k % 7 == 0 { 0.4 } else { 0.05 + next() * 3.0 },
+                height: 1.5,
+                heading: if k % 3 == 0 { 0.0 } else { next() * 6.3 - 3.15 },
+            };
+            let exact: Vec<(usize, usize)> = (0..64)
+                .flat_map(|r| (0..64).map(move |c| (r, c)))
+                .filter(|&(r, c)| convex_intersection_area(&cell_square(&map, r, c), &b.bev_corners()) > 1e-9)
+                .collect();
+            assert_eq!(footprint_cells(&map, &b), exact, "box {k}: {b:?}");
+        }
+    }
 }

@@ -271,7 +271,7 @@ def epochs(
     """`ringaug [--config C] epochs --db DB --out OUT --epochs E --seed S --shard I/N --jobs 1
     [--size HxW] [--stage ST] EXTRAS...`, one item per shard (`shards`, default 2 · num_actors,
     so a slow shard does not hold the pool up), then `ringaug epochs --merge --out OUT`. `extras`:
-    further flags, e.g. `("--depth", "--observed", "--ids")`. Resumes like the CLI (rerun after a
+    further flags, e.g. `("--depth", "--observed", "--ids")`, or `("--clip-len", "4")` for clips. Resumes like the CLI (rerun after a
     failure: finished samples are kept). Returns `{"out", "shards": [{"shard", "ok", "seconds",
     "host", "pid"}], "seconds", "manifest"}` (the merged `manifest.json`)."""
     t0 = time.monotonic()
