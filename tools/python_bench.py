@@ -3,6 +3,7 @@
 `ringaug` package (tools/python-tests installs it into target/venv-mmdet3d):
 
     target/venv-mmdet3d/bin/python tools/python_bench.py --db DB --epochs-dir DIR [--samples 24] [--config C]
+        [--start-method fork|spawn|forkserver]
 
 DB is a database (`ringaug build`), DIR what `ringaug epochs --db DB --size 352x800` wrote from
 it. Prints, in one run:
@@ -73,12 +74,12 @@ class JpegEpoch:
         return {"img": img, "mem": memory()}
 
 
-def loop(ds, workers: int, n: int) -> tuple[float, dict]:
+def loop(ds, workers: int, n: int, start: str = "fork") -> tuple[float, dict]:
     import torch.utils.data
 
     keys = [i % len(ds) for i in range(n)]
     dl = torch.utils.data.DataLoader(ds, batch_size=None, sampler=keys, num_workers=workers,
-                                     multiprocessing_context="fork" if workers else None)
+                                     multiprocessing_context=start if workers else None)
     t0 = time.perf_counter()
     mems = []
     for item in dl:
@@ -113,16 +114,18 @@ def main() -> None:
     ap.add_argument("--epochs-dir", required=True, type=Path)
     ap.add_argument("--samples", type=int, default=24)
     ap.add_argument("--config", help="settings file (TOML) for the on-line loops")
+    ap.add_argument("--start-method", default="fork", choices=["fork", "spawn", "forkserver"],
+                    help="how the DataLoader starts its workers (spawn: each opens the database itself)")
     args = ap.parse_args()
     import ringaug
 
-    print(f"{os.cpu_count()} CPUs; {args.samples} samples per loop")
+    print(f"{os.cpu_count()} CPUs; {args.samples} samples per loop; workers started by {args.start_method}")
     for workers in (0, 2):
-        rate, mem = loop(Ring(args.db, args.config), workers, args.samples)
+        rate, mem = loop(Ring(args.db, args.config), workers, args.samples, args.start_method)
         print(f"RingDataset (on-line), {workers} workers: {rate:.2f} samples/s; {mem_text(mem)}")
         for dec in ("pil", "cv2"):
             try:
-                rate_j, mem_j = loop(JpegEpoch(args.epochs_dir, dec), workers, args.samples)
+                rate_j, mem_j = loop(JpegEpoch(args.epochs_dir, dec), workers, args.samples, args.start_method)
             except ImportError:
                 continue
             print(f"  pre-cached JPEGs ({dec}), {workers} workers: {rate_j:.2f} samples/s "
