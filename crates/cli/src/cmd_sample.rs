@@ -184,6 +184,7 @@ fn clip_json(c: &Clip) -> serde_json::Value {
                 "index": f.index,
                 "timestamp_micros": f.timestamp_micros,
                 "global_from_vehicle": f.global_from_vehicle.to_rows(),
+                "ego2global": ringaug_export::epochs::ego2global(f, &c.motion),
                 "sample": f.sample.to_json(),
             })
         })

@@ -453,9 +453,9 @@ pub fn write_clip(
     epoch: u64,
     clip: u64,
 ) -> Result<(), ExportError> {
-    let c = recomposer.clip(ClipKey::new(job.seed, epoch, clip)).map_err(|source| ExportError::Sample {
+    let c = recomposer.clip(ClipKey::new(job.seed, epoch, clip)).map_err(|source| ExportError::Clip {
         epoch,
-        index: clip,
+        clip,
         source,
     })?;
     let dir = job.out.join(format!("images/epoch_{epoch:03}"));

@@ -47,6 +47,16 @@ pub enum ExportError {
         /// The cause.
         source: ringaug_recompose::RecomposeError,
     },
+    /// Recomposing a clip.
+    #[error("epoch {epoch} clip {clip}: {source}")]
+    Clip {
+        /// Epoch.
+        epoch: u64,
+        /// Clip.
+        clip: u64,
+        /// The cause.
+        source: ringaug_recompose::RecomposeError,
+    },
     /// Loading a database frame.
     #[error("database frame {index}: {source}")]
     Frame {

@@ -68,8 +68,10 @@ impl ClipConfig {
 
     /// Check every value: (key, message) of the first one out of range.
     pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
-        if !(1..=64).contains(&self.len) {
-            return Err(("clip.len", "must be in 1..=64"));
+        // A clip holds its frames' scenes and, under a rig motion, their neighbouring frames'
+        // static views at once: 16 frames are about 2 GB at the working resolution.
+        if !(1..=16).contains(&self.len) {
+            return Err(("clip.len", "must be in 1..=16"));
         }
         if !(1..=20).contains(&self.stride) {
             return Err(("clip.stride", "must be in 1..=20"));
@@ -166,11 +168,14 @@ pub struct ClipFrame {
     pub index: usize,
     /// `Frame.timestamp_micros`.
     pub timestamp_micros: i64,
-    /// The frame's pose (Waymo's `Frame.pose`).
+    /// The frame's pose (Waymo's `Frame.pose`); the labels are in the moved rig's frame,
+    /// `global_from_vehicle · vehicle_from_moved` from the global frame ([`Clip::motion`]).
     pub global_from_vehicle: Rigid3<Global, Vehicle>,
     /// The recomposed frame: its `key` is (seed, epoch, the frame's database index) of the
-    /// clip's seed and epoch, its `stats` the clip's placement with this frame's rig figures, its
-    /// objects carry their `track` and `velocity`.
+    /// clip's seed and epoch, its `stats` the clip's (placement and rig figures over every
+    /// frame; only `rewarp` is this frame's), its objects carry their `track` and `velocity`
+    /// and are every track of the clip (a label that no camera of this frame shows has no
+    /// `per_camera` entry; `ringaug epochs` writes only those some view shows).
     pub sample: Sample,
 }
 
@@ -360,6 +365,11 @@ impl Recomposer {
         let db = self.database();
         let frames = db.frames();
         let (seg, at) = frames[index];
+        // A sparsely annotated segment labels a track in one frame: its neighbours' labels are
+        // not in the annotated set, so its originals have no velocity.
+        if db.segments()[seg].sparse_labels.is_some() {
+            return Ok(BTreeMap::new());
+        }
         let neighbour = |j: Option<usize>, f: Option<usize>| -> Option<usize> {
             let (j, f) = (j?, f?);
             (frames.get(j) == Some(&(seg, f))).then_some(j)

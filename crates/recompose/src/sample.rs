@@ -562,13 +562,14 @@ impl Recomposer {
     }
 
     /// The occlusion filter at threshold `tau` over the figures of one candidate in one or more
-    /// canvases (a sample's, or each frame's of a clip): its own pixels and the hidden ones
-    /// summed over all of them, and in each, the pixels it would take from each object present
-    /// against that object's pixels there.
+    /// canvases (a sample's, or each frame's of a clip): at least `min_pixels` own pixels in one
+    /// of them; its own pixels and the hidden ones summed over all of them; and in each, the
+    /// pixels it would take from each object present against that object's pixels there.
     pub(crate) fn judge(&self, tests: &[(&Canvas, &Occlusion)], tau: f64) -> Result<(), &'static str> {
-        let own: usize = tests.iter().map(|(_, t)| t.own.iter().sum::<usize>()).sum();
+        let own_in = |t: &Occlusion| t.own.iter().sum::<usize>();
+        let own: usize = tests.iter().map(|(_, t)| own_in(t)).sum();
         let hidden: usize = tests.iter().map(|(_, t)| t.hidden).sum();
-        if own < self.cfg.min_pixels {
+        if tests.iter().map(|(_, t)| own_in(t)).max().unwrap_or(0) < self.cfg.min_pixels {
             return Err("not_visible");
         }
         if hidden as f64 > tau * own as f64 {

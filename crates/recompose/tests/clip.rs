@@ -471,7 +471,9 @@ fn a_clip_is_a_function_of_its_key_and_bad_keys_are_named() {
     let e = Recomposer::new(Database::open(&long_database()).unwrap(), bad).err().unwrap().to_string();
     assert!(e.contains("recompose.clip.len"), "{e}");
     // A single sample of a clip's frame is unchanged by the clip settings.
-    let s1 = r.sample(SampleKey::new(9, 1, 3)).unwrap();
+    let other = ClipConfig { len: 6, stride: 2, moving_share: 1.0, ..ClipConfig::default() };
+    let r6 = recomposer(RecomposeConfig { clip: other, ..RecomposeConfig::default() });
+    let s1 = r6.sample(SampleKey::new(9, 1, 3)).unwrap();
     let s2 = recomposer(RecomposeConfig::default()).sample(SampleKey::new(9, 1, 3)).unwrap();
     assert_eq!(s1, s2);
     assert!(s1.objects.iter().all(|o| o.track.is_none() && o.velocity.is_none()));
