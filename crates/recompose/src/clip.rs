@@ -13,7 +13,7 @@
 
 use crate::error::RecomposeError;
 use crate::key::{ClipKey, Stream};
-use crate::place::{collides, draw_position, on_freespace, placed_box, sampling_cells};
+use crate::place::{collides, draw_position, on_freespace, placed_box};
 use crate::raster::{LOD_MAX_FOOTPRINT_PX, ObjectImage};
 use crate::rig::RigMotion;
 use crate::sample::{
@@ -25,7 +25,7 @@ use crate::{RewarpStats, SampleKey};
 use rand::RngExt;
 use rand::seq::{IndexedRandom, SliceRandom};
 use ringaug_core::{CameraRgbd, ObjectClass};
-use ringaug_geometry::{Box3, CameraModel, DVec3, Global, PinholeCamera, Point3, Rigid3, Vehicle};
+use ringaug_geometry::{Box3, DVec3, Global, PinholeCamera, Point3, Rigid3, Vehicle};
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -413,28 +413,7 @@ impl Recomposer {
         let cfg = self.config();
         let scene = &clip.scenes[clip.reference];
         let mut plans: Vec<ClipPlan> = Vec::new();
-        let Some(map) = &scene.freespace else {
-            if stats.wanted > 0 {
-                stats.rejected.insert("no_freespace_map".into(), stats.wanted);
-            }
-            return plans;
-        };
-        let mut cells = sampling_cells(map, cfg);
-        if cfg.camera_subset().is_some() {
-            cells.retain(|&(r, c)| {
-                let (x, y) = map.cell_center(r, c);
-                let p = scene.ground.ground_point(x, y);
-                scene.cameras.iter().any(|k| k.cam.sees(p))
-            });
-        }
-        stats.freespace_cells = cells.len();
-        if stats.wanted == 0 {
-            return plans;
-        }
-        if cells.is_empty() {
-            stats.rejected.insert("no_freespace".into(), stats.wanted);
-            return plans;
-        }
+        let Some((map, cells)) = self.placement_cells(scene, stats) else { return plans };
         let attempts = (stats.wanted as f64 * cfg.attempt_factor).ceil() as usize;
         let (mut pos_rng, mut obj_rng, mut motion_rng) =
             (key.rng(Stream::Position), key.rng(Stream::Object), key.rng(Stream::Motion));

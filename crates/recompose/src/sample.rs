@@ -388,30 +388,7 @@ impl Recomposer {
     /// until `stats.wanted` boxes stand or the attempts run out.
     fn plan(&self, key: &SampleKey, scene: &Scene, stats: &mut Stats) -> Vec<Plan> {
         let mut plans: Vec<Plan> = Vec::new();
-        let Some(map) = &scene.freespace else {
-            if stats.wanted > 0 {
-                stats.rejected.insert("no_freespace_map".into(), stats.wanted);
-            }
-            return plans;
-        };
-        let mut cells = sampling_cells(map, &self.cfg);
-        if self.cfg.camera_subset().is_some() {
-            // A rig of fewer cameras than the map was built for: only where one of them sees the
-            // ground.
-            cells.retain(|&(r, c)| {
-                let (x, y) = map.cell_center(r, c);
-                let p = scene.ground.ground_point(x, y);
-                scene.cameras.iter().any(|k| k.cam.sees(p))
-            });
-        }
-        stats.freespace_cells = cells.len();
-        if stats.wanted == 0 {
-            return plans;
-        }
-        if cells.is_empty() {
-            stats.rejected.insert("no_freespace".into(), stats.wanted);
-            return plans;
-        }
+        let Some((map, cells)) = self.placement_cells(scene, stats) else { return plans };
         let attempts = (stats.wanted as f64 * self.cfg.attempt_factor).ceil() as usize;
         let (mut pos_rng, mut obj_rng) = (key.rng(Stream::Position), key.rng(Stream::Object));
         let objects = self.db.objects();
@@ -438,6 +415,41 @@ impl Recomposer {
             plans.push(Plan { object, box3: b });
         }
         plans
+    }
+
+    /// The freespace map of `scene` and the cells positions are drawn from (recorded in
+    /// `stats`), or `None` when nothing is to be placed: none wanted, or no map or no cell to
+    /// draw from (each recorded as the rejection of every wanted insertion).
+    pub(crate) fn placement_cells<'s>(
+        &self,
+        scene: &'s Scene,
+        stats: &mut Stats,
+    ) -> Option<(&'s ringaug_freespace::FreespaceMap, Vec<(usize, usize)>)> {
+        let Some(map) = &scene.freespace else {
+            if stats.wanted > 0 {
+                stats.rejected.insert("no_freespace_map".into(), stats.wanted);
+            }
+            return None;
+        };
+        let mut cells = sampling_cells(map, &self.cfg);
+        if self.cfg.camera_subset().is_some() {
+            // A rig of fewer cameras than the map was built for: only where one of them sees the
+            // ground.
+            cells.retain(|&(r, c)| {
+                let (x, y) = map.cell_center(r, c);
+                let p = scene.ground.ground_point(x, y);
+                scene.cameras.iter().any(|k| k.cam.sees(p))
+            });
+        }
+        stats.freespace_cells = cells.len();
+        if stats.wanted == 0 {
+            return None;
+        }
+        if cells.is_empty() {
+            stats.rejected.insert("no_freespace".into(), stats.wanted);
+            return None;
+        }
+        Some((map, cells))
     }
 
     /// Stage B: near → far, render each planned object into every camera, apply the occlusion
