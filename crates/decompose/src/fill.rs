@@ -211,16 +211,35 @@ pub fn fill_from_frames(
     let links = links_for(&cam, c.name(), global_from_vehicle, sources);
     let (w, h) = (c.removed.width, c.removed.height);
     let mut counts = FillCounts::default();
-    for r in 0..h {
-        for col in 0..w {
-            if c.removed.get(col, r) == 0 {
-                continue;
+    let mut alive = vec![true; links.len()];
+    for (r0, c0) in (0..h).step_by(BLOCK_PX).flat_map(|r| (0..w).step_by(BLOCK_PX).map(move |c| (r, c))) {
+        let (r1, c1) = ((r0 + BLOCK_PX).min(h), (c0 + BLOCK_PX).min(w));
+        // The removed pixels of the block, with their own depth and first guess.
+        let mut todo = Vec::new();
+        for r in r0..r1 {
+            for col in c0..c1 {
+                if c.removed.get(col, r) == 0 {
+                    continue;
+                }
+                let own = f64::from(c.raw.depth.get(col, r)).max(f64::from(c.exit_depth.get(col, r)));
+                let hypothesis = f64::from(c.empty.depth.get(col, r));
+                todo.push((col, r, own, hypothesis));
             }
+        }
+        if todo.is_empty() {
+            continue;
+        }
+        let (lo, hi) = todo.iter().fold((f64::INFINITY, 0f64), |(lo, hi), &(_, _, own, hyp)| {
+            let z = first_guess(own, hyp);
+            (lo.min(z), hi.max(z))
+        });
+        let block = [c0 as f64 + 0.5, r0 as f64 + 0.5, (c1 - 1) as f64 + 0.5, (r1 - 1) as f64 + 0.5];
+        for (a, link) in alive.iter_mut().zip(&links) {
+            *a = !misses(&cam, &link.view.raw.cam, &link.src_from_dst, block, lo, hi);
+        }
+        for (col, r, own, hypothesis) in todo {
             let p = Pixel::new(col as f64 + 0.5, r as f64 + 0.5);
-            let own = f64::from(c.raw.depth.get(col, r));
-            let exit = f64::from(c.exit_depth.get(col, r));
-            let hypothesis = f64::from(c.empty.depth.get(col, r));
-            match find_source(&cam, &links, p, own.max(exit), hypothesis, params) {
+            match find_source(&cam, &links, &alive, p, own, hypothesis, params) {
                 Some((rgb, z)) => {
                     let i = (r * w + col) * 3;
                     c.empty.rgb[i..i + 3].copy_from_slice(&rgb);
@@ -283,14 +302,15 @@ fn links_for<'a>(
 fn find_source(
     cam: &PinholeCamera,
     links: &[Link<'_>],
+    alive: &[bool],
     p: Pixel,
     own: f64,
     hypothesis: f64,
     params: &FillParams,
 ) -> Option<([u8; 3], f64)> {
-    let start = if hypothesis > 0.0 { hypothesis } else { own.max(1.0) * 2.0 };
+    let start = first_guess(own, hypothesis);
     let floor = if own > 0.0 { own * (1.0 - params.depth_slack) } else { 0.0 };
-    for link in links {
+    for (link, _) in links.iter().zip(alive).filter(|(_, a)| **a) {
         let v = link.view;
         let mut z = start;
         for _ in 0..params.rounds {
@@ -313,6 +333,48 @@ fn find_source(
     None
 }
 
+/// The depth along a removed pixel's ray that the search starts from: the empty-scene estimate,
+/// else twice the nearest the background may be (at least 2 m).
+fn first_guess(own: f64, hypothesis: f64) -> f64 {
+    if hypothesis > 0.0 { hypothesis } else { own.max(1.0) * 2.0 }
+}
+
+/// The fill's pixels are searched in blocks of this many pixels a side, each block skipping the
+/// sources its first step cannot reach ([`misses`]).
+const BLOCK_PX: usize = 16;
+
+/// Whether no point of `cam` seen at a pixel position within `block` ([u0, v0, u1, v1]: the
+/// outermost pixel centres) at a depth in [`lo`, `hi`] lands inside the image of `src` (posed by
+/// `src_from_dst`): then [`find_source`]'s first step fails for every pixel of the block whose
+/// first guess lies in that range, and the source can be skipped without changing what the search
+/// finds. Those points fill a convex frustum slice; when all eight of its corners lie in front of
+/// `src`, every point of it projects inside the box around the corners' projections, which must
+/// miss the image by a pixel.
+fn misses(
+    cam: &PinholeCamera,
+    src: &PinholeCamera,
+    src_from_dst: &Rigid3<OpenCvCamera, OpenCvCamera>,
+    block: [f64; 4],
+    lo: f64,
+    hi: f64,
+) -> bool {
+    let (w, h) = (f64::from(src.width_px), f64::from(src.height_px));
+    let (mut u0, mut v0, mut u1, mut v1) =
+        (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for (u, v, z) in [(block[0], block[1]), (block[2], block[1]), (block[0], block[3]), (block[2], block[3])]
+        .into_iter()
+        .flat_map(|(u, v)| [(u, v, lo), (u, v, hi)])
+    {
+        let Some(q) = src.project_camera_point(*src_from_dst * cam.unproject(Pixel::new(u, v), z)) else {
+            return false;
+        };
+        (u0, v0, u1, v1) = (u0.min(q.u), v0.min(q.v), u1.max(q.u), v1.max(q.v));
+    }
+    let margin = 1.0;
+    let finite = u0.is_finite() && v0.is_finite() && u1.is_finite() && v1.is_finite();
+    finite && (u1 < -margin || v1 < -margin || u0 > w + margin || v0 > h + margin)
+}
+
 /// The source pixel centre (with its depth) that the target-camera point `x` lands in, when it
 /// lands inside the image, on a static pixel with depth.
 fn source_pixel(
@@ -329,4 +391,61 @@ fn source_pixel(
     }
     let d = f64::from(depth.get(qc, qr));
     (d > 0.0).then(|| (Pixel::new(qc as f64 + 0.5, qr as f64 + 0.5), d))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use ringaug_geometry::{DMat3, DVec3, PinholeIntrinsics};
+
+    fn camera(yaw: f64, at: DVec3) -> PinholeCamera {
+        // OpenCV axes (x right, y down, z forward) turned about the vehicle z axis.
+        let base = DMat3::from_cols(
+            DVec3::new(0.0, -1.0, 0.0),
+            DVec3::new(0.0, 0.0, -1.0),
+            DVec3::new(1.0, 0.0, 0.0),
+        );
+        PinholeCamera {
+            intrinsics: PinholeIntrinsics { f_x_px: 400.0, f_y_px: 400.0, c_x_px: 320.0, c_y_px: 200.0 },
+            width_px: 640,
+            height_px: 400,
+            vehicle_from_camera: Rigid3::from_parts(DMat3::from_rotation_z(yaw) * base, at),
+        }
+    }
+
+    #[test]
+    fn a_source_is_skipped_only_where_no_point_of_the_block_reaches_it() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            (state >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let cam = camera(0.0, DVec3::new(1.5, 0.0, 2.0));
+        let (mut skipped, mut kept) = (0, 0);
+        for _ in 0..400 {
+            let src = camera(
+                (next() * 2.0 - 1.0) * std::f64::consts::PI,
+                DVec3::new(next() * 6.0 - 3.0, next() * 2.0 - 1.0, 2.0),
+            );
+            let src_from_dst = src.camera_from_vehicle() * cam.vehicle_from_camera;
+            let (u0, v0) = (next() * 620.0, next() * 380.0);
+            let block = [u0, v0, u0 + 15.0, v0 + 15.0];
+            let lo = 0.5 + next() * 30.0;
+            let hi = lo + next() * 60.0;
+            if !misses(&cam, &src, &src_from_dst, block, lo, hi) {
+                kept += 1;
+                continue;
+            }
+            skipped += 1;
+            for _ in 0..300 {
+                let p = Pixel::new(block[0] + next() * 15.0, block[1] + next() * 15.0);
+                let z = lo + (hi - lo) * next();
+                let q = src.project_camera_point(src_from_dst * cam.unproject(p, z));
+                assert!(q.is_none_or(|q| !src.contains(q)), "a skipped source sees {p:?} at {z} m: {q:?}");
+            }
+        }
+        assert!(skipped > 50 && kept > 50, "{skipped} skipped, {kept} kept");
+    }
 }
