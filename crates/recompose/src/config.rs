@@ -1,7 +1,7 @@
 //! `[recompose]` settings: the paper's Waymo-Ring defaults, validated on load.
 
 use crate::raster::MAX_TRIANGLE_PX;
-use ringaug_core::CameraName;
+use ringaug_core::{CameraName, ObjectClass};
 use serde::{Deserialize, Serialize};
 
 /// How a database object is matched to a sampled position.
@@ -105,8 +105,8 @@ pub struct RecomposeConfig {
     pub rig: crate::rig::RigConfig,
     /// Clips for temporal detectors (`[recompose.clip]`; [`Recomposer::clip`](crate::Recomposer::clip)).
     /// Absent from the resolved settings a run records while at its defaults.
-    #[serde(default, skip_serializing_if = "crate::clip::ClipConfig::is_default")]
-    pub clip: crate::clip::ClipConfig,
+    #[serde(default, skip_serializing_if = "ClipConfig::is_default")]
+    pub clip: ClipConfig,
 }
 
 fn all_cameras() -> Vec<CameraName> {
@@ -142,7 +142,79 @@ impl Default for RecomposeConfig {
             max_footprint_px: 6.0,
             cameras: all_cameras(),
             rig: crate::rig::RigConfig::default(),
-            clip: crate::clip::ClipConfig::default(),
+            clip: ClipConfig::default(),
+        }
+    }
+}
+
+/// `[recompose.clip]`: how clips are cut and how their inserted objects move.
+#[derive(Clone, Debug, Deserialize, Serialize, PartialEq)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClipConfig {
+    /// Frames per clip (L).
+    pub len: usize,
+    /// Frames of the segment from one frame of a clip to the next (1: consecutive frames).
+    pub stride: usize,
+    /// Share of the inserted objects that move (the others stand still).
+    pub moving_share: f64,
+    /// Speed of a moving vehicle, uniform in [min, max] (m/s).
+    pub vehicle_speed_mps: [f64; 2],
+    /// Speed of a moving pedestrian (m/s).
+    pub pedestrian_speed_mps: [f64; 2],
+    /// Speed of a moving cyclist (m/s).
+    pub cyclist_speed_mps: [f64; 2],
+}
+
+impl Default for ClipConfig {
+    fn default() -> Self {
+        Self {
+            len: 4,
+            stride: 1,
+            moving_share: 0.5,
+            vehicle_speed_mps: [2.0, 12.0],
+            pedestrian_speed_mps: [0.5, 1.8],
+            cyclist_speed_mps: [2.0, 7.0],
+        }
+    }
+}
+
+impl ClipConfig {
+    /// Whether these are the defaults (then absent from the resolved settings a run records).
+    pub fn is_default(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// Check every value: (key, message) of the first one out of range.
+    pub fn validate(&self) -> Result<(), (&'static str, &'static str)> {
+        // A clip holds its frames' scenes and, under a rig motion, their neighbouring frames'
+        // static views at once: 16 frames are about 2 GB at the working resolution.
+        if !(1..=16).contains(&self.len) {
+            return Err(("clip.len", "must be in 1..=16"));
+        }
+        if !(1..=20).contains(&self.stride) {
+            return Err(("clip.stride", "must be in 1..=20"));
+        }
+        if !(0.0..=1.0).contains(&self.moving_share) {
+            return Err(("clip.moving_share", "must be in [0, 1]"));
+        }
+        for (key, [lo, hi]) in [
+            ("clip.vehicle_speed_mps", self.vehicle_speed_mps),
+            ("clip.pedestrian_speed_mps", self.pedestrian_speed_mps),
+            ("clip.cyclist_speed_mps", self.cyclist_speed_mps),
+        ] {
+            if !(lo >= 0.0 && lo <= hi && hi <= 60.0) {
+                return Err((key, "must be [min, max] with 0 ≤ min ≤ max ≤ 60"));
+            }
+        }
+        Ok(())
+    }
+
+    /// The speed range of `class` (m/s).
+    pub(crate) fn speed_of(&self, class: ObjectClass) -> [f64; 2] {
+        match class {
+            ObjectClass::Pedestrian => self.pedestrian_speed_mps,
+            ObjectClass::Cyclist => self.cyclist_speed_mps,
+            _ => self.vehicle_speed_mps,
         }
     }
 }

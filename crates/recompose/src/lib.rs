@@ -54,8 +54,8 @@ pub mod sample;
 mod scratch;
 pub mod store;
 
-pub use clip::{Clip, ClipConfig, ClipFrame, ClipTrack};
-pub use config::{ClassBalance, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};
+pub use clip::{Clip, ClipFrame, ClipTrack};
+pub use config::{ClassBalance, ClipConfig, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};
 pub use error::RecomposeError;
 pub use key::{ClipKey, SampleKey, Stream};
 pub use rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_with};
