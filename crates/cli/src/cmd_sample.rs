@@ -138,8 +138,7 @@ fn run_clip(args: &SampleArgs, recomposer: &Recomposer, clip: u64) -> anyhow::Re
     if let Some(dir) = &args.png {
         let mut montages = Vec::with_capacity(c.frames.len());
         for (k, f) in c.frames.iter().enumerate() {
-            write_pngs(&dir.join(format!("frame_{k}")), &f.sample)?;
-            montages.push(montage(&f.sample));
+            montages.push(write_pngs(&dir.join(format!("frame_{k}")), &f.sample)?);
         }
         let path = dir.join("clip.png");
         ringaug_viz::write_png(&path, &stacked(&montages))
@@ -227,7 +226,9 @@ fn stacked(images: &[RgbImage]) -> RgbImage {
     out
 }
 
-fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<()> {
+/// Write a sample's pictures into `dir` (docs/formats.md); its montage, for a caller that
+/// shows it again.
+fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<RgbImage> {
     std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
     for c in &sample.cameras {
         let (w, h) = (c.cam.width_px, c.cam.height_px);
@@ -238,13 +239,14 @@ fn write_pngs(dir: &Path, sample: &Sample) -> anyhow::Result<()> {
         let observed: Vec<u8> = c.observed.iter().map(|o| if *o { 255 } else { 0 }).collect();
         write(&dir.join(format!("{name}_observed.png")), &png_gray8(w, h, &observed, PngLevel::Default)?)?;
     }
-    ringaug_viz::write_png(&dir.join("montage.png"), &montage(sample))
+    let image = montage(sample);
+    ringaug_viz::write_png(&dir.join("montage.png"), &image)
         .with_context(|| format!("writing {}", dir.join("montage.png").display()))?;
     if let Some(map) = &sample.freespace {
         ringaug_viz::write_png(&dir.join("bev.png"), &bev(sample, map))
             .with_context(|| format!("writing {}", dir.join("bev.png").display()))?;
     }
-    Ok(())
+    Ok(image)
 }
 
 /// The five cameras side by side (panorama order) at half size, each object's silhouette

@@ -433,7 +433,7 @@ pub fn write_sample(
             index,
             frame: sample.frame,
             empty: sample.empty,
-            rig: [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m],
+            rig: r.components(),
         },
         clip: None,
     };
@@ -462,7 +462,7 @@ pub fn write_clip(
     std::fs::create_dir_all(&dir).map_err(io(&dir))?;
     let ids = instance_ids(&c);
     let len = c.frames.len();
-    let token = |k: usize| format!("e{epoch:03}-c{clip:06}-f{k:02}");
+    let token = |k: usize| format!("{}-f{k:02}", scene_token(epoch, clip));
     let frames_per_epoch = recomposer.config().clip.len as u64 * recomposer.clip_frames().len() as u64;
     let mut infos = Vec::with_capacity(len);
     for (k, f) in c.frames.iter().enumerate() {
@@ -486,13 +486,13 @@ pub fn write_clip(
                 index: f.index as u64,
                 frame: f.sample.frame,
                 empty: f.sample.empty,
-                rig: [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m],
+                rig: r.components(),
             },
             clip: Some(ClipInfo {
                 token: token(k),
                 prev: if k > 0 { token(k - 1) } else { String::new() },
                 next: if k + 1 < len { token(k + 1) } else { String::new() },
-                scene_token: format!("e{epoch:03}-c{clip:06}"),
+                scene_token: scene_token(epoch, clip),
                 frame_idx: k,
                 clip_len: len,
                 ego2global: ego2global(f, &c.motion),
@@ -500,6 +500,12 @@ pub fn write_clip(
         });
     }
     write_json(&part_path(&job.out, epoch, clip, true), &infos)
+}
+
+/// The token of clip `clip` of `epoch` (`scene_token` in the infos; its frames' tokens add
+/// `-f<KK>`).
+pub fn scene_token(epoch: u64, clip: u64) -> String {
+    format!("e{epoch:03}-c{clip:06}")
 }
 
 /// The instance ids of a clip: its tracks (every frame's), sorted, numbered 0, 1, ….

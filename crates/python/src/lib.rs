@@ -19,7 +19,9 @@ use pyo3::exceptions::{PyIndexError, PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 use ringaug_export::Size;
-use ringaug_export::epochs::{LaidFrame, ego2global, instance_ids, label_clip_instances, lay_out_sample};
+use ringaug_export::epochs::{
+    LaidFrame, ego2global, instance_ids, label_clip_instances, lay_out_sample, scene_token,
+};
 use ringaug_export::infos::InfoCamera;
 use ringaug_recompose::{ClipKey, Database, RecomposeError, Recomposer, Sample, SampleKey};
 use std::path::PathBuf;
@@ -62,6 +64,22 @@ fn recompose_error(e: RecomposeError) -> PyErr {
 }
 
 impl Augmenter {
+    /// A laid-out sample's dict ([`to_dict`]) with its images `img` as an (N, H, W, 3) array.
+    fn dict_with_img<'py>(
+        &self,
+        py: Python<'py>,
+        laid: &Laid,
+        img: Vec<u8>,
+        depth: bool,
+        observed: bool,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let d = to_dict(py, laid, depth, observed)?;
+        let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
+        let img = Array4::from_shape_vec((laid.frame.views.len(), h, w, 3), img).map_err(value_error)?;
+        d.set_item("img", img.into_pyarray(py))?;
+        Ok(d)
+    }
+
     fn laid(
         &self,
         index: u64,
@@ -182,11 +200,7 @@ impl Augmenter {
                 Ok::<_, RecomposeError>((laid, img))
             })
             .map_err(recompose_error)?;
-        let d = to_dict(py, &laid, depth, observed)?;
-        let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
-        let img = Array4::from_shape_vec((laid.frame.views.len(), h, w, 3), img).map_err(value_error)?;
-        d.set_item("img", img.into_pyarray(py))?;
-        Ok(d)
+        self.dict_with_img(py, &laid, img, depth, observed)
     }
 
     /// Clips per epoch: each segment's frames cut into clips of `clip_len` frames
@@ -247,19 +261,16 @@ impl Augmenter {
                 })
             })
             .map_err(recompose_error)?;
-        let (h, w) = (self.size.height_px as usize, self.size.width_px as usize);
         let out = PyList::empty(py);
         for (k, (laid, img, pose)) in frames.into_iter().enumerate() {
-            let d = to_dict(py, &laid, depth, observed)?;
-            let img = Array4::from_shape_vec((laid.frame.views.len(), h, w, 3), img).map_err(value_error)?;
-            d.set_item("img", img.into_pyarray(py))?;
+            let d = self.dict_with_img(py, &laid, img, depth, observed)?;
             let pose: Vec<f64> = pose.iter().flatten().copied().collect();
             d.set_item(
                 "ego2global",
                 Array2::from_shape_vec((4, 4), pose).map_err(value_error)?.into_pyarray(py),
             )?;
             d.set_item("frame_idx", k)?;
-            d.set_item("scene_token", format!("e{epoch:03}-c{clip:06}"))?;
+            d.set_item("scene_token", scene_token(epoch, clip))?;
             let inst = &laid.frame.instances;
             let ids: Vec<i64> = inst.iter().map(|i| i.instance_id.map_or(-1, |v| v as i64)).collect();
             d.set_item("instance_ids", Array1::from_vec(ids).into_pyarray(py))?;
@@ -384,7 +395,7 @@ fn to_dict<'py>(py: Python<'py>, laid: &Laid, depth: bool, observed: bool) -> Py
     d.set_item("frame", s.frame)?;
     d.set_item("empty", s.empty)?;
     let r = &s.motion;
-    d.set_item("rig", [r.pitch_deg, r.roll_deg, r.forward_m, r.yaw_deg, r.lateral_m, r.vertical_m])?;
+    d.set_item("rig", r.components())?;
     let objects = PyList::empty(py);
     for &k in &f.label_of_instance {
         let o = &s.objects[k];

@@ -23,35 +23,29 @@ use crate::sample::{
 use crate::store::{Scene, movable_labels};
 use crate::{RewarpStats, SampleKey};
 use rand::RngExt;
-use rand::seq::{IndexedRandom, SliceRandom};
+use rand::seq::IndexedRandom;
 use ringaug_core::{CameraRgbd, ObjectClass};
 use ringaug_geometry::{Box3, DVec3, Global, PinholeCamera, Point3, Rigid3, Vehicle};
 use std::collections::BTreeMap;
 
 /// The clips of a database: each segment's frames cut into windows of `len` frames `stride`
 /// apart that tile it (a segment of n frames gives ⌊n / (len·stride)⌋·stride clips; the frames
-/// after the last whole tile are in none), segments in the database's order. A window with a
-/// frame missing from the database is left out. Each clip is its database frame indices.
+/// after the last whole tile are in none), segments in the database's order. `frames` is
+/// [`Database::frames`](crate::Database::frames): (segment, position in it), each segment's
+/// positions 0, 1, … in a run. Each clip is its database frame indices.
 pub fn clip_frames(frames: &[(usize, usize)], len: usize, stride: usize) -> Vec<Vec<usize>> {
+    let tile = len * stride;
     let mut out = Vec::new();
     let mut start = 0;
     while start < frames.len() {
         let seg = frames[start].0;
-        let end = start + frames[start..].iter().take_while(|(s, _)| *s == seg).count();
-        // Frame number → database index within this segment.
-        let index: BTreeMap<usize, usize> = (start..end).map(|i| (frames[i].1, i)).collect();
-        let last = index.keys().next_back().copied().unwrap_or(0);
-        let tile = len * stride;
-        let mut base = 0;
-        while base + tile <= last + 1 {
+        let n = frames[start..].iter().take_while(|(s, _)| *s == seg).count();
+        for base in (0..n.saturating_sub(tile - 1)).step_by(tile) {
             for offset in 0..stride {
-                let window: Option<Vec<usize>> =
-                    (0..len).map(|j| index.get(&(base + offset + j * stride)).copied()).collect();
-                out.extend(window);
+                out.push((0..len).map(|j| start + base + offset + j * stride).collect());
             }
-            base += tile;
         }
-        start = end;
+        start += n;
     }
     out
 }
@@ -155,20 +149,10 @@ impl ClipScenes {
 }
 
 impl Recomposer {
-    /// The database frame indices of each clip of the settings' `[recompose.clip]` length and
-    /// stride ([`clip_frames`]).
-    pub fn clip_frames(&self) -> Vec<Vec<usize>> {
-        clip_frames(self.database().frames(), self.config().clip.len, self.config().clip.stride)
-    }
-
     /// Whether clip `key` uses the empty scenes: within each block of `mix_block` consecutive
     /// clips exactly `round(r_empty · mix_block)` do, in a shuffled order.
     pub fn is_empty_clip(&self, key: &ClipKey) -> bool {
-        let block = self.config().mix_block;
-        let n_empty = (self.config().r_empty * block as f64).round() as usize;
-        let mut slots: Vec<bool> = (0..block).map(|i| i < n_empty).collect();
-        slots.shuffle(&mut key.block_rng(Stream::Mix, block as u64));
-        slots[(key.clip % block as u64) as usize]
+        self.empty_in_block(key.block_rng(Stream::Mix, self.config().mix_block as u64), key.clip)
     }
 
     /// The clip of `key`: its frames recomposed together (module docs).
@@ -196,12 +180,10 @@ impl Recomposer {
         let velocities: Vec<BTreeMap<String, [f64; 2]>> =
             clip.indices.iter().map(|&i| self.original_velocities(i)).collect::<Result<_, _>>()?;
         let ClipScenes { indices, scenes, poses, times_micros, reference, .. } = clip;
-        let meta: Vec<(
-            String,
-            usize,
-            Option<ringaug_freespace::FreespaceMap>,
-            ringaug_freespace::GroundPlane,
-        )> = scenes.iter().map(|s| (s.segment.clone(), s.frame, s.freespace.clone(), s.ground)).collect();
+        // What each frame's sample keeps of its scene, which the canvas consumes.
+        let meta: Vec<(String, usize, Option<ringaug_freespace::FreespaceMap>)> =
+            scenes.iter().map(|s| (s.segment.clone(), s.frame, s.freespace.clone())).collect();
+        let grounds: Vec<ringaug_freespace::GroundPlane> = scenes.iter().map(|s| s.ground).collect();
         let mut canvases: Vec<Canvas> = scenes
             .into_iter()
             .zip(areas)
@@ -225,13 +207,13 @@ impl Recomposer {
             &mut stats,
         )?;
         let mut rewarps = vec![Vec::new(); canvases.len()];
-        let motion = self.move_clip_rig(&key, &indices, &meta, &mut canvases, &mut rewarps, &mut stats)?;
+        let motion = self.move_clip_rig(&key, &indices, &grounds, &mut canvases, &mut rewarps, &mut stats)?;
         let frames = canvases
             .into_iter()
             .zip(rewarps)
             .zip(meta)
             .enumerate()
-            .map(|(k, ((canvas, rewarp), (segment, frame, freespace, _)))| {
+            .map(|(k, ((canvas, rewarp), (segment, frame, freespace)))| {
                 let Canvas { cameras, mut objects, area, .. } = canvas;
                 finish_labels(&cameras, &mut objects, &area);
                 let rewarp =
@@ -477,7 +459,7 @@ impl Recomposer {
         &self,
         key: &ClipKey,
         indices: &[usize],
-        meta: &[(String, usize, Option<ringaug_freespace::FreespaceMap>, ringaug_freespace::GroundPlane)],
+        grounds: &[ringaug_freespace::GroundPlane],
         canvases: &mut [Canvas],
         rewarps: &mut [Vec<RewarpStats>],
         stats: &mut Stats,
@@ -496,8 +478,8 @@ impl Recomposer {
             };
             let mut warped = Vec::with_capacity(canvases.len());
             let mut worst = 0.0f64;
-            for ((canvas, s), m) in canvases.iter().zip(statics.iter_mut()).zip(meta) {
-                let w = self.rewarp_frame(&motion, s, &m.3, &canvas.cameras, &canvas.objects)?;
+            for ((canvas, s), ground) in canvases.iter().zip(statics.iter_mut()).zip(grounds) {
+                let w = self.rewarp_frame(&motion, s, ground, &canvas.cameras, &canvas.objects)?;
                 worst = w.iter().map(unobserved_share).fold(worst, f64::max);
                 if worst > cfg.max_unobserved {
                     break;
@@ -536,16 +518,17 @@ mod tests {
 
     #[test]
     fn clips_tile_each_segment() {
-        // Segment 0: frames 0..10; segment 1: frames 0..5 with frame 3 missing.
+        // Segment 0: 10 frames; segment 1: 4 frames.
         let mut frames: Vec<(usize, usize)> = (0..10).map(|f| (0, f)).collect();
-        frames.extend([0, 1, 2, 4].map(|f| (1, f)));
+        frames.extend((0..4).map(|f| (1, f)));
         let c = clip_frames(&frames, 4, 1);
-        assert_eq!(c, vec![vec![0, 1, 2, 3], vec![4, 5, 6, 7]]);
+        assert_eq!(c, vec![vec![0, 1, 2, 3], vec![4, 5, 6, 7], vec![10, 11, 12, 13]]);
         let c = clip_frames(&frames, 2, 2);
-        // Tiles of 4 frames: [0, 2], [1, 3], [4, 6], [5, 7] of segment 0; [0, 2] of segment 1
-        // (frames 1 and 3: 3 missing).
-        assert_eq!(c, vec![vec![0, 2], vec![1, 3], vec![4, 6], vec![5, 7], vec![10, 12]]);
+        // Tiles of 4 frames: [0, 2], [1, 3], [4, 6], [5, 7] of segment 0; [0, 2], [1, 3] of
+        // segment 1.
+        assert_eq!(c, vec![vec![0, 2], vec![1, 3], vec![4, 6], vec![5, 7], vec![10, 12], vec![11, 13]]);
         assert!(clip_frames(&frames, 11, 1).is_empty());
+        assert_eq!(clip_frames(&frames, 1, 1).len(), 14);
     }
 
     #[test]

@@ -175,11 +175,15 @@ impl RigMotion {
         })
     }
 
+    /// [pitch_deg, roll_deg, forward_m, yaw_deg, lateral_m, vertical_m]: the `rig` of the
+    /// info files and the Python samples.
+    pub fn components(&self) -> [f64; 6] {
+        [self.pitch_deg, self.roll_deg, self.forward_m, self.yaw_deg, self.lateral_m, self.vertical_m]
+    }
+
     /// Whether the rig does not move.
     pub fn is_identity(&self) -> bool {
-        [self.pitch_deg, self.roll_deg, self.forward_m, self.yaw_deg, self.lateral_m, self.vertical_m]
-            .iter()
-            .all(|v| *v == 0.0)
+        self.components().iter().all(|v| *v == 0.0)
     }
 
     /// Where the moved rig's frame sits in the nominal vehicle frame.

@@ -129,6 +129,8 @@ pub struct Recomposer {
     db: Database,
     cfg: RecomposeConfig,
     candidates: Candidates,
+    /// The clips of the database ([`Recomposer::clip_frames`]).
+    clips: Vec<Vec<usize>>,
     raster: RasterParams,
     rewarp: RewarpParams,
     /// The GPU that re-renders moved rigs, if one was attached ([`Recomposer::with_gpu`]).
@@ -163,6 +165,7 @@ impl Recomposer {
     pub fn new(db: Database, cfg: RecomposeConfig) -> Result<Self, RecomposeError> {
         cfg.validate()?;
         let candidates = Candidates::new(db.objects(), cfg.sparse_only);
+        let clips = crate::clip::clip_frames(db.frames(), cfg.clip.len, cfg.clip.stride);
         let raster = RasterParams {
             max_triangle_px: cfg.max_triangle_px as f32,
             max_footprint_px: cfg.max_footprint_px as f32,
@@ -172,6 +175,7 @@ impl Recomposer {
             db,
             cfg,
             candidates,
+            clips,
             raster,
             rewarp: RewarpParams::default(),
             #[cfg(feature = "gpu")]
@@ -216,11 +220,23 @@ impl Recomposer {
     /// Whether sample `key` uses the empty scene: within each block of `mix_block`
     /// consecutive indices exactly `round(r_empty · mix_block)` do, in a shuffled order.
     pub fn is_empty_scene(&self, key: &SampleKey) -> bool {
+        self.empty_in_block(key.block_rng(Stream::Mix, self.cfg.mix_block as u64), key.index)
+    }
+
+    /// Whether item `index` of its block of `mix_block` is an empty scene: `round(r_empty ·
+    /// mix_block)` slots of the block are, in the order `rng` (the block's mix stream) shuffles.
+    pub(crate) fn empty_in_block(&self, mut rng: rand_pcg::Pcg64, index: u64) -> bool {
         let block = self.cfg.mix_block;
         let n_empty = (self.cfg.r_empty * block as f64).round() as usize;
         let mut slots: Vec<bool> = (0..block).map(|i| i < n_empty).collect();
-        slots.shuffle(&mut key.block_rng(Stream::Mix, block as u64));
-        slots[(key.index % block as u64) as usize]
+        slots.shuffle(&mut rng);
+        slots[(index % block as u64) as usize]
+    }
+
+    /// The database frame indices of each clip of the settings' `[recompose.clip]` length and
+    /// stride ([`clip_frames`](crate::clip::clip_frames)), cut once when the recomposer opens.
+    pub fn clip_frames(&self) -> &[Vec<usize>] {
+        &self.clips
     }
 
     /// Whether frame `index` may give its raw scene (`raw_scenes`).
