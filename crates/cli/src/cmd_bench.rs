@@ -6,7 +6,7 @@
 use anyhow::Context;
 use ringaug_decompose::Stages;
 use ringaug_decompose::build::{NoProgress, build_segment};
-use ringaug_export::{EpochsJob, Extras, Quiet, Stage, ViewOptions, export_split, run_epochs};
+use ringaug_export::{EpochsJob, Extras, Quiet, Stage, ViewOptions, export_split, rows_read, run_epochs};
 use ringaug_recompose::{
     Database, Recomposer, RewarpParams, RgbdView, RigConfig, RigMotion, SampleKey, rewarp_ring,
 };
@@ -182,11 +182,21 @@ pub fn run(args: &BenchArgs, settings: &Settings) -> anyhow::Result<()> {
     anyhow::ensure!(frames > 0, "{}: the database holds no frame", db_path.display());
     let cameras = recomposer.database().rig(0, cfg.camera_subset())?.len();
     if wants(Part::Epochs) {
-        let epochs = bench_epochs(&recomposer, &scratch.0, &views, args.rounds, threads)?;
+        // As `ringaug epochs` runs it: the moved rigs re-rendered in the rows the views read.
+        let reading = Recomposer::new(Database::open(&db_path)?, cfg.clone())?
+            .with_rendered_rows(rows_read(views.size));
+        let epochs = bench_epochs(&reading, &scratch.0, &views, args.rounds, threads, "")?;
+        let every =
+            bench_epochs(&recomposer, &scratch.0, &views, args.rounds, threads, ", every row re-rendered")?;
+        ratios.push((
+            "epochs, time a sample on one core: the rows read / every row re-rendered".into(),
+            every.one_core.1 / epochs.one_core.1,
+        ));
         let export = bench_export(recomposer.database(), &scratch.0, &views, &cfg, args.rounds)?;
         let ratio = export.one_core.1 / epochs.one_core.1;
         ratios.push(("epochs / export, time per frame on one core".into(), ratio));
         figures.push(epochs);
+        figures.push(every);
         figures.push(export);
     }
     let scenes = args.scenes.min(frames);
@@ -282,6 +292,7 @@ fn bench_epochs(
     views: &ViewOptions,
     rounds: usize,
     threads: usize,
+    label: &str,
 ) -> anyhow::Result<Figure> {
     let n = recomposer.len();
     eprintln!("bench: ringaug epochs, {n} samples ({rounds} rounds on 1 and {threads} threads)");
@@ -305,7 +316,7 @@ fn bench_epochs(
     let one = timed(rounds, |k| epoch(format!("epochs-1-{k}"), 1))?;
     let all = timed(rounds, |k| epoch(format!("epochs-n-{k}"), threads))?;
     Ok(Figure {
-        what: format!("ringaug epochs ({n} samples, {})", views.size),
+        what: format!("ringaug epochs ({n} samples, {}){label}", views.size),
         unit: "samples/s",
         one_core: rate(n, one),
         all_cores: Some(rate(n, all)),

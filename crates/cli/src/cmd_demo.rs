@@ -64,6 +64,7 @@ pub fn run(args: &DemoArgs, settings: &Settings) -> anyhow::Result<usize> {
         png: Some(args.out.join("sample")),
         json: false,
         gpu: false,
+        rows_of: None,
     };
     cmd_sample::run(&sample, settings)?;
     Ok(errors + failed)

@@ -126,7 +126,8 @@ pub fn run_epochs(args: &EpochsArgs, settings: &Settings) -> anyhow::Result<()> 
     if let Some(len) = args.clip_len {
         cfg.clip.len = len;
     }
-    let recomposer = Recomposer::new(db, cfg)?;
+    let views = args.layers.views(settings)?;
+    let recomposer = Recomposer::new(db, cfg)?.with_rendered_rows(ringaug_export::rows_read(views.size));
     let shard: Shard = args.shard.parse()?;
     let job = EpochsJob {
         out: args.out.clone(),
@@ -135,7 +136,7 @@ pub fn run_epochs(args: &EpochsArgs, settings: &Settings) -> anyhow::Result<()> 
         shard,
         jobs: args.layers.jobs()?,
         stage,
-        views: args.layers.views(settings)?,
+        views,
         clips: args.clip_len.is_some(),
     };
     let bar = Bar::new("epochs");

@@ -50,6 +50,11 @@ pub struct SampleArgs {
     /// without an adapter it says so and renders on the CPU.
     #[arg(long)]
     pub gpu: bool,
+    /// Under a rig motion, re-render only the rows that views of this size ("HxW") read, as
+    /// `ringaug epochs --size` and the Python `Augmenter` do: the other rows of a moved camera
+    /// come out black and unobserved. Default: every row.
+    #[arg(long, value_name = "HxW")]
+    pub rows_of: Option<String>,
 }
 
 /// Outline colours: inserted objects, original objects.
@@ -99,7 +104,12 @@ pub fn run(args: &SampleArgs, settings: &Settings) -> anyhow::Result<()> {
     if let Some(len) = args.clip_len {
         cfg.clip.len = len;
     }
-    let recomposer = with_device(Recomposer::new(db, cfg)?, args.gpu);
+    let mut recomposer = Recomposer::new(db, cfg)?;
+    if let Some(size) = &args.rows_of {
+        let size: ringaug_export::Size = size.parse().with_context(|| format!("--rows-of {size}"))?;
+        recomposer = recomposer.with_rendered_rows(ringaug_export::rows_read(size));
+    }
+    let recomposer = with_device(recomposer, args.gpu);
     let (Some(index), None) = (args.index, args.clip) else {
         return run_clip(args, &recomposer, args.clip.unwrap_or_default());
     };

@@ -397,6 +397,12 @@ fn short(v: &serde_json::Value) -> String {
     if s.chars().count() > 120 { s.chars().take(117).collect::<String>() + "..." } else { s }
 }
 
+/// The rows of each working camera that views of `size` read: the only rows an epoch needs
+/// re-rendered under a rig motion ([`Recomposer::with_rendered_rows`]).
+pub fn rows_read(size: Size) -> ringaug_recompose::RowsOf {
+    std::sync::Arc::new(move |cam| ViewLayout::new(cam, size).source_rows())
+}
+
 /// Recompose sample (epoch, index) of `job` and write its views, then its part (the run
 /// loop's unit of work; public for the benchmark).
 pub fn write_sample(

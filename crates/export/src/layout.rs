@@ -85,6 +85,27 @@ impl ViewLayout {
         Self { source: *source, scale, crop_y_px, camera }
     }
 
+    /// The rows of the working image this view reads (every layer, the RGB filter's taps
+    /// included); empty when it reads none (the view is all padding).
+    pub fn source_rows(&self) -> std::ops::Range<usize> {
+        let sh = self.source.height_px as usize;
+        let (_, h) = self.out_dims();
+        if self.scale == 1.0 {
+            let a = (self.crop_y_px as usize).min(sh);
+            return a..(a + h).min(sh);
+        }
+        let (first, last) = (self.source_of(0, 0).1, self.source_of(0, h.saturating_sub(1)).1);
+        if first >= sh as f64 {
+            return sh..sh;
+        }
+        let nearest = |y: f64| (y.floor() as usize).min(sh - 1);
+        let lo = taps(first, self.scale, sh).iter().map(|t| t.0).chain([nearest(first)]).min().unwrap_or(0);
+        let last = last.min(sh as f64 - 0.5);
+        let hi =
+            taps(last, self.scale, sh).iter().map(|t| t.0).chain([nearest(last)]).max().unwrap_or(sh - 1);
+        lo..hi + 1
+    }
+
     fn out_dims(&self) -> (usize, usize) {
         (self.camera.width_px as usize, self.camera.height_px as usize)
     }
@@ -217,6 +238,46 @@ mod tests {
         assert_eq!("352x800".parse::<Size>().ok(), Some(Size { height_px: 352, width_px: 800 }));
         for bad in ["350x800", "352x", "x800", "0x800", "352*800", "-32x64"] {
             assert!(bad.parse::<Size>().is_err(), "{bad}");
+        }
+    }
+
+    /// A view reads no row outside `source_rows`: rows outside it overwritten with noise give
+    /// the same view, every layer; and it reads the first and last of them.
+    #[test]
+    fn a_view_reads_its_source_rows_alone() {
+        let cases = [
+            (800, 533, 264.0, (352, 800)),
+            (800, 369, 184.0, (352, 800)),
+            (800, 533, 264.0, (256, 704)),
+            (800, 369, 184.0, (224, 416)),
+            (800, 300, 150.0, (352, 800)),
+        ];
+        for (w, h, cy, size) in cases {
+            let l = ViewLayout::new(&cam(w, h, cy), Size::new(size.0, size.1).unwrap());
+            let rows = l.source_rows();
+            assert!(!rows.is_empty() && rows.end <= h as usize, "{rows:?}");
+            let n = (w * h) as usize;
+            let rgb: Vec<u8> = (0..3 * n).map(|i| (i * 37 % 251) as u8).collect();
+            let ids: Vec<u32> = (0..n as u32).collect();
+            let noisy = |row: usize| !rows.contains(&row);
+            let rgb2: Vec<u8> = rgb
+                .iter()
+                .enumerate()
+                .map(|(i, v)| if noisy(i / 3 / w as usize) { v ^ 0x5a } else { *v })
+                .collect();
+            let ids2: Vec<u32> = ids
+                .iter()
+                .enumerate()
+                .map(|(i, v)| if noisy(i / w as usize) { u32::MAX } else { *v })
+                .collect();
+            assert_eq!(l.rgb(&rgb), l.rgb(&rgb2), "{size:?} of {w}x{h}: rgb");
+            assert_eq!(l.nearest(&ids, 0), l.nearest(&ids2, 0), "{size:?} of {w}x{h}: nearest");
+            // Tight: a change in its first or last row shows.
+            for edge in [rows.start, rows.end - 1] {
+                let mut rgb3 = rgb.clone();
+                rgb3[edge * w as usize * 3..(edge + 1) * w as usize * 3].iter_mut().for_each(|v| *v ^= 0x5a);
+                assert_ne!(l.rgb(&rgb), l.rgb(&rgb3), "{size:?} of {w}x{h}: row {edge} is read");
+            }
         }
     }
 

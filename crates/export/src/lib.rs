@@ -20,7 +20,9 @@ pub mod nuscenes;
 pub mod val;
 pub mod views;
 
-pub use epochs::{EpochsJob, EpochsManifest, EpochsReport, Progress, Quiet, Shard, Stage, merge, run_epochs};
+pub use epochs::{
+    EpochsJob, EpochsManifest, EpochsReport, Progress, Quiet, Shard, Stage, merge, rows_read, run_epochs,
+};
 pub use error::ExportError;
 pub use layout::{Size, ViewLayout};
 pub use val::{ValReport, export_split};

@@ -133,7 +133,10 @@ impl Augmenter {
             .into_iter()
             .map(|n| n.as_str().to_string())
             .collect();
-        let recomposer = Recomposer::new(database, resolved.recompose).map_err(recompose_error)?;
+        // Its views read these rows alone, as `ringaug epochs --size` does.
+        let recomposer = Recomposer::new(database, resolved.recompose)
+            .map_err(recompose_error)?
+            .with_rendered_rows(ringaug_export::rows_read(size));
         Ok(Self { db, config, num_threads, size, clip_len, recomposer, cameras })
     }
 

@@ -75,10 +75,11 @@ def test_sample_is_the_cli_sample_laid_out_and_the_epochs_info(db: Path, tmp_pat
         for k, cam in enumerate(KEYS):
             jpg = np.asarray(Image.open(tmp_path / "ep" / info["images"][cam]["img_path"]).convert("RGB"))
             assert np.abs(jpg.astype(int) - s["img"][k].astype(int)).mean() < 4.0, (e, i, cam)
-        # `ringaug sample --png`: the same pixels at the working resolution, cropped.
+        # `ringaug sample --png`, the moved rig re-rendered in the rows these views read: the same
+        # pixels at the working resolution, cropped.
         png = tmp_path / f"png_{e}_{i}"
         meta = json.loads(run("sample", "--db", str(db), "--index", str(i), "--epoch", str(e), "--seed", "7",
-                              "--json", "--png", str(png)).stdout)
+                              "--rows-of", SIZE, "--json", "--png", str(png)).stdout)
         for k, c in enumerate(CAMS):
             full = np.asarray(Image.open(png / f"{c}.png").convert("RGB"))
             cy_full = meta["cameras"][k]["cam2img"][1][2]

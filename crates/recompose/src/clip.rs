@@ -18,7 +18,7 @@ use crate::raster::{LOD_MAX_FOOTPRINT_PX, ObjectImage};
 use crate::rig::RigMotion;
 use crate::sample::{
     Canvas, Occlusion, PREVIEW_FOOTPRINT_PX, PREVIEW_MARGIN, PREVIEW_SCALE, Recomposer, Sample, Stats,
-    apply_motion, finish_labels, mask_areas, preview_camera, range_of, reject, unobserved_share,
+    apply_motion, finish_labels, mask_areas, preview_camera, range_of, reject,
 };
 use crate::store::{Scene, movable_labels};
 use crate::{RewarpStats, SampleKey};
@@ -480,7 +480,7 @@ impl Recomposer {
             let mut worst = 0.0f64;
             for ((canvas, s), ground) in canvases.iter().zip(statics.iter_mut()).zip(grounds) {
                 let w = self.rewarp_frame(&motion, s, ground, &canvas.cameras, &canvas.objects)?;
-                worst = w.iter().map(unobserved_share).fold(worst, f64::max);
+                worst = self.worst_unobserved(&w, &canvas.cameras, worst);
                 if worst > cfg.max_unobserved {
                     break;
                 }

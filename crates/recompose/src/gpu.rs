@@ -466,7 +466,8 @@ fn resolve(
         out.observed[i] = true;
         z[i] = depth_of(f32::from_bits(q[2]), p);
     }
-    finish_target(out, z, job.views, neighbours, own, target, job.ground, p)
+    let rows = 0..target.height_px as usize;
+    finish_target(out, z, job.views, neighbours, own, target, job.ground, p, rows)
 }
 
 fn pipelines(device: &wgpu::Device) -> (wgpu::BindGroupLayout, wgpu::RenderPipeline, wgpu::RenderPipeline) {

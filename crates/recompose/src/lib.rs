@@ -58,8 +58,11 @@ pub use clip::{Clip, ClipFrame, ClipTrack};
 pub use config::{ClassBalance, ClipConfig, FootprintCheck, RawScenes, RecomposeConfig, ViewRule};
 pub use error::RecomposeError;
 pub use key::{ClipKey, SampleKey, Stream};
-pub use rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_with};
+pub use rewarp::{
+    Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_rows,
+    rewarp_ring_with,
+};
 pub use rig::{RigConfig, RigMotion};
 pub use ringaug_core::CameraRgbd;
-pub use sample::{CameraView, Recomposer, Sample, SampleObject, Source, Stats};
+pub use sample::{CameraView, Recomposer, RowsOf, Sample, SampleObject, Source, Stats};
 pub use store::{Database, DbObject, Scene};

@@ -39,6 +39,7 @@ use ringaug_db::model::full_grid_triangles_into;
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, BoxFrame, DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use serde::Serialize;
+use std::ops::Range;
 use std::sync::OnceLock;
 
 /// Re-render settings (the study's values).
@@ -128,6 +129,14 @@ pub enum RewarpError {
     /// More views than the tags can name.
     #[error("{0} views: at most {MAX_VIEWS} can be re-rendered together")]
     TooManyViews(usize),
+    /// Rows to render that a view does not have.
+    #[error("view {view}: {what}")]
+    Rows {
+        /// Index of the view.
+        view: usize,
+        /// What is wrong.
+        what: String,
+    },
 }
 
 /// Views one re-render takes at most (the source part of a tag).
@@ -360,14 +369,51 @@ pub fn rewarp_ring_with(
     ground: &GroundPlane,
     p: &RewarpParams,
 ) -> Result<Vec<Rewarped>, RewarpError> {
+    let rows: Vec<Range<usize>> = views.iter().map(|v| 0..v.cam.height_px as usize).collect();
+    rewarp_ring_rows(views, neighbours, motion, ground, p, &rows)
+}
+
+/// [`rewarp_ring_with`] for rows `rows[j]` of camera j alone: the other rows stay black, with
+/// no depth and unobserved. A consumer that reads only some rows of each camera (an export at a
+/// smaller size, `ringaug epochs`) pays for those alone.
+pub fn rewarp_ring_rows(
+    views: &[RgbdView],
+    neighbours: &Neighbours,
+    motion: &RigMotion,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+    rows: &[Range<usize>],
+) -> Result<Vec<Rewarped>, RewarpError> {
     check_views(views)?;
     check_views(neighbours.views)?;
+    check_rows(views, rows)?;
     let own = Sources::meshed(views, p);
     let others = neighbours.sources(p);
     Ok((0..views.len())
         .into_par_iter()
-        .map(|j| render_target(&own, &others, j, &motion.moved_camera(views[j].cam), ground, p))
+        .map(|j| {
+            render_target(&own, &others, j, &motion.moved_camera(views[j].cam), ground, p, rows[j].clone())
+        })
         .collect())
+}
+
+/// One non-empty row range within its camera per view.
+pub(crate) fn check_rows(views: &[RgbdView], rows: &[Range<usize>]) -> Result<(), RewarpError> {
+    if rows.len() != views.len() {
+        return Err(RewarpError::Rows {
+            view: rows.len().min(views.len()),
+            what: format!("{} row ranges for {} views", rows.len(), views.len()),
+        });
+    }
+    for (k, (v, r)) in views.iter().zip(rows).enumerate() {
+        if r.start >= r.end || r.end > v.cam.height_px as usize {
+            return Err(RewarpError::Rows {
+                view: k,
+                what: format!("rows {r:?} of a {}-row camera", v.cam.height_px),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A pixel's winner after the mesh and point passes: which source, which vertex weights.
@@ -563,13 +609,14 @@ fn render_target(
     target: &PinholeCamera,
     ground: &GroundPlane,
     p: &RewarpParams,
+    rows: Range<usize>,
 ) -> Rewarped {
     let (w, h) = (target.width_px as usize, target.height_px as usize);
     let n = w * h;
-    let whole = Rect { x0: 0, y0: 0, x1: w, y1: h };
-    let pass = raster_pass(own_views, Some(own), target, whole, p);
+    let region = Rect { x0: 0, y0: rows.start, x1: w, y1: rows.end };
+    let pass = raster_pass(own_views, Some(own), target, region, p);
     let (mut out, mut z) = Rewarped::blank(n);
-    for (i, zi) in z.iter_mut().enumerate() {
+    for (i, zi) in z.iter_mut().enumerate().take(rows.end * w).skip(rows.start * w) {
         let Some((rgb, id, iz, meshed)) = pass.resolve(own_views, i) else { continue };
         if meshed {
             out.stats.meshed += 1;
@@ -582,7 +629,7 @@ fn render_target(
         *zi = depth_of(iz, p);
     }
     drop(pass);
-    finish_target(out, z, own_views.views, neighbours, own, target, ground, p)
+    finish_target(out, z, own_views.views, neighbours, own, target, ground, p, rows)
 }
 
 impl Rewarped {
@@ -618,16 +665,20 @@ pub(crate) fn finish_target(
     target: &PinholeCamera,
     ground: &GroundPlane,
     p: &RewarpParams,
+    rows: Range<usize>,
 ) -> Rewarped {
-    let (w, h) = (target.width_px as usize, target.height_px as usize);
+    let w = target.width_px as usize;
     let objects = ObjectRays::new(neighbours.objects, target);
+    let (px, bytes) = (rows.start * w..rows.end * w, rows.start * w * 3..rows.end * w * 3);
     // 2b. What the sample's own frame left as holes, from the neighbouring frames.
-    out.stats.neighbours = neighbour_fill(&mut out, &mut z, neighbours, &objects, target, p);
+    out.stats.neighbours = neighbour_fill(&mut out, &mut z, neighbours, &objects, target, &rows, p);
     // 3. Holes that see the road (the sample's own cameras first, then the neighbours').
-    out.stats.plane = plane_fill(&mut out, &mut z, views, neighbours.views, &objects, own, target, ground, p);
+    out.stats.plane =
+        plane_fill(&mut out, &mut z, views, neighbours.views, &objects, own, target, ground, px.clone(), p);
     // 4. Whatever is left: made up, so it carries no object id.
-    out.stats.propagated = propagate(&mut out.rgb, &mut z, w, h, p.fill_depth_band);
-    out.stats.unfilled = z.iter().filter(|v| **v == 0.0).count();
+    let band = p.fill_depth_band;
+    out.stats.propagated = propagate(&mut out.rgb[bytes], &mut z[px.clone()], w, rows.len(), band);
+    out.stats.unfilled = z[px].iter().filter(|v| **v == 0.0).count();
     for (d, v) in out.depth.iter_mut().zip(&z) {
         *d = if v.is_finite() { *v } else { 0.0 };
     }
@@ -655,13 +706,15 @@ fn neighbour_fill(
     neighbours: &Sources,
     objects: &ObjectRays,
     target: &PinholeCamera,
+    rows: &Range<usize>,
     p: &RewarpParams,
 ) -> usize {
     let w = target.width_px as usize;
     if neighbours.views.is_empty() {
         return 0;
     }
-    let Some(rect) = hole_rect(z, w) else { return 0 };
+    let Some(mut rect) = hole_rect(&z[rows.start * w..rows.end * w], w) else { return 0 };
+    (rect.y0, rect.y1) = (rect.y0 + rows.start, rect.y1 + rows.start);
     let pass = raster_pass(neighbours, None, target, rect, p);
     let mut filled = 0;
     for r in rect.y0..rect.y1 {
@@ -767,6 +820,7 @@ fn plane_fill(
     own: usize,
     target: &PinholeCamera,
     ground: &GroundPlane,
+    pixels: Range<usize>,
     p: &RewarpParams,
 ) -> usize {
     let w = target.width_px as usize;
@@ -782,7 +836,7 @@ fn plane_fill(
         .map(|v| (v, v.cam.camera_from_vehicle()))
         .collect();
     let mut filled = 0;
-    for (i, zi) in z.iter_mut().enumerate() {
+    for (i, zi) in z.iter_mut().enumerate().take(pixels.end).skip(pixels.start) {
         if *zi != 0.0 {
             continue;
         }
@@ -1043,6 +1097,67 @@ mod tests {
             rewarp_ring(&[short], &RigMotion::default(), &GroundPlane::flat(), &RewarpParams::default());
         assert!(matches!(err, Err(RewarpError::BadView { view: 0, .. })), "{err:?}");
         assert!(rewarp_camera_reference(&short, &RigMotion::default()).is_err());
+    }
+
+    #[test]
+    fn rows_alone_are_the_whole_re_render_there_and_bad_rows_are_refused() {
+        let cam = camera();
+        let n = 40 * 30;
+        let rgb: Vec<u8> = (0..n * 3).map(|i| (i * 7 % 251) as u8).collect();
+        // The ground plane below the horizon, a wall 8 m ahead above it.
+        let depth: Vec<f32> = (0..n)
+            .map(|i| {
+                let v = (i / 40) as f64 + 0.5 - 15.0;
+                if v > 5.6 { (1.5 * 30.0 / v) as f32 } else { 8.0 }
+            })
+            .collect();
+        let ids: Vec<u16> = (0..n).map(|i| u16::from(i % 40 > 20)).collect();
+        let view = RgbdView { cam: &cam, rgb: &rgb, depth: &depth, ids: &ids };
+        let (p, ground) = (RewarpParams::default(), GroundPlane::flat());
+        let motion = RigMotion { pitch_deg: 1.5, roll_deg: -1.0, forward_m: -1.0, ..RigMotion::default() };
+        let all = rewarp_ring(&[view], &motion, &ground, &p).unwrap().remove(0);
+        let rows = 8..22;
+        let part = rewarp_ring_rows(
+            &[view],
+            &Neighbours::default(),
+            &motion,
+            &ground,
+            &p,
+            std::slice::from_ref(&rows),
+        )
+        .unwrap()
+        .remove(0);
+        assert!(all.observed.iter().any(|o| !o), "the motion must leave something to fill");
+        for i in 0..n {
+            if rows.contains(&(i / 40)) {
+                assert_eq!(part.observed[i], all.observed[i], "pixel {i}");
+                if all.observed[i] {
+                    assert_eq!(part.rgb[i * 3..i * 3 + 3], all.rgb[i * 3..i * 3 + 3], "pixel {i}");
+                    assert_eq!((part.depth[i], part.ids[i]), (all.depth[i], all.ids[i]), "pixel {i}");
+                } else {
+                    assert_eq!(part.ids[i], 0, "made up, no id: pixel {i}");
+                }
+            } else {
+                assert!(!part.observed[i] && part.depth[i] == 0.0 && part.ids[i] == 0, "pixel {i}");
+                assert_eq!(part.rgb[i * 3..i * 3 + 3], [0, 0, 0], "pixel {i}");
+            }
+        }
+        assert_eq!(part.stats.unfilled, 0);
+        let filled = |r: &Rewarped| r.stats.meshed + r.stats.points + r.stats.plane + r.stats.propagated;
+        assert_eq!(filled(&part), rows.len() * 40);
+        for bad in [0..0, 20..31, Range { start: 5, end: 3 }] {
+            let err = rewarp_ring_rows(
+                &[view],
+                &Neighbours::default(),
+                &motion,
+                &ground,
+                &p,
+                std::slice::from_ref(&bad),
+            );
+            assert!(matches!(err, Err(RewarpError::Rows { view: 0, .. })), "{bad:?}: {err:?}");
+        }
+        let err = rewarp_ring_rows(&[view], &Neighbours::default(), &motion, &ground, &p, &[]);
+        assert!(matches!(err, Err(RewarpError::Rows { .. })), "{err:?}");
     }
 
     #[test]

@@ -11,7 +11,7 @@ use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box
 use crate::raster::{
     LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, hull_pixel_rect, overlaps_image, render_object_lod,
 };
-use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_with};
+use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_rows};
 use crate::rig::RigMotion;
 use crate::store::{Database, Scene};
 use rand::RngExt;
@@ -21,6 +21,7 @@ use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, CameraModel, MmdetBox, PinholeCamera};
 use serde::Serialize;
 use std::collections::BTreeMap;
+use std::ops::Range;
 
 /// Where an inserted object came from.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -133,6 +134,9 @@ pub struct Recomposer {
     clips: Vec<Vec<usize>>,
     raster: RasterParams,
     rewarp: RewarpParams,
+    /// The rows of each camera a moved rig is re-rendered in ([`Recomposer::with_rendered_rows`]);
+    /// all when `None`.
+    rendered_rows: Option<RowsOf>,
     /// The GPU that re-renders moved rigs, if one was attached ([`Recomposer::with_gpu`]).
     #[cfg(feature = "gpu")]
     gpu: Option<std::sync::Arc<crate::gpu::GpuRewarp>>,
@@ -178,9 +182,34 @@ impl Recomposer {
             clips,
             raster,
             rewarp: RewarpParams::default(),
+            rendered_rows: None,
             #[cfg(feature = "gpu")]
             gpu: None,
         })
+    }
+
+    /// Under a rig motion, re-render only rows `rows(camera)` of each camera (its working
+    /// camera: intrinsics and size): the other rows of a moved camera come out black, without
+    /// depth and unobserved, and `max_unobserved` is taken over these rows. For a consumer that
+    /// reads only those rows, e.g. an export at a smaller size ([`RowsOf`]); a sample is then a
+    /// function of the key, the settings and the rows.
+    pub fn with_rendered_rows(mut self, rows: RowsOf) -> Self {
+        self.rendered_rows = Some(rows);
+        self
+    }
+
+    /// The rows of `cam` a moved rig is re-rendered in (clamped to the camera; all of them when
+    /// none were set or the set ones are empty there).
+    pub(crate) fn rows_of(&self, cam: &PinholeCamera) -> Range<usize> {
+        let h = cam.height_px as usize;
+        match &self.rendered_rows {
+            Some(f) => {
+                let r = f(cam);
+                let (a, b) = (r.start.min(h), r.end.min(h));
+                if a < b { a..b } else { 0..h }
+            }
+            None => 0..h,
+        }
     }
 
     /// Re-render moved rigs on `gpu` instead of the CPU. The GPU path agrees with the CPU path
@@ -309,7 +338,7 @@ impl Recomposer {
                 None => statics.insert(self.neighbour_statics(index)?),
             };
             let warped = self.rewarp_frame(&motion, statics, ground, cameras, objects)?;
-            let worst = warped.iter().map(unobserved_share).fold(0.0, f64::max);
+            let worst = self.worst_unobserved(&warped, cameras, 0.0);
             if worst <= cfg.max_unobserved {
                 stats.rig_unobserved = worst;
                 apply_motion(&motion, warped, cameras, rewarp, objects);
@@ -348,6 +377,16 @@ impl Recomposer {
         self.rewarp_ring(&views, &frames, motion, ground)
     }
 
+    /// The largest share of unobserved pixels over `warped` (the re-render of `cameras`), in
+    /// their rendered rows, and `worst`.
+    pub(crate) fn worst_unobserved(&self, warped: &[Rewarped], cameras: &[CameraRgbd], worst: f64) -> f64 {
+        warped
+            .iter()
+            .zip(cameras)
+            .map(|(w, c)| unobserved_share(w, c.cam.width_px as usize, self.rows_of(&c.cam)))
+            .fold(worst, f64::max)
+    }
+
     /// The static scenes of the frames `neighbour_stride`, 2·`neighbour_stride`, … up to
     /// `neighbour_frames` strides before and after database frame `index` in its segment, each
     /// camera with its distance key (set per motion).
@@ -384,7 +423,8 @@ impl Recomposer {
         if let Some(gpu) = &self.gpu {
             return Ok(gpu.rewarp_ring_with(views, neighbours, motion, ground, &self.rewarp)?);
         }
-        Ok(rewarp_ring_with(views, neighbours, motion, ground, &self.rewarp)?)
+        let rows: Vec<Range<usize>> = views.iter().map(|v| self.rows_of(v.cam)).collect();
+        Ok(rewarp_ring_rows(views, neighbours, motion, ground, &self.rewarp, &rows)?)
     }
 
     /// The scene's own objects that count towards a sample's object total: those within
@@ -819,10 +859,15 @@ pub(crate) fn apply_motion(
     }
 }
 
-/// The share of a re-rendered camera's pixels that no source explains.
-pub(crate) fn unobserved_share(w: &Rewarped) -> f64 {
-    w.observed.iter().filter(|o| !**o).count() as f64 / w.observed.len().max(1) as f64
+/// The share of the pixels of rows `rows` of a re-rendered `width`-wide camera that no source
+/// explains.
+pub(crate) fn unobserved_share(w: &Rewarped, width: usize, rows: Range<usize>) -> f64 {
+    let seen = &w.observed[rows.start * width..rows.end * width];
+    seen.iter().filter(|o| !**o).count() as f64 / seen.len().max(1) as f64
 }
+
+/// The rows of a camera to re-render, from the camera (see [`Recomposer::with_rendered_rows`]).
+pub type RowsOf = std::sync::Arc<dyn Fn(&PinholeCamera) -> Range<usize> + Send + Sync>;
 
 /// Per object and camera: the final pixels, their 2D box and visible fractions.
 pub(crate) fn finish_labels(cameras: &[CameraRgbd], objects: &mut [SampleObject], area: &[Vec<usize>]) {
