@@ -169,7 +169,7 @@ impl Recomposer {
     pub fn new(db: Database, cfg: RecomposeConfig) -> Result<Self, RecomposeError> {
         cfg.validate()?;
         let candidates = Candidates::new(db.objects(), cfg.sparse_only);
-        let clips = crate::clip::clip_frames(db.frames(), cfg.clip.len, cfg.clip.stride);
+        let clips = crate::store::clip_frames(db.frames(), cfg.clip.len, cfg.clip.stride);
         let raster = RasterParams {
             max_triangle_px: cfg.max_triangle_px as f32,
             max_footprint_px: cfg.max_footprint_px as f32,
@@ -263,7 +263,7 @@ impl Recomposer {
     }
 
     /// The database frame indices of each clip of the settings' `[recompose.clip]` length and
-    /// stride ([`clip_frames`](crate::clip::clip_frames)), cut once when the recomposer opens.
+    /// stride ([`clip_frames`](crate::store::clip_frames)), cut once when the recomposer opens.
     pub fn clip_frames(&self) -> &[Vec<usize>] {
         &self.clips
     }

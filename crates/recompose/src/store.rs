@@ -735,3 +735,45 @@ fn decode_depth(bytes: &[u8], w: usize, h: usize) -> Result<Vec<f32>, String> {
     }
     Ok(out)
 }
+
+/// The clips of a database: each segment's frames cut into windows of `len` frames `stride`
+/// apart that tile it (a segment of n frames gives ⌊n / (len·stride)⌋·stride clips; the frames
+/// after the last whole tile are in none), segments in the database's order. `frames` is
+/// [`Database::frames`]: (segment, position in it), each segment's
+/// positions 0, 1, … in a run. Each clip is its database frame indices.
+pub fn clip_frames(frames: &[(usize, usize)], len: usize, stride: usize) -> Vec<Vec<usize>> {
+    let tile = len * stride;
+    let mut out = Vec::new();
+    let mut start = 0;
+    while start < frames.len() {
+        let seg = frames[start].0;
+        let n = frames[start..].iter().take_while(|(s, _)| *s == seg).count();
+        for base in (0..n.saturating_sub(tile - 1)).step_by(tile) {
+            for offset in 0..stride {
+                out.push((0..len).map(|j| start + base + offset + j * stride).collect());
+            }
+        }
+        start += n;
+    }
+    out
+}
+
+#[cfg(test)]
+mod clip_tests {
+    use super::*;
+
+    #[test]
+    fn clips_tile_each_segment() {
+        // Segment 0: 10 frames; segment 1: 4 frames.
+        let mut frames: Vec<(usize, usize)> = (0..10).map(|f| (0, f)).collect();
+        frames.extend((0..4).map(|f| (1, f)));
+        let c = clip_frames(&frames, 4, 1);
+        assert_eq!(c, vec![vec![0, 1, 2, 3], vec![4, 5, 6, 7], vec![10, 11, 12, 13]]);
+        let c = clip_frames(&frames, 2, 2);
+        // Tiles of 4 frames: [0, 2], [1, 3], [4, 6], [5, 7] of segment 0; [0, 2], [1, 3] of
+        // segment 1.
+        assert_eq!(c, vec![vec![0, 2], vec![1, 3], vec![4, 6], vec![5, 7], vec![10, 12], vec![11, 13]]);
+        assert!(clip_frames(&frames, 11, 1).is_empty());
+        assert_eq!(clip_frames(&frames, 1, 1).len(), 14);
+    }
+}
