@@ -52,7 +52,8 @@ pub struct SampleArgs {
     pub gpu: bool,
     /// Under a rig motion, re-render only the rows that views of this size ("HxW") read, as
     /// `ringaug epochs --size` and the Python `Augmenter` do: the other rows of a moved camera
-    /// come out black and unobserved. Default: every row.
+    /// come out black and unobserved (with `--gpu` they are drawn, and the `max_unobserved`
+    /// bound is still taken over the rows read). Default: every row.
     #[arg(long, value_name = "HxW")]
     pub rows_of: Option<String>,
 }
