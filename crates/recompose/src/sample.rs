@@ -312,7 +312,7 @@ impl Recomposer {
     }
 
     /// Stage C: the rig motion. Motions are drawn from the key until one leaves at most
-    /// `max_unobserved` of every camera unobserved (each one re-rendered in full), at most
+    /// `max_unobserved` of every camera unobserved (in the rows re-rendered), at most
     /// `max_draws` of them; then the cameras are the re-render and the labels move into the moved
     /// rig's frame. When none meets the bound the sample keeps the nominal rig.
     #[allow(clippy::too_many_arguments)]
