@@ -739,8 +739,8 @@ fn decode_depth(bytes: &[u8], w: usize, h: usize) -> Result<Vec<f32>, String> {
 /// The clips of a database: each segment's frames cut into windows of `len` frames `stride`
 /// apart that tile it (a segment of n frames gives ⌊n / (len·stride)⌋·stride clips; the frames
 /// after the last whole tile are in none), segments in the database's order. `frames` is
-/// [`Database::frames`]: (segment, position in it), each segment's
-/// positions 0, 1, … in a run. Each clip is its database frame indices.
+/// [`Database::frames`]: (segment, position in it), each segment's positions 0, 1, … in a run.
+/// Each clip is its database frame indices.
 pub fn clip_frames(frames: &[(usize, usize)], len: usize, stride: usize) -> Vec<Vec<usize>> {
     let tile = len * stride;
     let mut out = Vec::new();
@@ -759,7 +759,7 @@ pub fn clip_frames(frames: &[(usize, usize)], len: usize, stride: usize) -> Vec<
 }
 
 #[cfg(test)]
-mod clip_tests {
+mod tests {
     use super::*;
 
     #[test]
