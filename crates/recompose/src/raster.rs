@@ -257,7 +257,7 @@ pub(crate) fn round_i(x: f32) -> i32 {
 
 /// Sub-pixel steps of the mesh pass's fixed-point vertex positions.
 const SUBPIXEL: f32 = 16.0;
-const SUBPIXEL_SHIFT: i32 = 4;
+pub(crate) const SUBPIXEL_SHIFT: i32 = 4;
 
 /// A vertex in fixed point (1/16 px, rectangle pixel-centre coordinates), or [`HIDDEN`] when it
 /// is behind the camera or absurdly far outside the image.
@@ -304,8 +304,53 @@ impl Drop for ZBuffer {
     }
 }
 
+/// Which pixels of an image a pass is for, as a summed-area table of them over a rectangle: a
+/// triangle that holds no such pixel's centre is not drawn (the others' winners do not depend on
+/// it: the z-test is per pixel).
+pub(crate) struct PixelMask {
+    x0: i32,
+    y0: i32,
+    x1: i32,
+    y1: i32,
+    /// (x1 − x0 + 1) × (y1 − y0 + 1): the wanted pixels above and left of each corner.
+    sat: Vec<u32>,
+}
+
+impl PixelMask {
+    /// The pixels of the `width`-wide image's rectangle [x0, x1) × [y0, y1) for which `wanted`
+    /// holds (given their index in the image).
+    pub(crate) fn new(width: usize, [x0, y0, x1, y1]: [usize; 4], wanted: impl Fn(usize) -> bool) -> Self {
+        let sw = x1 - x0 + 1;
+        let mut sat = vec![0u32; sw * (y1 - y0 + 1)];
+        for r in y0..y1 {
+            let (above, here) = sat[(r - y0) * sw..(r - y0 + 2) * sw].split_at_mut(sw);
+            let mut run = 0;
+            for c in x0..x1 {
+                run += u32::from(wanted(r * width + c));
+                here[c - x0 + 1] = above[c - x0 + 1] + run;
+            }
+        }
+        let i = |v: usize| v as i32;
+        Self { x0: i(x0), y0: i(y0), x1: i(x1), y1: i(y1), sat }
+    }
+
+    /// Whether any wanted pixel lies in [cx0, cx1) × [cy0, cy1).
+    #[inline]
+    pub(crate) fn any(&self, cx0: i32, cy0: i32, cx1: i32, cy1: i32) -> bool {
+        let (a0, a1) = (cx0.clamp(self.x0, self.x1) - self.x0, cx1.clamp(self.x0, self.x1) - self.x0);
+        let (b0, b1) = (cy0.clamp(self.y0, self.y1) - self.y0, cy1.clamp(self.y0, self.y1) - self.y0);
+        if a0 >= a1 || b0 >= b1 {
+            return false;
+        }
+        let sw = (self.x1 - self.x0 + 1) as usize;
+        let at = |x: i32, y: i32| self.sat[y as usize * sw + x as usize];
+        at(a1, b1) + at(a0, b0) > at(a0, b1) + at(a1, b0)
+    }
+}
+
 /// Every triangle z-buffered into `zb`, tagged `tag_base + its index`: see
-/// [`raster_triangles_with`].
+/// [`raster_triangles_with`]. With `only`, the triangles that hold none of its pixels are
+/// skipped.
 pub(crate) fn raster_triangles(
     zb: &mut ZBuffer,
     verts: &[Vertex],
@@ -313,11 +358,64 @@ pub(crate) fn raster_triangles(
     triangles: &[[u32; 3]],
     tag_base: u32,
     max_px: f32,
+    only: Option<&PixelMask>,
 ) {
     let ZBuffer { width, height, inv_depth, winner } = zb;
-    raster_triangles_with(inv_depth, *width, *height, verts, fx, triangles, max_px, |k, ti, _, w, _| {
-        winner[k] = (tag_base + ti, w);
-    });
+    let (w, h) = (*width as i32, *height as i32);
+    if w == 0 || h == 0 {
+        return;
+    }
+    let max_fx = (max_px.min(MAX_TRIANGLE_PX) * SUBPIXEL) as i32;
+    let one = 1i32 << SUBPIXEL_SHIFT;
+    for (ti, t) in triangles.iter().enumerate() {
+        let (a, b, c) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]);
+        if a[0] == HIDDEN[0] || b[0] == HIDDEN[0] || c[0] == HIDDEN[0] {
+            continue;
+        }
+        let (u0, u1) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
+        let (v0, v1) = (a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]));
+        if u1 - u0 > max_fx || v1 - v0 > max_fx {
+            continue;
+        }
+        let (cx0, cx1) = (((u0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((u1 >> SUBPIXEL_SHIFT) + 1).min(w));
+        let (cy0, cy1) = (((v0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((v1 >> SUBPIXEL_SHIFT) + 1).min(h));
+        if only.is_some_and(|m| !m.any(cx0, cy0, cx1, cy1)) {
+            continue;
+        }
+        if cx1 - cx0 > 1 || cy1 - cy0 > 1 {
+            let tri = std::slice::from_ref(t);
+            raster_triangles_with(inv_depth, *width, *height, verts, fx, tri, max_px, |k, _, _, wts, _| {
+                winner[k] = (tag_base + ti as u32, wts);
+            });
+            continue;
+        }
+        // At most one pixel centre, (cx0, cy0): tested without a branch on its outcome, which
+        // is a coin toss for the one-pixel triangles of a mesh near its source's scale. A box
+        // that holds none still reads and writes back one pixel of the image, unchanged.
+        let centre = (cx1 - cx0 == 1) & (cy1 - cy0 == 1);
+        let k = cy0.min(h - 1) as usize * *width + cx0.min(w - 1) as usize;
+        // Inside the box whether or not it holds the centre, so the edge functions stay in i32.
+        let (x, y) = ((cx0 << SUBPIXEL_SHIFT).clamp(u0, u1), (cy0 << SUBPIXEL_SHIFT).clamp(v0, v1));
+        let area = edge(a, b, c[0], c[1]);
+        let sign = area.signum();
+        let (e0, e1, e2) = (sign * edge(b, c, x, y), sign * edge(c, a, x, y), sign * edge(a, b, x, y));
+        let area2 = (sign * area) as f32;
+        let inv_area = 1.0 / area2;
+        let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
+        let scaled = e0 as f32 * za + e1 as f32 * zb + e2 as f32 * zc;
+        let old = inv_depth[k];
+        let wins = centre & (area != 0) & ((e0 | e1 | e2) >= 0) & (scaled > old * area2);
+        inv_depth[k] = if wins { scaled * inv_area } else { old };
+        let kept = winner[k];
+        winner[k] =
+            if wins { (tag_base + ti as u32, [e0 as f32 * inv_area, e1 as f32 * inv_area]) } else { kept };
+    }
+}
+
+/// Twice the signed area of (p, q, (x, y)), in fixed point.
+#[inline]
+fn edge(p: [i32; 2], q: [i32; 2], x: i32, y: i32) -> i32 {
+    (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0])
 }
 
 /// Every triangle z-buffered into `inv_depth` (1/z, 0 = empty, `width` × `height`), calling
@@ -362,9 +460,7 @@ pub(crate) fn raster_triangles_with(
         if cx0 >= cx1 || cy0 >= cy1 {
             continue;
         }
-        let e = |p: [i32; 2], q: [i32; 2], x: i32, y: i32| -> i32 {
-            (q[0] - p[0]) * (y - p[1]) - (q[1] - p[1]) * (x - p[0])
-        };
+        let e = edge;
         let area = e(a, b, c[0], c[1]);
         if area == 0 {
             continue;
@@ -761,6 +857,82 @@ mod tests {
         for x in [-3.5f32, -3.0, -0.25, 0.0, 0.25, 0.999, 1.0, 7.5, 1234.001, -2.5] {
             assert_eq!(round_i(x), x.round() as i32, "{x}");
         }
+    }
+
+    /// Random triangles from one pixel to tens of pixels across, some degenerate, some off the
+    /// image or with a hidden vertex, in a `w` × `h` image.
+    fn random_triangles(w: f32, h: f32, n: usize, seed: u64) -> (Vec<Vertex>, Vec<[u32; 3]>) {
+        use rand::{RngExt, SeedableRng};
+        let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
+        let (mut verts, mut tris) = (Vec::new(), Vec::new());
+        for k in 0..n {
+            let size = [0.4f32, 0.9, 1.1, 1.6, 3.0, 12.0][k % 6];
+            let (cu, cv) = (rng.random_range(-4.0..w + 4.0), rng.random_range(-4.0..h + 4.0));
+            let base = verts.len() as u32;
+            for _ in 0..3 {
+                let iz = if rng.random_range(0..40) == 0 { 0.0 } else { rng.random_range(0.05f32..1.0) };
+                let (du, dv) = (rng.random_range(-size..size), rng.random_range(-size..size));
+                verts.push(Vertex { u: cu + du, v: cv + dv, iz });
+            }
+            tris.push(if k % 17 == 0 { [base, base, base + 1] } else { [base, base + 1, base + 2] });
+        }
+        (verts, tris)
+    }
+
+    #[test]
+    fn the_one_centre_path_draws_what_the_general_rasterizer_draws() {
+        let (w, h) = (37, 23);
+        let (verts, tris) = random_triangles(w as f32, h as f32, 6000, 7);
+        let fx: Vec<[i32; 2]> = verts.iter().map(fixed).collect();
+        let mut zb = ZBuffer::new(w, h);
+        raster_triangles(&mut zb, &verts, &fx, &tris, 100, 64.0, None);
+        let (mut inv_depth, mut winner) = (vec![0.0f32; w * h], vec![(NO_TRIANGLE, [0.0; 2]); w * h]);
+        raster_triangles_with(&mut inv_depth, w, h, &verts, &fx, &tris, 64.0, |k, ti, _, wts, _| {
+            winner[k] = (100 + ti, wts);
+        });
+        assert_eq!(zb.inv_depth, inv_depth);
+        assert_eq!(zb.winner, winner);
+        assert!(winner.iter().filter(|(t, _)| *t != NO_TRIANGLE).count() > w * h / 2);
+    }
+
+    #[test]
+    fn a_masked_pass_draws_the_masked_pixels_as_the_whole_pass_and_counts_them_exactly() {
+        let (w, h) = (41, 29);
+        let (verts, tris) = random_triangles(w as f32, h as f32, 4000, 11);
+        let fx: Vec<[i32; 2]> = verts.iter().map(fixed).collect();
+        let wanted = |i: usize| (i * 2654435761).is_multiple_of(23) || (i / w) == 3;
+        let rect = [5, 2, 33, 26];
+        let mask = PixelMask::new(w, rect, wanted);
+        let inside = |c: usize, r: usize| c >= rect[0] && c < rect[2] && r >= rect[1] && r < rect[3];
+        // The table against counting.
+        for (cx0, cy0, cx1, cy1) in
+            [(0, 0, 41, 29), (6, 3, 7, 4), (30, 20, 36, 28), (-5, -5, 2, 2), (10, 10, 10, 20)]
+        {
+            let brute = (cy0.max(0)..cy1.min(h as i32))
+                .flat_map(|r| (cx0.max(0)..cx1.min(w as i32)).map(move |c| (c as usize, r as usize)))
+                .any(|(c, r)| inside(c, r) && wanted(r * w + c));
+            assert_eq!(mask.any(cx0, cy0, cx1, cy1), brute, "{:?}", (cx0, cy0, cx1, cy1));
+        }
+        let (mut all, mut some) = (ZBuffer::new(w, h), ZBuffer::new(w, h));
+        raster_triangles(&mut all, &verts, &fx, &tris, 0, 64.0, None);
+        raster_triangles(&mut some, &verts, &fx, &tris, 0, 64.0, Some(&mask));
+        let mut masked = 0;
+        for r in 0..h {
+            for c in 0..w {
+                let i = r * w + c;
+                if inside(c, r) && wanted(i) {
+                    assert_eq!(
+                        (some.inv_depth[i], some.winner[i]),
+                        (all.inv_depth[i], all.winner[i]),
+                        "{c},{r}"
+                    );
+                    masked += usize::from(all.winner[i].0 != NO_TRIANGLE);
+                }
+            }
+        }
+        assert!(masked > 50, "{masked}");
+        // Triangles that hold no masked pixel were skipped: other pixels differ.
+        assert!(some.inv_depth != all.inv_depth);
     }
 
     #[test]

@@ -29,8 +29,8 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    NO_TRIANGLE, Vertex, ZBuffer, box_pixel_range, fixed, mix_colours, perspective_weights, project_into,
-    raster_triangles, round_i,
+    HIDDEN, NO_TRIANGLE, PixelMask, SUBPIXEL_SHIFT, Vertex, ZBuffer, box_pixel_range, fixed, mix_colours,
+    perspective_weights, project_into, raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
 use crate::scratch;
@@ -455,6 +455,7 @@ fn raster_pass(
     own: Option<usize>,
     target: &PinholeCamera,
     rect: Rect,
+    only: Option<&PixelMask>,
     p: &RewarpParams,
 ) -> Pass {
     let (w, h) = (target.width_px as usize, target.height_px as usize);
@@ -478,27 +479,36 @@ fn raster_pass(
         // Only the quads that can touch the rectangle: a triangle no larger than max_triangle_px
         // that reaches it has every vertex within that distance of it.
         let cols = reaching_columns(&v, mesh.width, rect, p.max_triangle_px);
+        let spans = row_spans(&v, mesh.width);
         let mut fx: Vec<[i32; 2]> = scratch::take_empty(v.len());
         fx.extend(v.iter().map(fixed));
         for r in 0..cols.len().saturating_sub(1) {
             let (c0, c1) = (cols[r].0.min(cols[r + 1].0), cols[r].1.max(cols[r + 1].1));
-            if c0 >= c1 {
+            // A quad row's triangles lie within its two vertex rows' span: one that ends above
+            // the rectangle's first pixel centre, or starts below its last, covers none of them
+            // (half a pixel spares the fixed-point rounding).
+            let (v0, v1) = (spans[r].0.min(spans[r + 1].0), spans[r].1.max(spans[r + 1].1));
+            if c0 >= c1 || v1 < rect.y0 as f32 - 0.5 || v0 > rect.y1 as f32 - 0.5 {
                 continue;
             }
             // Quads c0 − 1 ..= c1 − 1 hold every vertex in [c0, c1); their triangles' first
             // vertices lie in columns c0 − 1 ..= c1.
             let row = &mesh.triangles[mesh.row_start[r]..mesh.row_start[r + 1]];
-            let col = |t: &[u32; 3]| t[0] as usize % mesh.width;
-            let lo = row.partition_point(|t| col(t) + 1 < c0);
-            let hi = row.partition_point(|t| col(t) <= c1);
-            let tag = ((s as u32) << SOURCE_SHIFT) + (mesh.row_start[r] + lo) as u32;
-            raster_triangles(into, &v, &fx, &row[lo..hi], tag, p.max_triangle_px);
+            // A row's triangles start at its own vertices: the column is an offset, no division.
+            let first = r * mesh.width;
+            let col = |t: &[u32; 3]| t[0] as usize - first;
+            let lo = if c0 <= 1 { 0 } else { row.partition_point(|t| col(t) + 1 < c0) };
+            let hi = if c1 + 1 >= mesh.width { row.len() } else { row.partition_point(|t| col(t) <= c1) };
+            let tag = ((s as u32) << SOURCE_SHIFT) + mesh.row_start[r] as u32;
+            let quads = QuadRow { triangles: row, first, width: mesh.width, tag };
+            quads.draw(into, &v, &fx, lo..hi, p.max_triangle_px, only);
         }
         scratch::give(fx);
         verts[s] = Some((v, cols));
     }
     if own.is_some() {
-        for i in 0..n {
+        // Only the rectangle's rows are read from here on.
+        for i in rect.y0 * w..rect.y1 * w {
             if own_zb.winner[i].0 != NO_TRIANGLE
                 && zb.inv_depth[i] <= own_zb.inv_depth[i] * (1.0 + OWN_CAMERA_MARGIN)
             {
@@ -614,7 +624,7 @@ fn render_target(
     let (w, h) = (target.width_px as usize, target.height_px as usize);
     let n = w * h;
     let region = Rect { x0: 0, y0: rows.start, x1: w, y1: rows.end };
-    let pass = raster_pass(own_views, Some(own), target, region, p);
+    let pass = raster_pass(own_views, Some(own), target, region, None, p);
     let (mut out, mut z) = Rewarped::blank(n);
     for (i, zi) in z.iter_mut().enumerate().take(rows.end * w).skip(rows.start * w) {
         let Some((rgb, id, iz, meshed)) = pass.resolve(own_views, i) else { continue };
@@ -715,7 +725,9 @@ fn neighbour_fill(
     }
     let Some(mut rect) = hole_rect(&z[rows.start * w..rows.end * w], w) else { return 0 };
     (rect.y0, rect.y1) = (rect.y0 + rows.start, rect.y1 + rows.start);
-    let pass = raster_pass(neighbours, None, target, rect, p);
+    // Only the holes are resolved: triangles that cover none are not drawn.
+    let holes = PixelMask::new(w, [rect.x0, rect.y0, rect.x1, rect.y1], |i| z[i] == 0.0);
+    let pass = raster_pass(neighbours, None, target, rect, Some(&holes), p);
     let mut filled = 0;
     for r in rect.y0..rect.y1 {
         let row = r * w..(r + 1) * w;
@@ -800,6 +812,81 @@ fn reaching_columns(v: &[Vertex], width: usize, rect: Rect, grow: f32) -> Vec<(u
         .map(|row| match row.iter().position(near) {
             Some(c0) => (c0, width - row.iter().rev().position(near).unwrap_or(0)),
             None => (0, 0),
+        })
+        .collect()
+}
+
+/// The triangles of one quad row of a source mesh: those of the quads between its vertex rows
+/// `first / width` and the next, sorted by their first vertex, tagged from `tag` on.
+struct QuadRow<'a> {
+    triangles: &'a [[u32; 3]],
+    first: usize,
+    width: usize,
+    tag: u32,
+}
+
+/// First-vertex columns per block of a [`QuadRow::draw`] for a few pixels only.
+const BLOCK: usize = 16;
+
+impl QuadRow<'_> {
+    /// Triangles `range` z-buffered into `zb`. With `only`, in blocks of [`BLOCK`] first-vertex
+    /// columns: a block whose vertices' bounding box holds none of its pixels is not drawn (a
+    /// triangle whose first vertex is in column c has its vertices in columns c − 1 ..= c + 1
+    /// of the two rows).
+    fn draw(
+        &self,
+        zb: &mut ZBuffer,
+        v: &[Vertex],
+        fx: &[[i32; 2]],
+        range: Range<usize>,
+        max_px: f32,
+        only: Option<&PixelMask>,
+    ) {
+        let Some(mask) = only else {
+            let tag = self.tag + range.start as u32;
+            return raster_triangles(zb, v, fx, &self.triangles[range], tag, max_px, None);
+        };
+        let col = |t: &[u32; 3]| t[0] as usize - self.first;
+        let mut a = range.start;
+        while a < range.end {
+            let cb = col(&self.triangles[a]);
+            let b = a + self.triangles[a..range.end].partition_point(|t| col(t) < cb + BLOCK);
+            let (x0, x1) = (cb.saturating_sub(1), (cb + BLOCK + 1).min(self.width));
+            let (top, below) = (self.first + x0..self.first + x1, self.first + self.width + x0..);
+            let corners = fx[top.clone()].iter().chain(&fx[below][..top.len()]);
+            if fixed_box(corners).is_some_and(|[cx0, cy0, cx1, cy1]| mask.any(cx0, cy0, cx1, cy1)) {
+                let tag = self.tag + a as u32;
+                raster_triangles(zb, v, fx, &self.triangles[a..b], tag, max_px, Some(mask));
+            }
+            a = b;
+        }
+    }
+}
+
+/// The pixel centres [cx0, cx1) × [cy0, cy1) within the bounding box of the drawn ones of some
+/// fixed-point vertices ([`fixed`]); `None` when none is drawn.
+fn fixed_box<'a>(vertices: impl Iterator<Item = &'a [i32; 2]>) -> Option<[i32; 4]> {
+    let (mut lo, mut hi) = ([i32::MAX; 2], [i32::MIN; 2]);
+    for p in vertices.filter(|p| p[0] != HIDDEN[0]) {
+        lo = [lo[0].min(p[0]), lo[1].min(p[1])];
+        hi = [hi[0].max(p[0]), hi[1].max(p[1])];
+    }
+    let shift = SUBPIXEL_SHIFT;
+    let centres = |l: i32, h: i32| (l + (1 << shift) - 1) >> shift..(h >> shift) + 1;
+    (lo[0] <= hi[0]).then(|| {
+        let (x, y) = (centres(lo[0], hi[0]), centres(lo[1], hi[1]));
+        [x.start, y.start, x.end, y.end]
+    })
+}
+
+/// Per row of a `width`-wide source, the lowest and highest row coordinate of its vertices in
+/// front of the target ((+∞, −∞) where none is).
+fn row_spans(v: &[Vertex], width: usize) -> Vec<(f32, f32)> {
+    v.chunks(width)
+        .map(|row| {
+            row.iter()
+                .filter(|q| q.iz > 0.0)
+                .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), q| (lo.min(q.v), hi.max(q.v)))
         })
         .collect()
 }
@@ -1158,6 +1245,66 @@ mod tests {
         }
         let err = rewarp_ring_rows(&[view], &Neighbours::default(), &motion, &ground, &p, &[]);
         assert!(matches!(err, Err(RewarpError::Rows { .. })), "{err:?}");
+    }
+
+    #[test]
+    fn a_pass_for_some_pixels_gives_them_what_the_whole_pass_gives() {
+        // A coarse source (a neighbouring frame's decimated camera: 2-px triangles and larger)
+        // with depth steps and sky, seen from a finer target that has moved.
+        let fine = camera();
+        let coarse = PinholeCamera {
+            intrinsics: PinholeIntrinsics { f_x_px: 15.0, f_y_px: 15.0, c_x_px: 10.0, c_y_px: 7.5 },
+            width_px: 20,
+            height_px: 15,
+            ..fine
+        };
+        let n = 20 * 15;
+        let rgb: Vec<u8> = (0..n * 3).map(|i| (i * 13 % 251) as u8).collect();
+        let depth: Vec<f32> =
+            (0..n).map(|i| [0.0, 6.0, 6.5, 14.0][((i % 20) / 6 + usize::from(i / 20 > 9)).min(3)]).collect();
+        let ids = vec![0u16; n];
+        let view = RgbdView { cam: &coarse, rgb: &rgb, depth: &depth, ids: &ids };
+        let p = RewarpParams::default();
+        let views = [view];
+        let src = Sources::new(&views, &p);
+        let motion = RigMotion { yaw_deg: 3.0, pitch_deg: 1.0, forward_m: 0.7, ..RigMotion::default() };
+        let target = motion.moved_camera(&fine);
+        let (w, h) = (40, 30);
+        let rect = Rect { x0: 3, y0: 2, x1: 37, y1: 27 };
+        let all = raster_pass(&src, None, &target, rect, None, &p);
+        // Each pixel of the rectangle alone: a block or triangle culled one pixel too many
+        // loses it.
+        let mut meshed = 0;
+        for i in (0..w * h).filter(|i| rect.contains(i % w, i / w)) {
+            let mask = PixelMask::new(w, [rect.x0, rect.y0, rect.x1, rect.y1], |k| k == i);
+            let some = raster_pass(&src, None, &target, rect, Some(&mask), &p);
+            assert_eq!(some.zb.inv_depth[i], all.zb.inv_depth[i], "pixel {i}");
+            assert_eq!(some.zb.winner[i], all.zb.winner[i], "pixel {i}");
+            assert_eq!(some.point[i], all.point[i], "pixel {i}");
+            assert!(some.zb.inv_depth != all.zb.inv_depth, "the other pixels' triangles are skipped");
+            meshed += usize::from(all.zb.winner[i].0 != NO_TRIANGLE);
+        }
+        assert!(meshed > 300, "{meshed}");
+        // The own camera's pass for some rows gives them what the pass for every row gives.
+        let n = w * h;
+        let (rgb, ids) = (vec![9u8; n * 3], vec![0u16; n]);
+        let depth: Vec<f32> =
+            (0..n).map(|i| if i / w < 12 { 8.0 } else { 45.0 / ((i / w) as f32 - 14.5) }).collect();
+        let views = [RgbdView { cam: &fine, rgb: &rgb, depth: &depth, ids: &ids }];
+        let own = Sources::meshed(&views, &p);
+        for k in 0..12 {
+            let pitch = RigMotion { pitch_deg: f64::from(k) * 0.37 - 2.0, roll_deg: 0.5, ..motion };
+            let target = pitch.moved_camera(&fine);
+            let whole = raster_pass(&own, Some(0), &target, Rect { x0: 0, y0: 0, x1: w, y1: h }, None, &p);
+            for (y0, y1) in [(0, 1), (0, 7), (5, 6), (11, 14), (13, 20), (22, 30), (29, 30)] {
+                let part = raster_pass(&own, Some(0), &target, Rect { x0: 0, y0, x1: w, y1 }, None, &p);
+                for i in y0 * w..y1 * w {
+                    let at = format!("pitch {k}, rows {y0}..{y1}: pixel {i}");
+                    assert_eq!(part.zb.inv_depth[i], whole.zb.inv_depth[i], "{at}");
+                    assert_eq!(part.zb.winner[i], whole.zb.winner[i], "{at}");
+                }
+            }
+        }
     }
 
     #[test]
