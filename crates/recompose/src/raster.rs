@@ -361,55 +361,19 @@ pub(crate) fn raster_triangles(
     only: Option<&PixelMask>,
 ) {
     let ZBuffer { width, height, inv_depth, winner } = zb;
-    let (w, h) = (*width as i32, *height as i32);
-    if w == 0 || h == 0 {
-        return;
-    }
-    let max_fx = (max_px.min(MAX_TRIANGLE_PX) * SUBPIXEL) as i32;
-    let one = 1i32 << SUBPIXEL_SHIFT;
-    for (ti, t) in triangles.iter().enumerate() {
-        let (a, b, c) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]);
-        if a[0] == HIDDEN[0] || b[0] == HIDDEN[0] || c[0] == HIDDEN[0] {
-            continue;
-        }
-        let (u0, u1) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
-        let (v0, v1) = (a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]));
-        if u1 - u0 > max_fx || v1 - v0 > max_fx {
-            continue;
-        }
-        let (cx0, cx1) = (((u0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((u1 >> SUBPIXEL_SHIFT) + 1).min(w));
-        let (cy0, cy1) = (((v0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((v1 >> SUBPIXEL_SHIFT) + 1).min(h));
-        if only.is_some_and(|m| !m.any(cx0, cy0, cx1, cy1)) {
-            continue;
-        }
-        if cx1 - cx0 > 1 || cy1 - cy0 > 1 {
-            let tri = std::slice::from_ref(t);
-            raster_triangles_with(inv_depth, *width, *height, verts, fx, tri, max_px, |k, _, _, wts, _| {
-                winner[k] = (tag_base + ti as u32, wts);
-            });
-            continue;
-        }
-        // At most one pixel centre, (cx0, cy0): tested without a branch on its outcome, which
-        // is a coin toss for the one-pixel triangles of a mesh near its source's scale. A box
-        // that holds none still reads and writes back one pixel of the image, unchanged.
-        let centre = (cx1 - cx0 == 1) & (cy1 - cy0 == 1);
-        let k = cy0.min(h - 1) as usize * *width + cx0.min(w - 1) as usize;
-        // Inside the box whether or not it holds the centre, so the edge functions stay in i32.
-        let (x, y) = ((cx0 << SUBPIXEL_SHIFT).clamp(u0, u1), (cy0 << SUBPIXEL_SHIFT).clamp(v0, v1));
-        let area = edge(a, b, c[0], c[1]);
-        let sign = area.signum();
-        let (e0, e1, e2) = (sign * edge(b, c, x, y), sign * edge(c, a, x, y), sign * edge(a, b, x, y));
-        let area2 = (sign * area) as f32;
-        let inv_area = 1.0 / area2;
-        let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
-        let scaled = e0 as f32 * za + e1 as f32 * zb + e2 as f32 * zc;
-        let old = inv_depth[k];
-        let wins = centre & (area != 0) & ((e0 | e1 | e2) >= 0) & (scaled > old * area2);
-        inv_depth[k] = if wins { scaled * inv_area } else { old };
-        let kept = winner[k];
-        winner[k] =
-            if wins { (tag_base + ti as u32, [e0 as f32 * inv_area, e1 as f32 * inv_area]) } else { kept };
-    }
+    raster_triangles_with(
+        inv_depth,
+        *width,
+        *height,
+        verts,
+        fx,
+        triangles,
+        max_px,
+        only,
+        |k, ti, _, w, _| {
+            winner[k] = (tag_base + ti, w);
+        },
+    );
 }
 
 /// Twice the signed area of (p, q, (x, y)), in fixed point.
@@ -424,7 +388,8 @@ fn edge(p: [i32; 2], q: [i32; 2], x: i32, y: i32) -> i32 {
 /// buffer's pixel-centre coordinates (pixel (c, r) has its centre at (c, r)). Coverage is
 /// decided exactly on 1/16-px fixed-point positions (a pixel centre on an edge belongs to both
 /// triangles; the z-test picks one). Triangles whose bounding box exceeds `max_px` (at most
-/// [`MAX_TRIANGLE_PX`]) are skipped. `fx[i] = fixed(&verts[i])`, computed once by the caller
+/// [`MAX_TRIANGLE_PX`]) are skipped, and so are, with `only`, those that hold none of its
+/// pixels' centres. `fx[i] = fixed(&verts[i])`, computed once by the caller
 /// (which may draw one vertex set's triangles in several slices).
 #[allow(clippy::too_many_arguments)]
 #[inline]
@@ -436,6 +401,7 @@ pub(crate) fn raster_triangles_with(
     fx: &[[i32; 2]],
     triangles: &[[u32; 3]],
     max_px: f32,
+    only: Option<&PixelMask>,
     mut plot: impl FnMut(usize, u32, [u32; 3], [f32; 2], f32),
 ) {
     let (w, h) = (width as i32, height as i32);
@@ -457,7 +423,7 @@ pub(crate) fn raster_triangles_with(
         // none or one.
         let (cx0, cx1) = (((u0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((u1 >> SUBPIXEL_SHIFT) + 1).min(w));
         let (cy0, cy1) = (((v0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((v1 >> SUBPIXEL_SHIFT) + 1).min(h));
-        if cx0 >= cx1 || cy0 >= cy1 {
+        if cx0 >= cx1 || cy0 >= cy1 || only.is_some_and(|m| !m.any(cx0, cy0, cx1, cy1)) {
             continue;
         }
         let e = edge;
@@ -472,6 +438,19 @@ pub(crate) fn raster_triangles_with(
         let area2 = (sign * area) as f32;
         let inv_area = 1.0 / area2;
         let (za, zb, zc) = (verts[t[0] as usize].iz, verts[t[1] as usize].iz, verts[t[2] as usize].iz);
+        // The same test for the one pixel centre most boxes hold, without the loops' set-up.
+        if cx1 - cx0 == 1 && cy1 - cy0 == 1 {
+            let (x, y) = (cx0 << SUBPIXEL_SHIFT, cy0 << SUBPIXEL_SHIFT);
+            let (e0, e1, e2) = (sign * e(b, c, x, y), sign * e(c, a, x, y), sign * e(a, b, x, y));
+            let k = cy0 as usize * width + cx0 as usize;
+            let scaled = e0 as f32 * za + e1 as f32 * zb + e2 as f32 * zc;
+            if (e0 | e1 | e2) >= 0 && scaled > inv_depth[k] * area2 {
+                let iz = scaled * inv_area;
+                inv_depth[k] = iz;
+                plot(k, ti as u32, *t, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
+            }
+            continue;
+        }
         for r in cy0..cy1 {
             let y = r << SUBPIXEL_SHIFT;
             for cc in cx0..cx1 {
@@ -534,6 +513,7 @@ fn raster_mesh(img: &mut ObjectImage, model: &ObjectModel, verts: &[Vertex], fx:
         fx,
         &model.triangles,
         max_px,
+        None,
         |k, _, t, w, _| {
             let (a, b, c) = (colours[t[0] as usize], colours[t[1] as usize], colours[t[2] as usize]);
             let w2 = 1.0 - w[0] - w[1];
@@ -877,22 +857,6 @@ mod tests {
             tris.push(if k % 17 == 0 { [base, base, base + 1] } else { [base, base + 1, base + 2] });
         }
         (verts, tris)
-    }
-
-    #[test]
-    fn the_one_centre_path_draws_what_the_general_rasterizer_draws() {
-        let (w, h) = (37, 23);
-        let (verts, tris) = random_triangles(w as f32, h as f32, 6000, 7);
-        let fx: Vec<[i32; 2]> = verts.iter().map(fixed).collect();
-        let mut zb = ZBuffer::new(w, h);
-        raster_triangles(&mut zb, &verts, &fx, &tris, 100, 64.0, None);
-        let (mut inv_depth, mut winner) = (vec![0.0f32; w * h], vec![(NO_TRIANGLE, [0.0; 2]); w * h]);
-        raster_triangles_with(&mut inv_depth, w, h, &verts, &fx, &tris, 64.0, |k, ti, _, wts, _| {
-            winner[k] = (100 + ti, wts);
-        });
-        assert_eq!(zb.inv_depth, inv_depth);
-        assert_eq!(zb.winner, winner);
-        assert!(winner.iter().filter(|(t, _)| *t != NO_TRIANGLE).count() > w * h / 2);
     }
 
     #[test]
