@@ -839,8 +839,8 @@ mod tests {
         }
     }
 
-    /// Random triangles from one pixel to tens of pixels across, some degenerate, some off the
-    /// image or with a hidden vertex, in a `w` × `h` image.
+    /// Random triangles from one pixel to tens of pixels across, some degenerate, some twice,
+    /// some off the image or with a hidden vertex, in a `w` × `h` image.
     fn random_triangles(w: f32, h: f32, n: usize, seed: u64) -> (Vec<Vertex>, Vec<[u32; 3]>) {
         use rand::{RngExt, SeedableRng};
         let mut rng = rand_pcg::Pcg64::seed_from_u64(seed);
@@ -855,8 +855,51 @@ mod tests {
                 verts.push(Vertex { u: cu + du, v: cv + dv, iz });
             }
             tris.push(if k % 17 == 0 { [base, base, base + 1] } else { [base, base + 1, base + 2] });
+            // A triangle drawn twice ties the z-test with itself: the first keeps its pixels.
+            if k % 23 == 0 {
+                tris.push([base, base + 1, base + 2]);
+            }
         }
         (verts, tris)
+    }
+
+    #[test]
+    fn the_rasterizer_draws_what_testing_every_pixel_of_every_triangle_draws() {
+        let (w, h) = (37, 23);
+        let (verts, tris) = random_triangles(w as f32, h as f32, 6000, 7);
+        let fx: Vec<[i32; 2]> = verts.iter().map(fixed).collect();
+        let mut zb = ZBuffer::new(w, h);
+        raster_triangles(&mut zb, &verts, &fx, &tris, 100, 64.0, None);
+        // Every pixel centre against every triangle, in order, on the same fixed-point edges.
+        let (mut inv_depth, mut winner) = (vec![0.0f32; w * h], vec![(NO_TRIANGLE, [0.0; 2]); w * h]);
+        for (ti, t) in tris.iter().enumerate() {
+            let [a, b, c] = t.map(|i| fx[i as usize]);
+            let (us, vs) = ([a[0], b[0], c[0]], [a[1], b[1], c[1]]);
+            let span = |x: [i32; 3]| x.iter().max().unwrap() - x.iter().min().unwrap();
+            if a == HIDDEN || b == HIDDEN || c == HIDDEN || span(us) > 64 * 16 || span(vs) > 64 * 16 {
+                continue;
+            }
+            let area = edge(a, b, c[0], c[1]);
+            let (sign, area2) = (area.signum(), area.abs() as f32);
+            let z = t.map(|i| verts[i as usize].iz);
+            for k in (0..w * h).filter(|_| area != 0) {
+                let (x, y) = (((k % w) as i32) << 4, ((k / w) as i32) << 4);
+                let e = [sign * edge(b, c, x, y), sign * edge(c, a, x, y), sign * edge(a, b, x, y)];
+                let scaled = e[0] as f32 * z[0] + e[1] as f32 * z[1] + e[2] as f32 * z[2];
+                if e.iter().all(|v| *v >= 0) && scaled > inv_depth[k] * area2 {
+                    inv_depth[k] = scaled * (1.0 / area2);
+                    winner[k] = (100 + ti as u32, [e[0] as f32 / area2, e[1] as f32 / area2]);
+                }
+            }
+        }
+        let drawn = winner.iter().filter(|(t, _)| *t != NO_TRIANGLE).count();
+        assert!(drawn > w * h / 2, "{drawn}");
+        for k in 0..w * h {
+            assert_eq!((zb.inv_depth[k], zb.winner[k].0), (inv_depth[k], winner[k].0), "pixel {k}");
+            for j in 0..2 {
+                assert!((zb.winner[k].1[j] - winner[k].1[j]).abs() < 1e-6, "pixel {k}");
+            }
+        }
     }
 
     #[test]
