@@ -158,19 +158,42 @@ fn may_reach(
     hull_pixel_rect(&corners, f64::from(near), cam).is_some_and(|r| overlaps_image(r, cam, f64::from(grow)))
 }
 
-/// `points` (in frame `F`) projected into `cam` placed by `camera_from_src`, into `out` (cleared
-/// first; a buffer of [`crate::scratch`]'s, say); chunks that cannot
-/// reach the image (grown by `grow` px) are not projected and come out hidden. Points with
-/// `z ≥ far_from` (a scene's pixels without depth, all at one far distance) are bounded apart
-/// from the others, so a chunk's sky does not make its bounding box reach everywhere.
+/// The bounds of each [`CHUNK`] of a point set, for [`project_into`]: per chunk, of its points
+/// nearer than `far_from` and of the others, (lowest corner, highest corner, any point).
+pub(crate) type ChunkBounds = Vec<[([f32; 3], [f32; 3], bool); 2]>;
+
+/// [`ChunkBounds`] of `points`. Points with `z ≥ far_from` (a scene's pixels without depth, all
+/// at one far distance) are bounded apart from the others, so a chunk's sky does not make its
+/// bounding box reach everywhere; NaN coordinates bound nothing.
+pub(crate) fn chunk_bounds(points: &[[f32; 3]], far_from: f32) -> ChunkBounds {
+    points
+        .chunks(CHUNK)
+        .map(|chunk| {
+            let mut b = [([f32::MAX; 3], [f32::MIN; 3], false); 2];
+            for p in chunk {
+                let (lo, hi, any) = &mut b[usize::from(p[2] >= far_from)];
+                for k in 0..3 {
+                    (lo[k], hi[k]) = (lo[k].min(p[k]), hi[k].max(p[k]));
+                }
+                *any = true;
+            }
+            b
+        })
+        .collect()
+}
+
+/// `points` (in frame `F`, their [`chunk_bounds`] `bounds`) projected into `cam` placed by
+/// `camera_from_src`, into `out` (cleared first; a buffer of [`crate::scratch`]'s, say); chunks
+/// that cannot reach the image (grown by `grow` px) are not projected and come out hidden.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn project_into<F: Frame>(
     out: &mut Vec<Vertex>,
     points: &[[f32; 3]],
+    bounds: &ChunkBounds,
     cam: &PinholeCamera,
     camera_from_src: &Rigid3<OpenCvCamera, F>,
     near: f32,
     grow: f32,
-    far_from: f32,
 ) {
     out.clear();
     out.reserve(points.len());
@@ -185,16 +208,8 @@ pub(crate) fn project_into<F: Frame>(
     let i = &cam.intrinsics;
     let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
     let hidden = Vertex { u: 0.0, v: 0.0, iz: 0.0 };
-    for chunk in points.chunks(CHUNK) {
-        // [near points, far points]: (lo, hi, any).
-        let mut b = [([f32::MAX; 3], [f32::MIN; 3], false); 2];
-        for p in chunk {
-            let (lo, hi, any) = &mut b[usize::from(p[2] >= far_from)];
-            for k in 0..3 {
-                (lo[k], hi[k]) = (lo[k].min(p[k]), hi[k].max(p[k]));
-            }
-            *any = true;
-        }
+    debug_assert_eq!(bounds.len(), points.len().div_ceil(CHUNK), "the bounds of other points");
+    for (chunk, b) in points.chunks(CHUNK).zip(bounds) {
         let reaches =
             b.iter().any(|(lo, hi, any)| *any && may_reach(*lo, *hi, &m, [tx, ty, tz], cam, near, grow));
         if !reaches {
@@ -584,7 +599,8 @@ pub fn render_object(
 ) -> Option<ObjectImage> {
     let grow = params.max_footprint_px / 2.0 + 1.0;
     let mut verts = Vec::new();
-    project_into(&mut verts, &model.points, cam, camera_from_box, params.near_m, grow, f32::INFINITY);
+    let chunks = chunk_bounds(&model.points, f32::INFINITY);
+    project_into(&mut verts, &model.points, &chunks, cam, camera_from_box, params.near_m, grow);
     let rect = bounds(&verts, grow, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
@@ -713,7 +729,8 @@ pub fn render_object_reference(
     params: &RasterParams,
 ) -> Option<ObjectImage> {
     let mut verts = Vec::new();
-    project_into(&mut verts, &model.points, cam, camera_from_box, params.near_m, 2.0, f32::INFINITY);
+    let chunks = chunk_bounds(&model.points, f32::INFINITY);
+    project_into(&mut verts, &model.points, &chunks, cam, camera_from_box, params.near_m, 2.0);
     let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     let (ox, oy) = (img.x0 as f32, img.y0 as f32);

@@ -29,8 +29,8 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    HIDDEN, NO_TRIANGLE, PixelMask, SUBPIXEL_SHIFT, Vertex, ZBuffer, box_pixel_range, fixed, mix_colours,
-    perspective_weights, project_into, raster_triangles, round_i,
+    ChunkBounds, HIDDEN, NO_TRIANGLE, PixelMask, SUBPIXEL_SHIFT, Vertex, ZBuffer, box_pixel_range,
+    chunk_bounds, fixed, mix_colours, perspective_weights, project_into, raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
 use crate::scratch;
@@ -179,6 +179,8 @@ struct SourceMesh {
     /// ordered by their first vertex's column.
     triangles: Vec<[u32; 3]>,
     row_start: Vec<usize>,
+    /// The points' [`chunk_bounds`], the sky apart: the same for every target.
+    bounds: ChunkBounds,
 }
 
 /// Source pixels (every `PROBE_STEP` px and the last row and column) projected to decide whether
@@ -245,7 +247,8 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     });
     scratch::give(inv);
     let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
-    SourceMesh { width: w, points, triangles, row_start }
+    let bounds = chunk_bounds(&points, p.far_m);
+    SourceMesh { width: w, points, triangles, row_start, bounds }
 }
 
 impl Drop for SourceMesh {
@@ -470,7 +473,7 @@ fn raster_pass(
         }
         let mesh = src.mesh(s);
         let mut v = scratch::take_empty(mesh.points.len());
-        project_into(&mut v, &mesh.points, target, &target_from_source, 0.1, 1.0, p.far_m);
+        project_into(&mut v, &mesh.points, &mesh.bounds, target, &target_from_source, 0.1, 1.0);
         for q in v.iter_mut() {
             q.u -= 0.5;
             q.v -= 0.5;
