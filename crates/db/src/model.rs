@@ -64,6 +64,11 @@ pub fn grid_triangles(index: &[u32], depth: &[f32], width: usize, params: &Model
 /// caller's reused buffer): every one of the `depth.len()` pixels is a vertex, numbered
 /// row-major, and a triangle is kept when `same_surface` holds for its three `depth` values (the
 /// quad rule of [`grid_triangles`]).
+///
+/// The same triangles as the general mesher, in two passes per quad row: each quad's choice as
+/// a code (which of the chosen diagonal's two triangles are kept, which diagonal), computed
+/// without a branch so that `same_surface` and the choice vectorise when they can, then the
+/// triangles emitted from the codes.
 pub fn full_grid_triangles_into(
     out: &mut Vec<[u32; 3]>,
     depth: &[f32],
@@ -71,8 +76,40 @@ pub fn full_grid_triangles_into(
     same_surface: impl Fn([f32; 3]) -> bool,
 ) {
     out.clear();
-    grid_mesh_into(out, depth, width, |_| true, |i| i as u32, same_surface);
+    if width < 2 {
+        return;
+    }
+    out.reserve(2 * depth.len());
+    let height = depth.len() / width;
+    let mut codes = vec![0u8; width - 1];
+    for r in 0..height.saturating_sub(1) {
+        let (top, bottom) = (&depth[r * width..(r + 1) * width], &depth[(r + 1) * width..(r + 2) * width]);
+        for (c, code) in codes.iter_mut().enumerate() {
+            let z = [top[c], top[c + 1], bottom[c], bottom[c + 1]];
+            let ok = |t: [usize; 3]| u8::from(same_surface([z[t[0]], z[t[1]], z[t[2]]]));
+            let (m, a) = ([ok(MAIN[0]), ok(MAIN[1])], [ok(ANTI[0]), ok(ANTI[1])]);
+            let (nm, na) = (m[0] + m[1], a[0] + a[1]);
+            let main = (nm > na) | ((nm == na) & ((z[0] - z[3]).abs() <= (z[1] - z[2]).abs()));
+            *code = if main { m[0] | m[1] << 1 } else { a[0] | a[1] << 1 | ANTI_CHOSEN };
+        }
+        for (c, &code) in codes.iter().enumerate() {
+            let q = [r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1];
+            let chosen = if code & ANTI_CHOSEN == 0 { MAIN } else { ANTI };
+            for (k, t) in chosen.iter().enumerate() {
+                if code & (1 << k) != 0 {
+                    out.push(t.map(|j| q[j] as u32));
+                }
+            }
+        }
+    }
 }
+
+/// The two triangles of a quad on its main diagonal (corners 0 1 / 2 3, rows down; the main
+/// diagonal joins 0 and 3) and on the other.
+const MAIN: [[usize; 3]; 2] = [[0, 2, 3], [0, 3, 1]];
+const ANTI: [[usize; 3]; 2] = [[0, 2, 1], [1, 2, 3]];
+/// A quad code's bit for "the other diagonal" ([`full_grid_triangles_into`]).
+const ANTI_CHOSEN: u8 = 4;
 
 /// The grid mesh over `depth` (`width` columns): which pixels are vertices (`kept`), their ids.
 /// Per quad, the diagonal that keeps more triangles is chosen, ties to the one with the smaller
@@ -103,10 +140,6 @@ fn grid_mesh_into(
         return;
     }
     let height = depth.len() / width;
-    // Corners of a quad:  0 1
-    //                     2 3   (rows grow downwards); the main diagonal joins 0 and 3.
-    const MAIN: [[usize; 3]; 2] = [[0, 2, 3], [0, 3, 1]];
-    const ANTI: [[usize; 3]; 2] = [[0, 2, 1], [1, 2, 3]];
     for r in 0..height.saturating_sub(1) {
         for c in 0..width - 1 {
             let q = [r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1];
@@ -380,6 +413,34 @@ mod tests {
         let half = ramp(false).decimated_by(2, 1, &p);
         assert_eq!(half.points.len(), 9);
         assert_eq!(colour_at(&half, 2.0, 2.0), [80; 3]);
+    }
+
+    #[test]
+    fn the_full_grid_mesher_gives_the_general_meshers_triangles() {
+        // Depths with steps, ties, plateaus and NaN (no source pixel), from a fixed LCG.
+        let (w, h) = (53, 29);
+        let mut x = 12345u64;
+        let depth: Vec<f32> = (0..w * h)
+            .map(|_| {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                match (x >> 33) % 10 {
+                    0 => f32::NAN,
+                    1..=6 => 0.1,
+                    7 => 0.1 + ((x >> 40) % 4) as f32 * 0.02,
+                    _ => ((x >> 20) % 1000) as f32 / 1000.0,
+                }
+            })
+            .collect();
+        let same = |z: [f32; 3]| {
+            let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
+            !z.iter().any(|v| v.is_nan()) && (hi - lo <= 0.05 || hi - lo <= 0.3 * lo)
+        };
+        let mut fast = Vec::new();
+        full_grid_triangles_into(&mut fast, &depth, w, same);
+        let general = grid_mesh(&depth, w, |_| true, |i| i as u32, same);
+        assert_eq!(fast, general);
+        let quads = (w - 1) * (h - 1);
+        assert!(general.len() > quads / 2 && general.len() < 2 * quads, "{}", general.len());
     }
 
     #[test]

@@ -241,9 +241,10 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo. A vertex
     // that is no source pixel (NaN) cuts every triangle it is part of.
     let mut triangles = scratch::take_empty(2 * inv.len());
+    // `&` and `|`, not `&&` and `||`: no branch, so that the quads' codes vectorise.
     full_grid_triangles_into(&mut triangles, &inv, w, |z| {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
-        !z.iter().any(|v| v.is_nan()) && (hi - lo <= step || hi - lo <= ratio * lo)
+        !(z[0].is_nan() | z[1].is_nan() | z[2].is_nan()) & ((hi - lo <= step) | (hi - lo <= ratio * lo))
     });
     scratch::give(inv);
     let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
