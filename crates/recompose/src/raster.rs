@@ -17,6 +17,7 @@
 use crate::scratch;
 use ringaug_db::ObjectModel;
 use ringaug_geometry::{Box3, BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
+use std::ops::Range;
 
 /// Rasterizer settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -272,7 +273,7 @@ pub(crate) fn round_i(x: f32) -> i32 {
 
 /// Sub-pixel steps of the mesh pass's fixed-point vertex positions.
 const SUBPIXEL: f32 = 16.0;
-pub(crate) const SUBPIXEL_SHIFT: i32 = 4;
+const SUBPIXEL_SHIFT: i32 = 4;
 
 /// A vertex in fixed point (1/16 px, rectangle pixel-centre coordinates), or [`HIDDEN`] when it
 /// is behind the camera or absurdly far outside the image.
@@ -391,6 +392,13 @@ pub(crate) fn raster_triangles(
     );
 }
 
+/// The pixel centres (columns or rows) whose fixed-point coordinate lies in [lo, hi]: the centres
+/// a triangle whose box spans [lo, hi] may hold.
+#[inline]
+pub(crate) fn centres_in(lo: i32, hi: i32) -> Range<i32> {
+    (lo + (1 << SUBPIXEL_SHIFT) - 1) >> SUBPIXEL_SHIFT..(hi >> SUBPIXEL_SHIFT) + 1
+}
+
 /// Twice the signed area of (p, q, (x, y)), in fixed point.
 #[inline]
 fn edge(p: [i32; 2], q: [i32; 2], x: i32, y: i32) -> i32 {
@@ -422,7 +430,6 @@ pub(crate) fn raster_triangles_with(
     let (w, h) = (width as i32, height as i32);
     // Boxes of at most 2¹⁴ fixed-point steps keep every edge function within i32.
     let max_fx = (max_px.min(MAX_TRIANGLE_PX) * SUBPIXEL) as i32;
-    let one = 1i32 << SUBPIXEL_SHIFT;
     for (ti, t) in triangles.iter().enumerate() {
         let (a, b, c) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]);
         // A hidden vertex is HIDDEN in both coordinates: its first tells.
@@ -436,13 +443,13 @@ pub(crate) fn raster_triangles_with(
         }
         // Pixel centres inside the box; most triangles of a model near its source scale hold
         // none or one.
-        let (cx0, cx1) = (((u0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((u1 >> SUBPIXEL_SHIFT) + 1).min(w));
-        let (cy0, cy1) = (((v0 + one - 1) >> SUBPIXEL_SHIFT).max(0), ((v1 >> SUBPIXEL_SHIFT) + 1).min(h));
+        let (xs, ys) = (centres_in(u0, u1), centres_in(v0, v1));
+        let (cx0, cx1) = (xs.start.max(0), xs.end.min(w));
+        let (cy0, cy1) = (ys.start.max(0), ys.end.min(h));
         if cx0 >= cx1 || cy0 >= cy1 || only.is_some_and(|m| !m.any(cx0, cy0, cx1, cy1)) {
             continue;
         }
-        let e = edge;
-        let area = e(a, b, c[0], c[1]);
+        let area = edge(a, b, c[0], c[1]);
         if area == 0 {
             continue;
         }
@@ -456,7 +463,7 @@ pub(crate) fn raster_triangles_with(
         // The same test for the one pixel centre most boxes hold, without the loops' set-up.
         if cx1 - cx0 == 1 && cy1 - cy0 == 1 {
             let (x, y) = (cx0 << SUBPIXEL_SHIFT, cy0 << SUBPIXEL_SHIFT);
-            let (e0, e1, e2) = (sign * e(b, c, x, y), sign * e(c, a, x, y), sign * e(a, b, x, y));
+            let (e0, e1, e2) = (sign * edge(b, c, x, y), sign * edge(c, a, x, y), sign * edge(a, b, x, y));
             let k = cy0 as usize * width + cx0 as usize;
             let scaled = e0 as f32 * za + e1 as f32 * zb + e2 as f32 * zc;
             if (e0 | e1 | e2) >= 0 && scaled > inv_depth[k] * area2 {
@@ -470,7 +477,8 @@ pub(crate) fn raster_triangles_with(
             let y = r << SUBPIXEL_SHIFT;
             for cc in cx0..cx1 {
                 let x = cc << SUBPIXEL_SHIFT;
-                let (e0, e1, e2) = (sign * e(b, c, x, y), sign * e(c, a, x, y), sign * e(a, b, x, y));
+                let (e0, e1, e2) =
+                    (sign * edge(b, c, x, y), sign * edge(c, a, x, y), sign * edge(a, b, x, y));
                 if (e0 | e1 | e2) < 0 {
                     continue;
                 }

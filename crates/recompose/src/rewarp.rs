@@ -29,8 +29,8 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    ChunkBounds, HIDDEN, NO_TRIANGLE, PixelMask, SUBPIXEL_SHIFT, Vertex, ZBuffer, box_pixel_range,
-    chunk_bounds, fixed, mix_colours, perspective_weights, project_into, raster_triangles, round_i,
+    ChunkBounds, HIDDEN, NO_TRIANGLE, PixelMask, Vertex, ZBuffer, box_pixel_range, centres_in, chunk_bounds,
+    fixed, mix_colours, perspective_weights, project_into, raster_triangles, round_i,
 };
 use crate::rig::RigMotion;
 use crate::scratch;
@@ -875,10 +875,8 @@ fn fixed_box<'a>(vertices: impl Iterator<Item = &'a [i32; 2]>) -> Option<[i32; 4
         lo = [lo[0].min(p[0]), lo[1].min(p[1])];
         hi = [hi[0].max(p[0]), hi[1].max(p[1])];
     }
-    let shift = SUBPIXEL_SHIFT;
-    let centres = |l: i32, h: i32| (l + (1 << shift) - 1) >> shift..(h >> shift) + 1;
     (lo[0] <= hi[0]).then(|| {
-        let (x, y) = (centres(lo[0], hi[0]), centres(lo[1], hi[1]));
+        let (x, y) = (centres_in(lo[0], hi[0]), centres_in(lo[1], hi[1]));
         [x.start, y.start, x.end, y.end]
     })
 }
@@ -1207,17 +1205,18 @@ mod tests {
         let (p, ground) = (RewarpParams::default(), GroundPlane::flat());
         let motion = RigMotion { pitch_deg: 1.5, roll_deg: -1.0, forward_m: -1.0, ..RigMotion::default() };
         let all = rewarp_ring(&[view], &motion, &ground, &p).unwrap().remove(0);
+        let render_rows = |rows: &Range<usize>| {
+            rewarp_ring_rows(
+                &[view],
+                &Neighbours::default(),
+                &motion,
+                &ground,
+                &p,
+                std::slice::from_ref(rows),
+            )
+        };
         let rows = 8..22;
-        let part = rewarp_ring_rows(
-            &[view],
-            &Neighbours::default(),
-            &motion,
-            &ground,
-            &p,
-            std::slice::from_ref(&rows),
-        )
-        .unwrap()
-        .remove(0);
+        let part = render_rows(&rows).unwrap().remove(0);
         assert!(all.observed.iter().any(|o| !o), "the motion must leave something to fill");
         for i in 0..n {
             if rows.contains(&(i / 40)) {
@@ -1237,14 +1236,7 @@ mod tests {
         let filled = |r: &Rewarped| r.stats.meshed + r.stats.points + r.stats.plane + r.stats.propagated;
         assert_eq!(filled(&part), rows.len() * 40);
         for bad in [0..0, 20..31, Range { start: 5, end: 3 }] {
-            let err = rewarp_ring_rows(
-                &[view],
-                &Neighbours::default(),
-                &motion,
-                &ground,
-                &p,
-                std::slice::from_ref(&bad),
-            );
+            let err = render_rows(&bad);
             assert!(matches!(err, Err(RewarpError::Rows { view: 0, .. })), "{bad:?}: {err:?}");
         }
         let err = rewarp_ring_rows(&[view], &Neighbours::default(), &motion, &ground, &p, &[]);
