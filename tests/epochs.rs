@@ -73,6 +73,14 @@ fn epochs_are_the_same_bytes_for_any_jobs_and_after_sigkill() {
     let full = t0.elapsed();
     let reference = tree(&one);
     same_tree(&reference, &tree(&two), "--jobs 1 vs --jobs 2");
+    // A model cache of 0 MiB holds only the model last read: every other is given up and read
+    // again when drawn again, and the run is the same to the byte, settings included.
+    let small_cache = dir.path().join("small_cache.toml");
+    let base = std::fs::read_to_string(&config).unwrap();
+    std::fs::write(&small_cache, format!("{base}\n[recompose]\nmodel_cache_mb = 0\n")).unwrap();
+    let cached = dir.path().join("cached");
+    ok(&epochs_cmd(&small_cache, &db, &cached, "2").output().unwrap());
+    same_tree(&reference, &tree(&cached), "a model cache of one model vs the default");
     // What the tree holds: 4 epochs × 3 samples × 5 views × (JPEG, ids, observed) + parts.
     assert_eq!(reference.keys().filter(|k| k.ends_with(".jpg")).count(), 4 * 3 * 5);
     for k in ["manifest.json", "infos/all_epochs.json", "infos/epoch_000.json", "infos/epoch_003.json"] {

@@ -116,8 +116,13 @@ fn timed(rounds: usize, mut f: impl FnMut(usize) -> anyhow::Result<()>) -> anyho
         f(k)?;
         t.push(start.elapsed().as_secs_f64());
     }
+    Ok(fastest_median(t))
+}
+
+/// Fastest and median of timings (s); at least one.
+fn fastest_median(mut t: Vec<f64>) -> (f64, f64) {
     t.sort_by(f64::total_cmp);
-    Ok((t[0], t[t.len() / 2]))
+    (t[0], t[t.len() / 2])
 }
 
 /// Milliseconds an item from the fastest and median time (s) of `items`.
@@ -206,11 +211,14 @@ pub fn run(args: &BenchArgs, settings: &Settings) -> anyhow::Result<()> {
         figures.push(shift);
     }
     if wants(Part::Insertion) {
-        let (plain, inserted) = bench_insertion(&db_path, &cfg, scenes, args.rounds)?;
+        let (plain, inserted, cold) = bench_insertion(&db_path, &cfg, scenes, args.rounds)?;
         let ratio = inserted.one_core.1 / plain.one_core.1;
-        ratios.push(("insertion / plain loading of the same scenes".into(), ratio));
+        ratios.push(("insertion / plain loading of the same scenes (models in memory)".into(), ratio));
+        let ratio = cold.one_core.1 / plain.one_core.1;
+        ratios.push(("insertion / plain loading, every model read from the database".into(), ratio));
         figures.push(plain);
         figures.push(inserted);
+        figures.push(cold);
     }
     if wants(Part::Clip) && recomposer.clip_frames().is_empty() && args.only.is_empty() {
         eprintln!(
@@ -381,7 +389,7 @@ fn bench_insertion(
     cfg: &ringaug_recompose::RecomposeConfig,
     scenes: usize,
     rounds: usize,
-) -> anyhow::Result<(Figure, Figure)> {
+) -> anyhow::Result<(Figure, Figure, Figure)> {
     let cfg = ringaug_recompose::RecomposeConfig { rig: RigConfig::off(), ..cfg.clone() };
     let recomposer = Recomposer::new(Database::open(db_path)?, cfg.clone())?;
     let keys: Vec<SampleKey> = (0..scenes as u64).map(|i| SampleKey::new(0, 0, i)).collect();
@@ -402,9 +410,37 @@ fn bench_insertion(
         }
         Ok(())
     })?;
+    let (held, bytes) = recomposer.database().models_held();
+    eprintln!(
+        "bench: {held} object models in memory after these samples, {:.1} MiB",
+        bytes as f64 / f64::from(1 << 20)
+    );
+    // A database of real size holds far more objects than a worker meets twice: each sample
+    // here opens the database anew (untimed), so that every object model it tries is read and
+    // prepared on the spot, as most are in a worker over a large database.
+    let mut cold = Vec::with_capacity(rounds);
+    for _ in 0..rounds {
+        let mut t = 0.0;
+        for k in &keys {
+            let fresh = Recomposer::new(Database::open(db_path)?, cfg.clone())?;
+            let start = Instant::now();
+            one.install(|| fresh.sample(*k))?;
+            t += start.elapsed().as_secs_f64();
+        }
+        cold.push(t);
+    }
     Ok((
         one_core("plain loading of a scene", "ms a sample", ms_each(scenes, plain)),
-        one_core("a sample with objects inserted, no rig motion", "ms a sample", ms_each(scenes, inserted)),
+        one_core(
+            "a sample with objects inserted, no rig motion (models already in memory)",
+            "ms a sample",
+            ms_each(scenes, inserted),
+        ),
+        one_core(
+            "the same, every object model read from the database",
+            "ms a sample",
+            ms_each(scenes, fastest_median(cold)),
+        ),
     ))
 }
 

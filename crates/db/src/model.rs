@@ -197,37 +197,31 @@ struct PixelGrid {
     index: Vec<u32>,
 }
 
-impl PixelGrid {
-    /// The point at source pixel (c, r), if the model has one there.
-    fn at(&self, c: i32, r: i32) -> Option<usize> {
-        let (x, y) = (usize::try_from(c - self.c0).ok()?, usize::try_from(r - self.r0).ok()?);
-        if x >= self.width || y >= self.height {
-            return None;
-        }
-        let i = self.index[y * self.width + x];
-        (i != u32::MAX).then_some(i as usize)
-    }
-}
-
 /// The grids of a model's pixels, one per camera, in ascending camera order.
 fn pixel_grids(pixels: &[[u16; 3]]) -> Vec<PixelGrid> {
-    let mut cameras: Vec<u16> = pixels.iter().map(|p| p[0]).collect();
-    cameras.sort_unstable();
-    cameras.dedup();
+    // Per camera (a model spans one or two): its points and their bounding rectangle, in one pass.
+    let mut cameras: Vec<(u16, Vec<u32>, [u16; 4])> = Vec::new();
+    for (i, &[k, c, r]) in pixels.iter().enumerate() {
+        let slot = match cameras.iter().position(|g| g.0 == k) {
+            Some(slot) => slot,
+            None => {
+                cameras.push((k, Vec::new(), [u16::MAX, u16::MAX, 0, 0]));
+                cameras.len() - 1
+            }
+        };
+        let (_, ids, b) = &mut cameras[slot];
+        ids.push(i as u32);
+        *b = [b[0].min(c), b[1].min(r), b[2].max(c), b[3].max(r)];
+    }
+    cameras.sort_unstable_by_key(|g| g.0);
     cameras
         .into_iter()
-        .map(|camera| {
-            let ids: Vec<usize> = (0..pixels.len()).filter(|i| pixels[*i][0] == camera).collect();
-            let (mut c0, mut r0, mut c1, mut r1) = (u16::MAX, u16::MAX, 0u16, 0u16);
-            for &i in &ids {
-                let [_, c, r] = pixels[i];
-                (c0, r0, c1, r1) = (c0.min(c), r0.min(r), c1.max(c), r1.max(r));
-            }
+        .map(|(camera, ids, [c0, r0, c1, r1])| {
             let (width, height) = (usize::from(c1 - c0) + 1, usize::from(r1 - r0) + 1);
             let mut index = vec![u32::MAX; width * height];
-            for &i in &ids {
-                let [_, c, r] = pixels[i];
-                index[usize::from(r - r0) * width + usize::from(c - c0)] = i as u32;
+            for i in ids {
+                let [_, c, r] = pixels[i as usize];
+                index[usize::from(r - r0) * width + usize::from(c - c0)] = i;
             }
             PixelGrid { camera, c0: i32::from(c0), r0: i32::from(r0), width, height, index }
         })
@@ -280,19 +274,14 @@ impl ObjectModel {
     /// point keeps its position; its colour is low-pass filtered over its neighbours
     /// ([`prefiltered_colours`]), so that the coarse grid does not alias the texture.
     pub fn decimated_by(&self, num: u16, den: u16, params: &ModelParams) -> ObjectModel {
-        let (num, den) = (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))));
-        // The coarse index of a source column or row, when one of the coarse grid's pixels is
-        // there.
-        let coarse = |x: u16| -> Option<u16> {
-            let j = (u32::from(x) * den).div_ceil(num);
-            (j * num / den == u32::from(x)).then_some(j as u16)
-        };
+        let coarse = coarse_index(num, den);
         let kept: Vec<(usize, [u16; 3])> = (0..self.points.len())
             .filter_map(|i| {
                 let [k, c, r] = self.pixels[i];
                 Some((i, [k, coarse(c)?, coarse(r)?]))
             })
             .collect();
+        let (num, den) = (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))));
         let keep: Vec<usize> = kept.iter().map(|(i, _)| *i).collect();
         let pixels: Vec<[u16; 3]> = kept.iter().map(|(_, p)| *p).collect();
         let ratio = num as f32 / den as f32;
@@ -308,6 +297,29 @@ impl ObjectModel {
             rectified_pixels: self.rectified_pixels,
         }
     }
+
+    /// The model with its mesh built anew from its source pixels by `params` (what
+    /// [`ObjectModel::decimated_by`] does at each coarser level).
+    pub fn meshed(&self, params: &ModelParams) -> ObjectModel {
+        let triangles = mesh_from_pixels(&self.pixels, &self.footprints_m, params);
+        ObjectModel { rim: rim_vertices(self.points.len(), &triangles), triangles, ..self.clone() }
+    }
+
+    /// Whether [`ObjectModel::decimated_by`]`(num, den, ..)` keeps any point, without building it.
+    pub fn decimation_keeps_any(&self, num: u16, den: u16) -> bool {
+        let coarse = coarse_index(num, den);
+        self.pixels.iter().any(|&[_, c, r]| coarse(c).is_some() && coarse(r).is_some())
+    }
+}
+
+/// The coarse index of a source column or row on the grid `num / den` times as coarse
+/// ([`ObjectModel::decimated_by`]), when one of the coarse grid's pixels is there.
+fn coarse_index(num: u16, den: u16) -> impl Fn(u16) -> Option<u16> {
+    let (num, den) = (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))));
+    move |x: u16| {
+        let j = (u32::from(x) * den).div_ceil(num);
+        (j * num / den == u32::from(x)).then_some(j as u16)
+    }
 }
 
 /// The colours of the points `keep` of `model` filtered for a grid `stride` times as coarse:
@@ -320,20 +332,31 @@ fn prefiltered_colours(model: &ObjectModel, keep: &[usize], stride: f32, max_ste
         return keep.iter().map(|i| model.colours[*i]).collect();
     }
     let grids = pixel_grids(&model.pixels);
+    // The tent's factor at each offset -radius..=radius.
+    let tent: Vec<f32> = (-radius..=radius).map(|d| 1.0 - d.abs() as f32 / stride).collect();
     keep.iter()
         .map(|&i| {
             let [k, c, r] = model.pixels[i];
             let Some(grid) = grids.iter().find(|g| g.camera == k) else { return model.colours[i] };
             let f0 = model.footprints_m[i];
             let (mut sum, mut weight) = ([0f32; 3], 0f32);
-            for dr in -radius..=radius {
-                for dc in -radius..=radius {
-                    let Some(j) = grid.at(i32::from(c) + dc, i32::from(r) + dr) else { continue };
+            // The neighbours in the grid's rectangle, row by row, in the order of the offsets.
+            let (x, y) = (i32::from(c) - grid.c0, i32::from(r) - grid.r0);
+            let xs = (x - radius).max(0)..=(x + radius).min(grid.width as i32 - 1);
+            for gy in (y - radius).max(0)..=(y + radius).min(grid.height as i32 - 1) {
+                let row = &grid.index[gy as usize * grid.width..][..grid.width];
+                let w_row = tent[(gy - y + radius) as usize];
+                for gx in xs.clone() {
+                    let j = row[gx as usize];
+                    if j == u32::MAX {
+                        continue;
+                    }
+                    let j = j as usize;
                     let fj = model.footprints_m[j];
                     if (fj - f0).abs() > max_step * fj.min(f0) {
                         continue;
                     }
-                    let w = (1.0 - dc.abs() as f32 / stride) * (1.0 - dr.abs() as f32 / stride);
+                    let w = tent[(gx - x + radius) as usize] * w_row;
                     for (s, v) in sum.iter_mut().zip(model.colours[j]) {
                         *s += w * f32::from(v);
                     }

@@ -202,11 +202,11 @@ fn render_largest_object(b: Bencher) {
     let (_, rec) = db.frame_record(o.record.frame).unwrap();
     let cams: Vec<_> = rec.cameras.iter().map(|c| ringaug_recompose::store::pinhole_of(c).unwrap()).collect();
     let params = ringaug_recompose::raster::RasterParams::default();
-    eprintln!("largest object: {} points", levels[0].points.len());
+    eprintln!("largest object: {} points", levels.source().points.len());
     b.bench(|| {
         for cam in &cams {
             let cfb = cam.camera_from_vehicle() * o.box3.frame_from_box();
-            black_box(ringaug_recompose::raster::render_object(&levels[0], cam, &cfb, &params));
+            black_box(ringaug_recompose::raster::render_object(levels.level(0), cam, &cfb, &params));
         }
     });
 }

@@ -107,6 +107,17 @@ pub struct RecomposeConfig {
     /// Absent from the resolved settings a run records while at its defaults.
     #[serde(default, skip_serializing_if = "ClipConfig::is_default")]
     pub clip: ClipConfig,
+    /// Object models a process keeps in memory (MiB, their levels of detail included; 0 keeps the
+    /// model last read only), the least recently used given up first and read again when drawn
+    /// again: what a dataloader worker
+    /// holds beyond its sample's buffers. It changes no sample, so it is not part of the settings
+    /// a run records (a run resumed with another budget is the same run).
+    #[serde(default = "default_model_cache_mb", skip_serializing)]
+    pub model_cache_mb: usize,
+}
+
+fn default_model_cache_mb() -> usize {
+    crate::store::DEFAULT_MODEL_CACHE_BYTES >> 20
 }
 
 fn all_cameras() -> Vec<CameraName> {
@@ -143,6 +154,7 @@ impl Default for RecomposeConfig {
             cameras: all_cameras(),
             rig: crate::rig::RigConfig::default(),
             clip: ClipConfig::default(),
+            model_cache_mb: default_model_cache_mb(),
         }
     }
 }
@@ -247,6 +259,9 @@ impl RecomposeConfig {
         }
         if self.min_objects > self.max_objects || self.max_objects > 500 {
             return bad("min_objects", "min_objects ≤ max_objects ≤ 500 is required");
+        }
+        if self.model_cache_mb > 1 << 20 {
+            return bad("model_cache_mb", "must be at most 1048576 (MiB)");
         }
         if !(self.attempt_factor >= 1.0 && self.attempt_factor <= 100.0) {
             return bad("attempt_factor", "must be in [1, 100]");

@@ -46,6 +46,7 @@ mod error;
 #[cfg(feature = "gpu")]
 pub mod gpu;
 mod key;
+mod models;
 pub mod place;
 pub mod raster;
 pub mod rewarp;

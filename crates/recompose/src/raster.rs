@@ -16,8 +16,10 @@
 
 use crate::scratch;
 use ringaug_db::ObjectModel;
+use ringaug_db::model::ModelParams;
 use ringaug_geometry::{Box3, BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
 use std::ops::Range;
+use std::sync::OnceLock;
 
 /// Rasterizer settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -577,24 +579,85 @@ pub const LOD_MAX_FOOTPRINT_PX: f32 = 1.4;
 /// pixel.
 pub const LOD_STRIDES: [(u16, u16); 7] = [(1, 1), (3, 2), (2, 1), (3, 1), (4, 1), (6, 1), (8, 1)];
 
-/// Render an object from its levels of detail (`levels[k]` is [`LOD_STRIDES`]`[k]` times as coarse
-/// as `levels[0]`, [`crate::store::levels_of_detail`]): the coarsest level whose source pixel
-/// still covers at most `max_footprint_px` target pixels at the box centre, then
-/// [`render_object`].
+/// An object's point model and its levels of detail ([`LOD_STRIDES`]): level 0 is the model
+/// meshed, level k the model decimated [`LOD_STRIDES`]`[k]` times and meshed anew. Each level is
+/// built the first time a render asks for it: a sample draws one or two levels of an object (the
+/// occlusion preview's, the render's), so most are never built, and the database stores no mesh.
+/// The levels end before the first that would hold no point.
+pub struct ObjectLevels {
+    source: ObjectModel,
+    mesh: ModelParams,
+    levels: Vec<OnceLock<ObjectModel>>,
+}
+
+impl ObjectLevels {
+    /// The levels of `source` (its points, colours, footprints and source pixels; a mesh it
+    /// carries is level 0's), meshed by `mesh` when built.
+    pub fn new(source: ObjectModel, mesh: ModelParams) -> Self {
+        let coarser =
+            LOD_STRIDES[1..].iter().take_while(|&&(n, d)| source.decimation_keeps_any(n, d)).count();
+        Self { source, mesh, levels: (0..=coarser).map(|_| OnceLock::new()).collect() }
+    }
+
+    /// How many levels there are (level 0 included).
+    pub fn len(&self) -> usize {
+        self.levels.len()
+    }
+
+    /// Never: level 0 is always there.
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The model's points, colours, footprints and source pixels, as given (its mesh may be
+    /// empty: [`ObjectLevels::level`] builds it).
+    pub fn source(&self) -> &ObjectModel {
+        &self.source
+    }
+
+    /// The bytes of the model's arrays and of the levels built so far.
+    pub fn heap_bytes(&self) -> usize {
+        let bytes = |m: &ObjectModel| {
+            use std::mem::size_of_val;
+            size_of_val(m.points.as_slice())
+                + size_of_val(m.colours.as_slice())
+                + size_of_val(m.footprints_m.as_slice())
+                + size_of_val(m.pixels.as_slice())
+                + size_of_val(m.triangles.as_slice())
+                + size_of_val(m.rim.as_slice())
+        };
+        bytes(&self.source) + self.levels.iter().filter_map(OnceLock::get).map(bytes).sum::<usize>()
+    }
+
+    /// Level `k` (`k < len()`), built now if no render has asked for it yet.
+    pub fn level(&self, k: usize) -> &ObjectModel {
+        if k == 0 && !self.source.triangles.is_empty() {
+            return &self.source;
+        }
+        self.levels[k].get_or_init(|| match k {
+            0 => self.source.meshed(&self.mesh),
+            _ => self.source.decimated_by(LOD_STRIDES[k].0, LOD_STRIDES[k].1, &self.mesh),
+        })
+    }
+}
+
+/// Render an object from its levels of detail (level k is [`LOD_STRIDES`]`[k]` times as coarse
+/// as the model, [`ObjectLevels`]): the coarsest level whose source pixel still covers at most
+/// `max_footprint_px` target pixels at the box centre, then [`render_object`].
 pub fn render_object_lod(
-    levels: &[ObjectModel],
+    levels: &ObjectLevels,
     cam: &PinholeCamera,
     camera_from_box: &Rigid3<OpenCvCamera, BoxFrame>,
     params: &RasterParams,
     max_footprint_px: f32,
 ) -> Option<ObjectImage> {
-    let s = median_footprint_px(levels.first()?, cam, camera_from_box);
+    let s = median_footprint_px(levels.source(), cam, camera_from_box);
     let mut k = 0;
     let stride = |k: usize| f32::from(LOD_STRIDES[k].0) / f32::from(LOD_STRIDES[k].1);
     while k + 1 < levels.len().min(LOD_STRIDES.len()) && s * stride(k + 1) <= max_footprint_px {
         k += 1;
     }
-    render_object(&levels[k], cam, camera_from_box, params)
+    render_object(levels.level(k), cam, camera_from_box, params)
 }
 
 /// Render `model` (points in its box frame) into `cam`, the box placed by `camera_from_box`.

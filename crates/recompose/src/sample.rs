@@ -9,7 +9,8 @@ use crate::error::RecomposeError;
 use crate::key::{SampleKey, Stream};
 use crate::place::{Candidates, collides, draw_position, on_freespace, placed_box, sampling_cells};
 use crate::raster::{
-    LOD_MAX_FOOTPRINT_PX, ObjectImage, RasterParams, hull_pixel_rect, overlaps_image, render_object_lod,
+    LOD_MAX_FOOTPRINT_PX, ObjectImage, ObjectLevels, RasterParams, hull_pixel_rect, overlaps_image,
+    render_object_lod,
 };
 use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_rows};
 use crate::rig::RigMotion;
@@ -168,6 +169,7 @@ impl Recomposer {
     /// A recomposer over `db` with settings `cfg` (validated here).
     pub fn new(db: Database, cfg: RecomposeConfig) -> Result<Self, RecomposeError> {
         cfg.validate()?;
+        let db = db.with_model_cache(cfg.model_cache_mb << 20);
         let candidates = Candidates::new(db.objects(), cfg.sparse_only);
         let clips = crate::store::clip_frames(db.frames(), cfg.clip.len, cfg.clip.stride);
         let raster = RasterParams {
@@ -552,7 +554,7 @@ impl Recomposer {
     /// level of detail whose source pixel covers up to `max_footprint_px`.
     pub(crate) fn render_object(
         &self,
-        model: &[ringaug_db::ObjectModel],
+        model: &ObjectLevels,
         box3: &Box3,
         cams: &[PinholeCamera],
         max_footprint_px: f32,

@@ -3,16 +3,18 @@
 //! [`Database::open`] reads the manifest and every segment's JSON indexes once and checks that
 //! the packs exist; scenes are read per sample ([`Database::load_scene`]: JPEG, 16-bit PNG depth
 //! and masks; an empty scene's own image and depth, or an older database's patch pasted over the
-//! raw scene), and object models once each, on first use, then shared ([`Database::model`]).
+//! raw scene), and object models on first use, then shared while among the most recently used
+//! ([`Database::model`]).
 
 use crate::error::RecomposeError;
-use crate::raster::{LOD_STRIDES, box_pixel_range};
+use crate::models::ModelCache;
+use crate::raster::{ObjectLevels, box_pixel_range};
 use image::ImageFormat;
 use rayon::prelude::*;
 use ringaug_core::grid::{Grid, dilate_mask};
 use ringaug_core::{CameraName, CameraRgbd, ObjectClass, Rig, RigError};
 use ringaug_db::Manifest;
-use ringaug_db::model::{ModelParams, ObjectModel, mesh_from_pixels, rim_vertices};
+use ringaug_db::model::{ModelParams, ObjectModel};
 use ringaug_db::pack::{Blob, parse_npy, read_blob, read_json};
 use ringaug_db::records::{
     CameraRecord, FrameRecord, LabelRecord, ObjectIndex, ObjectRecord, REMOVAL_DILATION_PX, SceneIndex,
@@ -22,7 +24,7 @@ use ringaug_freespace::{FreespaceMap, GroundPlane};
 use ringaug_geometry::{Box3, Global, PinholeCamera, PinholeIntrinsics, Pixel, Rigid3, Vehicle};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::sync::{Arc, OnceLock};
+use std::sync::Arc;
 
 /// Every `div`-th pixel of every `div`-th row of `cam` (pixel (c, r) is the source's pixel
 /// (div·c, div·r), whose centre the decimated camera's intrinsics keep).
@@ -114,16 +116,8 @@ pub struct DbSegment {
     pub mesh: ModelParams,
 }
 
-/// The levels of detail of `full` ([`LOD_STRIDES`]), each decimated from it and meshed by
-/// `mesh`; fewer when a coarser level would hold no point.
-pub fn levels_of_detail(full: ObjectModel, mesh: &ModelParams) -> Vec<ObjectModel> {
-    let coarser: Vec<ObjectModel> = LOD_STRIDES[1..]
-        .iter()
-        .map(|&(n, d)| full.decimated_by(n, d, mesh))
-        .take_while(|m| !m.points.is_empty())
-        .collect();
-    std::iter::once(full).chain(coarser).collect()
-}
+/// Object models a database holds in memory unless told otherwise ([`Database::with_model_cache`]).
+pub const DEFAULT_MODEL_CACHE_BYTES: usize = 256 << 20;
 
 /// An opened database.
 pub struct Database {
@@ -132,7 +126,7 @@ pub struct Database {
     segments: Vec<DbSegment>,
     frames: Vec<(usize, usize)>,
     objects: Vec<DbObject>,
-    models: Vec<OnceLock<Arc<Vec<ObjectModel>>>>,
+    models: ModelCache,
 }
 
 /// A loaded scene: one frame, raw or empty.
@@ -258,7 +252,7 @@ impl Database {
         if objects.is_empty() {
             return Err(RecomposeError::NoObjects { path: root.to_path_buf(), segments: segments.len() });
         }
-        let models = (0..objects.len()).map(|_| OnceLock::new()).collect();
+        let models = ModelCache::new(DEFAULT_MODEL_CACHE_BYTES);
         Ok(Self { root: root.to_path_buf(), manifest, segments, frames, objects, models })
     }
 
@@ -550,15 +544,25 @@ impl Database {
             .map_err(|e| (self.scene_pack(seg).1)(format!("frame {} pose", rec.index), e.to_string()))
     }
 
-    /// The point model of object `i` and its coarser levels of detail ([`levels_of_detail`]),
-    /// read, checked and meshed on first use, then shared.
-    pub fn model(&self, i: usize) -> Result<Arc<Vec<ObjectModel>>, RecomposeError> {
-        if let Some(m) = self.models[i].get() {
-            return Ok(m.clone());
-        }
-        let full = self.read_model(i)?;
-        let m = Arc::new(levels_of_detail(full, &self.segments[self.objects[i].segment].mesh));
-        Ok(self.models[i].get_or_init(|| m).clone())
+    /// The point model of object `i` and its levels of detail ([`ObjectLevels`]): the model read
+    /// and checked on first use, then shared while it stays among the most recently used (at
+    /// most [`Database::with_model_cache`] bytes of models); each level meshed when first drawn.
+    pub fn model(&self, i: usize) -> Result<Arc<ObjectLevels>, RecomposeError> {
+        self.models.get(i, || {
+            let source = self.read_model(i)?;
+            Ok(ObjectLevels::new(source, self.segments[self.objects[i].segment].mesh))
+        })
+    }
+
+    /// The database holding at most `bytes` of object models in memory (their levels of detail
+    /// built so far included; the model last read always stays). Default: 256 MiB.
+    pub fn with_model_cache(self, bytes: usize) -> Self {
+        Self { models: self.models.with_budget(bytes), ..self }
+    }
+
+    /// The object models held in memory and their bytes.
+    pub fn models_held(&self) -> (usize, usize) {
+        self.models.held()
     }
 
     fn read_model(&self, i: usize) -> Result<ObjectModel, RecomposeError> {
@@ -636,14 +640,14 @@ impl Database {
                 ),
             ));
         }
-        let triangles = mesh_from_pixels(&pixels, &footprints_m, &self.segments[o.segment].mesh);
+        // Not meshed here: the mesh of each level is built when the level is first drawn.
         Ok(ObjectModel {
-            rim: rim_vertices(points.len(), &triangles),
+            rim: Vec::new(),
             points,
             colours,
             footprints_m,
             pixels,
-            triangles,
+            triangles: Vec::new(),
             rectified_pixels: o.record.figures.rectified_pixels,
         })
     }

@@ -12,7 +12,8 @@ use ringaug_db::{ModelParams, ObjectModel};
 use ringaug_decompose::objects::{CameraContribution, build_model};
 use ringaug_geometry::{Box3, DVec3, Point3, Rigid3, Vehicle, World as WorldFrame, normalize_angle};
 use ringaug_recompose::raster::{
-    LOD_MAX_FOOTPRINT_PX, RasterParams, render_object, render_object_lod, render_object_reference,
+    LOD_MAX_FOOTPRINT_PX, ObjectLevels, RasterParams, render_object, render_object_lod,
+    render_object_reference,
 };
 use ringaug_synth::{PlacedObject, World};
 use std::collections::BTreeMap;
@@ -140,7 +141,7 @@ fn mesh_renderer_matches_the_true_render_of_moved_objects() {
         let model = true_model(o, b);
         assert!(!model.triangles.is_empty());
         // The levels of detail recomposition renders from (as the database loader makes them).
-        let levels = ringaug_recompose::store::levels_of_detail(model.clone(), &ModelParams::default());
+        let levels = ObjectLevels::new(model.clone(), ModelParams::default());
         // The camera with most of the object, for the seam pose.
         let main = cams.iter().max_by_key(|nc| {
             let r = truth_render(&[], &[placed(o, b)], SEED, nc, &pose);
