@@ -792,14 +792,14 @@ fn bench_prints_every_figure_and_leaves_nothing_behind() {
     let report: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
     let figures = report["figures"].as_array().unwrap();
     let names: Vec<&str> = figures.iter().map(|f| f["what"].as_str().unwrap()).collect();
-    assert_eq!(figures.len(), 8, "{names:?}");
+    assert_eq!(figures.len(), 9, "{names:?}");
     for f in figures {
         let one = f["one_core"].as_array().unwrap();
         let (fast, median) = (one[0].as_f64().unwrap(), one[1].as_f64().unwrap());
         assert!(fast.is_finite() && fast > 0.0 && median > 0.0, "{f}");
     }
     assert_eq!(report["frames"], 2);
-    assert_eq!(report["ratios"].as_array().unwrap().len(), 3);
+    assert_eq!(report["ratios"].as_array().unwrap().len(), 4);
     // The scratch folder is gone, databases and epochs with it.
     assert_eq!(std::fs::read_dir(&work).unwrap().count(), 0);
     // Bad input: a named error, exit 2.

@@ -119,7 +119,7 @@ fn timed(rounds: usize, mut f: impl FnMut(usize) -> anyhow::Result<()>) -> anyho
     Ok(fastest_median(t))
 }
 
-/// Fastest and median of timings (s); at least one.
+/// Fastest and median of timings (s); callers pass at least one (`--rounds` ≥ 1).
 fn fastest_median(mut t: Vec<f64>) -> (f64, f64) {
     t.sort_by(f64::total_cmp);
     (t[0], t[t.len() / 2])

@@ -206,7 +206,7 @@ fn render_largest_object(b: Bencher) {
     b.bench(|| {
         for cam in &cams {
             let cfb = cam.camera_from_vehicle() * o.box3.frame_from_box();
-            black_box(ringaug_recompose::raster::render_object(levels.level(0), cam, &cfb, &params));
+            black_box(ringaug_recompose::raster::render_object(levels.level(0).unwrap(), cam, &cfb, &params));
         }
     });
 }

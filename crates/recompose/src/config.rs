@@ -109,15 +109,15 @@ pub struct RecomposeConfig {
     pub clip: ClipConfig,
     /// Object models a process keeps in memory (MiB, their levels of detail included; 0 keeps the
     /// model last read only), the least recently used given up first and read again when drawn
-    /// again: what a dataloader worker
-    /// holds beyond its sample's buffers. It changes no sample, so it is not part of the settings
-    /// a run records (a run resumed with another budget is the same run).
+    /// again: what a dataloader worker holds beyond its sample's buffers. It changes no sample,
+    /// so it is not part of the settings a run records (a run resumed with another budget is the
+    /// same run).
     #[serde(default = "default_model_cache_mb", skip_serializing)]
     pub model_cache_mb: usize,
 }
 
 fn default_model_cache_mb() -> usize {
-    crate::store::DEFAULT_MODEL_CACHE_BYTES >> 20
+    crate::models::DEFAULT_MODEL_CACHE_BYTES >> 20
 }
 
 fn all_cameras() -> Vec<CameraName> {

@@ -10,6 +10,9 @@ use crate::raster::ObjectLevels;
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, MutexGuard};
 
+/// Object models a process holds unless told otherwise (`[recompose] model_cache_mb`).
+pub const DEFAULT_MODEL_CACHE_BYTES: usize = 256 << 20;
+
 /// Object models by database index, at most `budget_bytes` of them in all (counting the levels
 /// of detail built so far), least recently used out first; the newest always stays.
 pub(crate) struct ModelCache {
@@ -54,8 +57,8 @@ impl ModelCache {
         let mut s = self.lock();
         s.tick += 1;
         let tick = s.tick;
-        // Another thread may have made it meanwhile: theirs is the same, and is kept.
-        let m = s.entries.entry(i).or_insert((made, tick)).0.clone();
+        // Another thread may have made it meanwhile: theirs is the same, and is kept (as used now).
+        let m = s.entries.entry(i).and_modify(|e| e.1 = tick).or_insert((made, tick)).0.clone();
         self.trim(&mut s, i);
         Ok(m)
     }
@@ -67,18 +70,24 @@ impl ModelCache {
     }
 
     /// Give up the least recently used models until the rest fit the budget; `keep` stays.
+    /// Each model's bytes are read once (other threads may be building its levels meanwhile).
+    /// A pass over every model held, at each miss: far cheaper than the model read that caused it.
     fn trim(&self, s: &mut State, keep: usize) {
-        let mut total: usize = s.entries.values().map(|(m, _)| m.heap_bytes()).sum();
-        while total > self.budget_bytes && s.entries.len() > 1 {
-            let oldest = s
-                .entries
-                .iter()
-                .filter(|(k, _)| **k != keep)
-                .min_by_key(|(_, (_, used))| *used)
-                .map(|(k, (m, _))| (*k, m.heap_bytes()));
-            let Some((k, bytes)) = oldest else { break };
-            s.entries.remove(&k);
-            total -= bytes;
+        let mut held: Vec<(u64, usize, usize)> =
+            s.entries.iter().map(|(k, (m, used))| (*used, *k, m.heap_bytes())).collect();
+        let mut total: usize = held.iter().map(|h| h.2).sum();
+        if total <= self.budget_bytes {
+            return;
+        }
+        held.sort_unstable();
+        for (_, k, bytes) in held {
+            if total <= self.budget_bytes {
+                break;
+            }
+            if k != keep {
+                s.entries.remove(&k);
+                total = total.saturating_sub(bytes);
+            }
         }
     }
 
@@ -135,6 +144,40 @@ mod tests {
         assert_eq!(made, [0, 1, 2, 3, 0, 3]);
         let (n, bytes) = cache.held();
         assert!(n == 2 && bytes <= 2500, "{n} models, {bytes} bytes held");
+    }
+
+    #[test]
+    fn levels_built_on_demand_are_the_eagerly_built_levels_and_count_in_the_bytes() {
+        // A 30 × 20 grid of source pixels on one camera, a depth step down the middle.
+        let pixels: Vec<[u16; 3]> = (0..20u16).flat_map(|r| (0..30u16).map(move |c| [1, c, r])).collect();
+        let m = ObjectModel {
+            points: pixels.iter().map(|p| [f32::from(p[1]) * 0.01, f32::from(p[2]) * 0.01, 10.0]).collect(),
+            colours: pixels.iter().map(|p| [p[1] as u8 * 8, p[2] as u8 * 12, 7]).collect(),
+            footprints_m: pixels.iter().map(|p| if p[1] < 15 { 0.01 } else { 0.02 }).collect(),
+            pixels,
+            ..ObjectModel::default()
+        };
+        let params = ModelParams::default();
+        // What the levels were before they were built on demand: every stride decimated, up to
+        // the first that holds no point.
+        let eager: Vec<ObjectModel> = std::iter::once(m.meshed(&params))
+            .chain(
+                crate::raster::LOD_STRIDES[1..]
+                    .iter()
+                    .map(|&(n, d)| m.decimated_by(n, d, &params))
+                    .take_while(|l| !l.points.is_empty()),
+            )
+            .collect();
+        let levels = ObjectLevels::new(m.clone(), params);
+        assert_eq!(levels.len(), eager.len());
+        let bare = levels.heap_bytes();
+        for (k, want) in eager.iter().enumerate().rev() {
+            assert_eq!(levels.level(k), Some(want), "level {k}");
+        }
+        assert!(levels.level(eager.len()).is_none());
+        let built: usize = eager.iter().map(|l| ObjectLevels::new(l.clone(), params).heap_bytes()).sum();
+        assert_eq!(levels.heap_bytes(), bare + built, "the levels built count in the bytes");
+        assert!(!eager[0].triangles.is_empty() && eager[0].triangles != eager[1].triangles);
     }
 
     #[test]

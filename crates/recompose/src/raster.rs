@@ -629,15 +629,18 @@ impl ObjectLevels {
         bytes(&self.source) + self.levels.iter().filter_map(OnceLock::get).map(bytes).sum::<usize>()
     }
 
-    /// Level `k` (`k < len()`), built now if no render has asked for it yet.
-    pub fn level(&self, k: usize) -> &ObjectModel {
+    /// Level `k`, built now if no render has asked for it yet; `None` from `len()` on. Level 0
+    /// built from a source without a mesh is a copy of the source's arrays with its mesh: a
+    /// model drawn at full detail holds them twice (counted in [`ObjectLevels::heap_bytes`]).
+    pub fn level(&self, k: usize) -> Option<&ObjectModel> {
         if k == 0 && !self.source.triangles.is_empty() {
-            return &self.source;
+            return Some(&self.source);
         }
-        self.levels[k].get_or_init(|| match k {
+        let level = self.levels.get(k)?;
+        Some(level.get_or_init(|| match k {
             0 => self.source.meshed(&self.mesh),
             _ => self.source.decimated_by(LOD_STRIDES[k].0, LOD_STRIDES[k].1, &self.mesh),
-        })
+        }))
     }
 }
 
@@ -657,7 +660,7 @@ pub fn render_object_lod(
     while k + 1 < levels.len().min(LOD_STRIDES.len()) && s * stride(k + 1) <= max_footprint_px {
         k += 1;
     }
-    render_object(levels.level(k), cam, camera_from_box, params)
+    render_object(levels.level(k)?, cam, camera_from_box, params)
 }
 
 /// Render `model` (points in its box frame) into `cam`, the box placed by `camera_from_box`.

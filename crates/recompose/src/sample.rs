@@ -169,7 +169,7 @@ impl Recomposer {
     /// A recomposer over `db` with settings `cfg` (validated here).
     pub fn new(db: Database, cfg: RecomposeConfig) -> Result<Self, RecomposeError> {
         cfg.validate()?;
-        let db = db.with_model_cache(cfg.model_cache_mb << 20);
+        let db = db.with_model_cache(cfg.model_cache_mb.saturating_mul(1 << 20));
         let candidates = Candidates::new(db.objects(), cfg.sparse_only);
         let clips = crate::store::clip_frames(db.frames(), cfg.clip.len, cfg.clip.stride);
         let raster = RasterParams {

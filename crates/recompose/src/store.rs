@@ -116,8 +116,7 @@ pub struct DbSegment {
     pub mesh: ModelParams,
 }
 
-/// Object models a database holds in memory unless told otherwise ([`Database::with_model_cache`]).
-pub const DEFAULT_MODEL_CACHE_BYTES: usize = 256 << 20;
+pub use crate::models::DEFAULT_MODEL_CACHE_BYTES;
 
 /// An opened database.
 pub struct Database {
