@@ -274,6 +274,7 @@ impl ObjectModel {
     /// point keeps its position; its colour is low-pass filtered over its neighbours
     /// ([`prefiltered_colours`]), so that the coarse grid does not alias the texture.
     pub fn decimated_by(&self, num: u16, den: u16, params: &ModelParams) -> ObjectModel {
+        let (num, den) = stride(num, den);
         let coarse = coarse_index(num, den);
         let kept: Vec<(usize, [u16; 3])> = (0..self.points.len())
             .filter_map(|i| {
@@ -281,7 +282,6 @@ impl ObjectModel {
                 Some((i, [k, coarse(c)?, coarse(r)?]))
             })
             .collect();
-        let (num, den) = (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))));
         let keep: Vec<usize> = kept.iter().map(|(i, _)| *i).collect();
         let pixels: Vec<[u16; 3]> = kept.iter().map(|(_, p)| *p).collect();
         let ratio = num as f32 / den as f32;
@@ -307,15 +307,20 @@ impl ObjectModel {
 
     /// Whether [`ObjectModel::decimated_by`]`(num, den, ..)` keeps any point, without building it.
     pub fn decimation_keeps_any(&self, num: u16, den: u16) -> bool {
+        let (num, den) = stride(num, den);
         let coarse = coarse_index(num, den);
         self.pixels.iter().any(|&[_, c, r]| coarse(c).is_some() && coarse(r).is_some())
     }
 }
 
-/// The coarse index of a source column or row on the grid `num / den` times as coarse
-/// ([`ObjectModel::decimated_by`]), when one of the coarse grid's pixels is there.
-fn coarse_index(num: u16, den: u16) -> impl Fn(u16) -> Option<u16> {
-    let (num, den) = (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))));
+/// A decimation's stride `num / den` as [`ObjectModel::decimated_by`] takes it: `num ≥ den ≥ 1`.
+fn stride(num: u16, den: u16) -> (u32, u32) {
+    (u32::from(num.max(1)), u32::from(den.clamp(1, num.max(1))))
+}
+
+/// The coarse index of a source column or row on the grid `num / den` ([`stride`]) times as
+/// coarse, when one of the coarse grid's pixels is there.
+fn coarse_index(num: u32, den: u32) -> impl Fn(u16) -> Option<u16> {
     move |x: u16| {
         let j = (u32::from(x) * den).div_ceil(num);
         (j * num / den == u32::from(x)).then_some(j as u16)
