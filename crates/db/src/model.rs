@@ -197,6 +197,30 @@ struct PixelGrid {
     index: Vec<u32>,
 }
 
+/// Which point of a model sits at a source pixel: its pixels as a grid per camera.
+pub struct PixelIndex {
+    grids: Vec<PixelGrid>,
+}
+
+impl PixelIndex {
+    /// The index of `pixels` ([camera, column, row] per point); where two points share a pixel,
+    /// the later one.
+    pub fn new(pixels: &[[u16; 3]]) -> Self {
+        Self { grids: pixel_grids(pixels) }
+    }
+
+    /// The point at column `c`, row `r` of `camera`, if there is one.
+    pub fn at(&self, camera: u16, c: i32, r: i32) -> Option<usize> {
+        let g = self.grids.iter().find(|g| g.camera == camera)?;
+        let (x, y) = (c - g.c0, r - g.r0);
+        if x < 0 || y < 0 || x as usize >= g.width || y as usize >= g.height {
+            return None;
+        }
+        let i = g.index[y as usize * g.width + x as usize];
+        (i != u32::MAX).then_some(i as usize)
+    }
+}
+
 /// The grids of a model's pixels, one per camera, in ascending camera order.
 fn pixel_grids(pixels: &[[u16; 3]]) -> Vec<PixelGrid> {
     // Per camera (a model spans one or two): its points and their bounding rectangle, in one pass.

@@ -202,10 +202,69 @@ fn deflate(bytes: &[u8]) -> Vec<u8> {
 
 /// Inflate and parse a zlib-compressed `MatrixFloat` with `channels` channels.
 pub fn decompress_matrix_float(bytes: &[u8], channels: usize) -> Result<Matrix<f32>, String> {
-    let m =
-        proto::MatrixFloat::decode(inflate(bytes)?.as_slice()).map_err(|e| format!("MatrixFloat: {e}"))?;
+    let m = parse_matrix_float(inflate(bytes)?.as_slice()).map_err(|e| format!("MatrixFloat: {e}"))?;
     let dims = shape_dims(m.shape.as_ref(), m.data.len(), channels)?;
     Ok(Matrix { dims, data: m.data })
+}
+
+/// A serialized `MatrixFloat`, parsed as `prost` parses it, with the packed values read in bulk
+/// (`prost` reads them one at a time, about 65 instructions a value: 2% of a build). Fields it
+/// does not expect (another wire type for `data` or `shape`, groups) and malformed input go
+/// to `prost`, so the result and the errors are `prost`'s.
+fn parse_matrix_float(bytes: &[u8]) -> Result<proto::MatrixFloat, prost::DecodeError> {
+    parse_matrix_float_fast(bytes).map_or_else(|| proto::MatrixFloat::decode(bytes), Ok)
+}
+
+/// [`parse_matrix_float`] where the message holds only packed `data` (field 1), `shape`
+/// (field 2) and unknown fields of the four plain wire types; `None` otherwise.
+fn parse_matrix_float_fast(mut buf: &[u8]) -> Option<proto::MatrixFloat> {
+    let mut m = proto::MatrixFloat::default();
+    while !buf.is_empty() {
+        // prost's keys are 32-bit.
+        let key = read_varint(&mut buf).filter(|k| *k <= u64::from(u32::MAX))?;
+        let (tag, wire) = (key >> 3, key & 7);
+        match (tag, wire) {
+            // No tag 0; the fields' other wire types are prost's to accept or refuse.
+            (0, _) | (1 | 2, 0 | 1 | 5) => return None,
+            (_, 0) => {
+                read_varint(&mut buf)?;
+            }
+            (_, 1) => buf = buf.get(8..)?,
+            (_, 5) => buf = buf.get(4..)?,
+            (_, 2) => {
+                let len = usize::try_from(read_varint(&mut buf)?).ok()?;
+                let (field, rest) = (buf.get(..len)?, &buf[len..]);
+                buf = rest;
+                match tag {
+                    1 if len % 4 == 0 => m
+                        .data
+                        .extend(field.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))),
+                    1 => return None,
+                    2 => m.shape.get_or_insert_with(Default::default).merge(field).ok()?,
+                    _ => {}
+                }
+            }
+            _ => return None,
+        }
+    }
+    Some(m)
+}
+
+/// A protobuf varint from the front of `buf` (at most 10 bytes); `None` when cut short or too
+/// long.
+fn read_varint(buf: &mut &[u8]) -> Option<u64> {
+    let mut value = 0u64;
+    for (k, &b) in buf.iter().enumerate().take(10) {
+        value |= u64::from(b & 0x7f) << (7 * k);
+        if b & 0x80 == 0 {
+            if k == 9 && b > 1 {
+                return None;
+            }
+            *buf = &buf[k + 1..];
+            return Some(value);
+        }
+    }
+    None
 }
 
 /// Inflate and parse a zlib-compressed `MatrixInt32` with `channels` channels.
@@ -502,4 +561,64 @@ fn decode_points<T>(
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use proptest::prelude::*;
+
+    fn matrix(data: Vec<f32>, dims: Option<Vec<i32>>) -> proto::MatrixFloat {
+        proto::MatrixFloat { data, shape: dims.map(|dims| proto::MatrixShape { dims }) }
+    }
+
+    proptest! {
+        /// Messages as Waymo writes them, concatenated (fields repeat), with unknown fields, and
+        /// then cut or with a byte changed: the fast parser agrees with prost on every one.
+        #[test]
+        fn matrix_floats_parse_as_prost_parses_them(
+            data in prop::collection::vec(any::<f32>(), 0..40),
+            dims in prop::option::of(prop::collection::vec(-3i32..100, 0..4)),
+            more in prop::collection::vec(any::<f32>(), 0..5),
+            unknown in prop::collection::vec(any::<u8>(), 0..6),
+            cut in any::<prop::sample::Index>(),
+            flip in any::<prop::sample::Index>(),
+            flip_to in any::<u8>(),
+        ) {
+            let mut bytes = matrix(data, dims).encode_to_vec();
+            bytes.extend(matrix(more, Some(vec![7])).encode_to_vec());
+            // An unknown length-delimited field (tag 9) and an unknown varint (tag 10).
+            bytes.extend([9 << 3 | 2, unknown.len() as u8]);
+            bytes.extend(&unknown);
+            bytes.extend([10 << 3, 0x96, 0x01]);
+            let same = |b: &[u8]| match (parse_matrix_float(b), proto::MatrixFloat::decode(b)) {
+                (Ok(x), Ok(y)) => x.data.iter().map(|v| v.to_bits()).eq(y.data.iter().map(|v| v.to_bits()))
+                    && x.shape == y.shape,
+                (Err(_), Err(_)) => true,
+                _ => false,
+            };
+            prop_assert!(same(&bytes));
+            prop_assert!(parse_matrix_float_fast(&bytes).is_some());
+            prop_assert!(same(&bytes[..cut.index(bytes.len() + 1)]));
+            let mut changed = bytes.clone();
+            if !changed.is_empty() {
+                let i = flip.index(changed.len());
+                changed[i] = flip_to;
+            }
+            prop_assert!(same(&changed));
+        }
+    }
+
+    #[test]
+    fn unpacked_values_and_groups_go_to_prost() {
+        // data as one unpacked fixed32 (field 1, wire type 5), then a group (field 3).
+        let mut bytes = vec![1 << 3 | 5];
+        bytes.extend(1.5f32.to_le_bytes());
+        assert!(parse_matrix_float_fast(&bytes).is_none());
+        assert_eq!(parse_matrix_float(&bytes).unwrap().data, [1.5]);
+        let group = [3 << 3 | 3, 3 << 3 | 4];
+        assert!(parse_matrix_float_fast(&group).is_none());
+        assert_eq!(parse_matrix_float(&group).is_ok(), proto::MatrixFloat::decode(&group[..]).is_ok());
+    }
 }

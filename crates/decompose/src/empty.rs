@@ -100,56 +100,64 @@ fn inpaint_raw(image: &[u8], mask: &Grid<u8>, depth: &Grid<f32>, cam: &PinholeCa
         return out;
     }
     let m = &mask.data;
-    // Nearest known pixel above and below, from one pass each way (row-major tables).
+    // The tables cover the removed pixels' rectangle grown by 2 px: the nearest known pixel of
+    // a removed one in any direction lies within it (its border rows and columns are known, or
+    // are the image's), so they are the whole image's answers. Row-major over the rectangle.
+    let Some(rect) = masked_rect(mask) else { return out };
+    let (x0, y0, x1, y1) = rect;
+    let rw = x1 - x0;
+    let local = |c: usize, r: usize| (r - y0) * rw + (c - x0);
+    // Nearest known pixel above and below, from one pass each way.
     let none = u32::MAX;
-    let (mut up, mut down) = (vec![none; w * h], vec![none; w * h]);
-    let mut last = vec![none; w];
-    for r in 0..h {
-        for c in 0..w {
+    let n = rw * (y1 - y0);
+    let (mut up, mut down) = (vec![none; n], vec![none; n]);
+    let mut last = vec![none; rw];
+    for r in y0..y1 {
+        for c in x0..x1 {
             if m[r * w + c] == 0 {
-                last[c] = r as u32;
+                last[c - x0] = r as u32;
             } else {
-                up[r * w + c] = last[c];
+                up[local(c, r)] = last[c - x0];
             }
         }
     }
     last.fill(none);
-    for r in (0..h).rev() {
-        for c in 0..w {
+    for r in (y0..y1).rev() {
+        for c in x0..x1 {
             if m[r * w + c] == 0 {
-                last[c] = r as u32;
+                last[c - x0] = r as u32;
             } else {
-                down[r * w + c] = last[c];
+                down[local(c, r)] = last[c - x0];
             }
         }
     }
-    // Nearest known pixel to the left and right (row-major tables).
-    let (mut left, mut right) = (vec![none; w * h], vec![none; w * h]);
-    for r in 0..h {
+    // Nearest known pixel to the left and right.
+    let (mut left, mut right) = (vec![none; n], vec![none; n]);
+    for r in y0..y1 {
         let mut seen = none;
-        for c in 0..w {
+        for c in x0..x1 {
             if m[r * w + c] == 0 {
                 seen = c as u32;
             } else {
-                left[r * w + c] = seen;
+                left[local(c, r)] = seen;
             }
         }
         seen = none;
-        for c in (0..w).rev() {
+        for c in (x0..x1).rev() {
             if m[r * w + c] == 0 {
                 seen = c as u32;
             } else {
-                right[r * w + c] = seen;
+                right[local(c, r)] = seen;
             }
         }
     }
     let street = street_line(cam);
-    let (toward, away) = street.nearest_known(mask);
+    let (toward, away) = street.nearest_known(mask, rect);
     let src = image;
     let dst: &mut [u8] = &mut out;
-    for r in 0..h {
-        for c in (0..w).filter(|&c| m[r * w + c] != 0) {
-            let i = r * w + c;
+    for r in y0..y1 {
+        for c in (x0..x1).filter(|&c| m[r * w + c] != 0) {
+            let (i, l) = (r * w + c, local(c, r));
             let along = |j: u32| {
                 (j != none).then(|| {
                     let (jc, jr) = ((j as usize % w) as f64, (j as usize / w) as f64);
@@ -161,12 +169,12 @@ fn inpaint_raw(image: &[u8], mask: &Grid<u8>, depth: &Grid<f32>, cam: &PinholeCa
             let at_row =
                 |k: u32| (k != none).then(|| (k as usize * w + c, r.abs_diff(k as usize) as f64, 1.0));
             let candidates = [
-                along(toward[i]),
-                along(away[i]),
-                at_col(left[i]),
-                at_col(right[i]),
-                at_row(up[i]),
-                at_row(down[i]),
+                along(toward[l]),
+                along(away[l]),
+                at_col(left[l]),
+                at_col(right[l]),
+                at_row(up[l]),
+                at_row(down[l]),
             ];
             let mut sum = [0f64; 3];
             let mut wsum = 0.0;
@@ -206,38 +214,56 @@ struct StreetLine {
 }
 
 impl StreetLine {
-    /// Per pixel of `mask` (non-zero), the index of the nearest pixel with `mask == 0` along its
-    /// street line toward the vanishing point, and away from it; `u32::MAX` where the line leaves
-    /// the image first. The street lines through the removed pixels' rectangle are marched once
-    /// each within it, half a pixel at a step, a pencil of them spaced ≤ 0.7 px apart, so every
-    /// pixel lies on one; a pixel takes the answer of the first line that reaches it.
-    fn nearest_known(&self, mask: &Grid<u8>) -> (Vec<u32>, Vec<u32>) {
+    /// Per pixel of `mask`'s rectangle `rect` of removed pixels ([`masked_rect`], row-major
+    /// over it), for a removed one, the index (in the image) of the nearest pixel with
+    /// `mask == 0` along its street line toward the vanishing point, and away from it;
+    /// `u32::MAX` where the line leaves the image first. The street lines through the rectangle
+    /// are marched once each within it, half a pixel at a step, a pencil of them spaced ≤ 0.7 px
+    /// apart, so every pixel lies on one; a pixel takes the answer of the first line that
+    /// reaches it.
+    fn nearest_known(&self, mask: &Grid<u8>, rect: (usize, usize, usize, usize)) -> (Vec<u32>, Vec<u32>) {
         const UNSET: u32 = u32::MAX - 1;
-        let (w, h) = (mask.width, mask.height);
-        let (mut forward, mut backward) = (vec![UNSET; w * h], vec![UNSET; w * h]);
-        // Only the lines through the removed pixels' rectangle (grown by a pixel, so the known
-        // pixels around it are met), marched within it.
-        let Some(rect) = masked_rect(mask) else { return (vec![u32::MAX; w * h], vec![u32::MAX; w * h]) };
-        for (o, d, t0, t1) in self.lines(rect) {
+        let w = mask.width;
+        let (x0, y0, x1, y1) = rect;
+        let rw = x1 - x0;
+        let (mut forward, mut backward) = (vec![UNSET; rw * (y1 - y0)], vec![UNSET; rw * (y1 - y0)]);
+        // The pixels a line passes, in order, each once (a step of half a pixel often stays in
+        // the same pixel), as (index in the image, index in the rectangle); marched forward and
+        // then backward over the same list. A line clipped to the rectangle can end on its
+        // edge, in the column or row just outside (its right or bottom edge, or any edge by a
+        // rounding of the clip): such a pixel is known, and the line passes two known columns
+        // or rows of the border before any removed pixel, so leaving it out changes no answer.
+        let mut passed: Vec<(usize, usize)> = Vec::new();
+        let bounds = (x0 as f64, y0 as f64, x1 as f64, y1 as f64);
+        for (o, d, t0, t1) in self.lines(bounds) {
             let steps = ((t1 - t0) / 0.5).ceil().max(0.0) as usize;
-            let at = |k: usize| {
+            passed.clear();
+            for k in 0..=steps {
                 let t = t0 + 0.5 * k as f64;
                 let (u, v) = (o.0 + t * d.0, o.1 + t * d.1);
-                (u >= 0.0 && v >= 0.0 && u < w as f64 && v < h as f64).then(|| v as usize * w + u as usize)
-            };
-            for (table, order) in [(&mut forward, false), (&mut backward, true)] {
-                let (mut last, mut prev) = (u32::MAX, usize::MAX);
-                for k in 0..=steps {
-                    let Some(j) = at(if order { steps - k } else { k }) else { continue };
-                    if j == prev {
-                        continue;
+                // In the rectangle (so in the image): its bounds are whole pixels.
+                if u >= bounds.0 && v >= bounds.1 && u < bounds.2 && v < bounds.3 {
+                    let (uc, vr) = (u as usize, v as usize);
+                    let j = vr * w + uc;
+                    if passed.last().is_none_or(|p| p.0 != j) {
+                        passed.push((j, (vr - y0) * rw + (uc - x0)));
                     }
-                    prev = j;
-                    if mask.data[j] == 0 {
-                        last = j as u32;
-                    } else if table[j] == UNSET {
-                        table[j] = last;
-                    }
+                }
+            }
+            let mut last = u32::MAX;
+            for &(j, l) in &passed {
+                if mask.data[j] == 0 {
+                    last = j as u32;
+                } else if forward[l] == UNSET {
+                    forward[l] = last;
+                }
+            }
+            last = u32::MAX;
+            for &(j, l) in passed.iter().rev() {
+                if mask.data[j] == 0 {
+                    last = j as u32;
+                } else if backward[l] == UNSET {
+                    backward[l] = last;
                 }
             }
         }
@@ -343,9 +369,9 @@ fn street_line(cam: &PinholeCamera) -> StreetLine {
     StreetLine { vanishing, parallel: (i.f_x_px * d.x, i.f_y_px * d.y), axis: d }
 }
 
-/// The rectangle (x0, y0, x1, y1) holding the non-zero pixels of `mask`, grown by 2 px and
-/// clamped to the image; `None` when there are none.
-fn masked_rect(mask: &Grid<u8>) -> Option<(f64, f64, f64, f64)> {
+/// The rectangle [x0, x1) × [y0, y1) (px) holding the non-zero pixels of `mask`, grown by
+/// 2 px and clamped to the image; `None` when there are none.
+fn masked_rect(mask: &Grid<u8>) -> Option<(usize, usize, usize, usize)> {
     let (w, h) = (mask.width, mask.height);
     let (mut x0, mut y0, mut x1, mut y1) = (usize::MAX, usize::MAX, 0, 0);
     for r in 0..h {
@@ -355,10 +381,7 @@ fn masked_rect(mask: &Grid<u8>) -> Option<(f64, f64, f64, f64)> {
         };
         (x0, x1, y0, y1) = (x0.min(a), x1.max(b + 1), y0.min(r), y1.max(r + 1));
     }
-    (x1 > x0).then(|| {
-        let grow = |v: usize, by: isize, max: usize| (v as isize + by).clamp(0, max as isize) as f64;
-        (grow(x0, -2, w), grow(y0, -2, h), grow(x1, 2, w), grow(y1, 2, h))
-    })
+    (x1 > x0).then(|| (x0.saturating_sub(2), y0.saturating_sub(2), (x1 + 2).min(w), (y1 + 2).min(h)))
 }
 
 /// How much a known pixel at depth `known` speaks for a removed pixel whose background lies at

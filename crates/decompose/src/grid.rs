@@ -24,7 +24,9 @@ pub fn square(r: i32) -> Vec<(i32, i32)> {
 /// The colour of pixel `i` (row-major) of a packed RGB buffer.
 #[inline]
 pub(crate) fn rgb_at(raw: &[u8], i: usize) -> [u8; 3] {
-    [raw[3 * i], raw[3 * i + 1], raw[3 * i + 2]]
+    // One bounds check for the three bytes, not one each.
+    let px = &raw[3 * i..3 * i + 3];
+    [px[0], px[1], px[2]]
 }
 
 /// Squared RGB distance of two colours.

@@ -44,10 +44,29 @@ pub fn projected_hull(cam: &PinholeCamera, b: &Box3) -> Option<Vec<(f64, f64)>> 
 
 /// Whether (x, y) lies in the counter-clockwise convex polygon `hull` (or on its edge).
 pub fn in_hull(hull: &[(f64, f64)], x: f64, y: f64) -> bool {
-    (0..hull.len()).all(|i| {
-        let (a, c) = (hull[i], hull[(i + 1) % hull.len()]);
-        (c.0 - a.0) * (y - a.1) - (c.1 - a.1) * (x - a.0) >= 0.0
-    })
+    hull_edges(hull).all(|(a, c)| (c.0 - a.0) * (y - a.1) - (c.1 - a.1) * (x - a.0) >= 0.0)
+}
+
+/// The edges (a, c) of a polygon, the last closing it.
+fn hull_edges(hull: &[(f64, f64)]) -> impl Iterator<Item = (&(f64, f64), &(f64, f64))> {
+    hull.iter().zip(hull.iter().cycle().skip(1))
+}
+
+/// [`in_hull`] along one image row: each edge's product that depends on the row only is made
+/// once per row. The arithmetic is the same, so are the answers.
+struct HullRow {
+    /// Per edge (a, c): ((c.x − a.x)·(y − a.y), c.y − a.y, a.x).
+    edges: Vec<(f64, f64, f64)>,
+}
+
+impl HullRow {
+    fn new(hull: &[(f64, f64)], y: f64) -> Self {
+        Self { edges: hull_edges(hull).map(|(a, c)| ((c.0 - a.0) * (y - a.1), c.1 - a.1, a.0)).collect() }
+    }
+
+    fn contains(&self, x: f64) -> bool {
+        self.edges.iter().all(|&(along, rise, ax)| along - rise * (x - ax) >= 0.0)
+    }
 }
 
 /// How much of an object nearer surfaces hide in one camera: over the pixels whose centre lies
@@ -65,11 +84,11 @@ pub fn hidden_pixels(
     let cfv = cam.camera_from_vehicle();
     let near = b.corners().iter().map(|c| (cfv * *c).z()).fold(f64::INFINITY, f64::min);
     let (u0, v0, u1, v1) = projected_rect(cam, b)?;
-    let inside = |x: f64, y: f64| in_hull(&hull, x, y);
     let (mut hidden, mut total) = (0usize, 0usize);
     for r in v0..v1.min(depth.height) {
+        let row = HullRow::new(&hull, r as f64 + 0.5);
         for c in u0..u1.min(depth.width) {
-            if !inside(c as f64 + 0.5, r as f64 + 0.5) {
+            if !row.contains(c as f64 + 0.5) {
                 continue;
             }
             total += 1;
@@ -443,8 +462,9 @@ pub fn panoptic_masks(
         let mut inside: std::collections::BTreeMap<u16, usize> = std::collections::BTreeMap::new();
         let mut hull_area = 0usize;
         for r in v0..v1.min(h) {
+            let row = HullRow::new(&hull, r as f64 + 0.5);
             for c in u0..u1.min(w) {
-                if !in_hull(&hull, c as f64 + 0.5, r as f64 + 0.5) {
+                if !row.contains(c as f64 + 0.5) {
                     continue;
                 }
                 hull_area += 1;
@@ -703,10 +723,11 @@ fn cut_seats(
     let mut seats = Vec::with_capacity((u1 - u0) * (v1 - v0));
     let mut nodes = 0;
     for r in v0..v1 {
+        let row = hull.map(|h| HullRow::new(h, r as f64 + 0.5));
         for c in u0..u1 {
             let cur = mask.get(c, r);
-            let in_hull = hull.is_none_or(|h| in_hull(h, c as f64 + 0.5, r as f64 + 0.5));
-            seats.push(if (cur != 0 && cur != id) || !in_hull {
+            let in_hull = || row.as_ref().is_none_or(|h| h.contains(c as f64 + 0.5));
+            seats.push(if (cur != 0 && cur != id) || !in_hull() {
                 Seat::Other
             } else if edge_band.contains(c, r) {
                 nodes += 1;

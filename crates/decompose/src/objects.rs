@@ -121,6 +121,8 @@ struct AnchorScales<'a> {
     voxel_m: f64,
     n_nb: usize,
     memo: Vec<Option<f64>>,
+    /// (squared distance, z) of the candidates of the last [`Self::scale`], kept for the next.
+    found: Vec<(f64, f64)>,
 }
 
 impl<'a> AnchorScales<'a> {
@@ -130,7 +132,7 @@ impl<'a> AnchorScales<'a> {
         for (i, (_, _, p)) in points.iter().enumerate() {
             voxels.entry(Self::key(p, voxel_m)).or_default().push(i);
         }
-        Self { points, voxels, voxel_m, n_nb, memo: vec![None; points.len()] }
+        Self { points, voxels, voxel_m, n_nb, memo: vec![None; points.len()], found: Vec::new() }
     }
 
     fn key(p: &Point3<Vehicle>, v: f64) -> (i64, i64, i64) {
@@ -145,7 +147,8 @@ impl<'a> AnchorScales<'a> {
         let (kx, ky, kz) = Self::key(&p, self.voxel_m);
         // (squared distance, z) of the points in the cube of `reach` voxels around p, grown one
         // shell at a time until it holds enough neighbours (or covers 2 m).
-        let mut found: Vec<(f64, f64)> = Vec::new();
+        let found = &mut self.found;
+        found.clear();
         for reach in 0..=8i64 {
             for dx in -reach..=reach {
                 for dy in -reach..=reach {
@@ -173,8 +176,11 @@ impl<'a> AnchorScales<'a> {
         if k > 0 && k < found.len() {
             found.select_nth_unstable_by(k - 1, |a, b| a.0.total_cmp(&b.0));
         }
-        let nb: Vec<f64> = found.iter().take(k).map(|(_, zj)| (z - zj).abs()).collect();
-        let s = if nb.is_empty() { 0.0 } else { nb.iter().sum::<f64>() / nb.len() as f64 };
+        let s = if k == 0 {
+            0.0
+        } else {
+            found[..k].iter().map(|(_, zj)| (z - zj).abs()).sum::<f64>() / k as f64
+        };
         self.memo[i] = Some(s);
         s
     }
@@ -248,7 +254,7 @@ pub fn build_model(
         let (x0, y0, x1, y1) = cc.rect;
         let (rw, rh) = (x1 - x0, y1 - y0);
         let mut outlier = Grid::<u8>::new(rw, rh);
-        let mut masked: Vec<(usize, usize, f64, Point3<BoxFrame>)> = Vec::new();
+        let mut masked: Vec<(usize, usize, f64, Point3<BoxFrame>)> = Vec::with_capacity(rw * rh);
         let mut any = false;
         let cleaned = clean_edge_depth(&cc.view.ids, &cc.view.depth, id, cc.rect, mesh.edge_clean_px);
         // Silhouette colours mix in the source's background: they take the colour of the
@@ -312,8 +318,7 @@ pub fn build_model(
 /// points: their neighbours along the line are on the same surface.
 pub fn drop_flying_points(model: &mut ObjectModel, params: &ModelParams) {
     let n = model.points.len();
-    let index: std::collections::HashMap<[u16; 3], usize> =
-        model.pixels.iter().enumerate().map(|(i, p)| (*p, i)).collect();
+    let index = ringaug_db::model::PixelIndex::new(&model.pixels);
     let keep: Vec<bool> = (0..n)
         .map(|i| {
             let [k, c, r] = model.pixels[i];
@@ -327,7 +332,7 @@ pub fn drop_flying_points(model: &mut ObjectModel, params: &ModelParams) {
                     if nc < 0 || nr < 0 {
                         return false;
                     }
-                    index.get(&[k, nc as u16, nr as u16]).is_some_and(|&j| {
+                    index.at(k, i32::from(nc as u16), i32::from(nr as u16)).is_some_and(|j| {
                         let zj = model.footprints_m[j];
                         (z - zj).abs() <= params.max_depth_step * z.min(zj)
                     })

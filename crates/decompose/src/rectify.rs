@@ -131,11 +131,17 @@ impl RectifyMap {
             let (k10, k01) = (k00 + t.right as usize, k00 + t.down as usize);
             let k11 = k01 + t.right as usize;
             let weights = [(256 - fx) * (256 - fy), fx * (256 - fy), (256 - fx) * fy, fx * fy];
+            // The four taps' colours, one bounds check each.
+            let tap = |k: usize| -> [u8; 3] {
+                let c = &raw[k..k + 3];
+                [c[0], c[1], c[2]]
+            };
+            let (c00, c10, c01, c11) = (tap(k00), tap(k10), tap(k01), tap(k11));
             for ch in 0..3 {
-                let acc = weights[0] * u32::from(raw[k00 + ch])
-                    + weights[1] * u32::from(raw[k10 + ch])
-                    + weights[2] * u32::from(raw[k01 + ch])
-                    + weights[3] * u32::from(raw[k11 + ch]);
+                let acc = weights[0] * u32::from(c00[ch])
+                    + weights[1] * u32::from(c10[ch])
+                    + weights[2] * u32::from(c01[ch])
+                    + weights[3] * u32::from(c11[ch]);
                 px[ch] = ((acc + (1 << 15)) >> 16) as u8;
             }
         }

@@ -303,6 +303,7 @@ impl PinholeCamera {
     }
 
     /// Project a camera-frame point; `None` at or behind the image plane.
+    #[inline]
     pub fn project_camera_point(&self, p: Point3<OpenCvCamera>) -> Option<Pixel> {
         if p.z() <= 0.0 {
             return None;
@@ -317,12 +318,14 @@ impl PinholeCamera {
     }
 
     /// The camera-frame point at `px` with depth `z_cam = depth`.
+    #[inline]
     pub fn unproject(&self, px: Pixel, depth: f64) -> Point3<OpenCvCamera> {
         let i = &self.intrinsics;
         Point3::new((px.u - i.c_x_px) / i.f_x_px * depth, (px.v - i.c_y_px) / i.f_y_px * depth, depth)
     }
 
     /// Whether `px` lies inside the image rectangle.
+    #[inline]
     pub fn contains(&self, px: Pixel) -> bool {
         self.in_image(px)
     }
@@ -389,6 +392,7 @@ pub trait CameraModel {
     /// distorted lens, outside its model's range).
     fn project_vehicle(&self, p: Point3<Vehicle>) -> Option<Pixel>;
     /// Whether `px` lies inside the image rectangle `[0, W) × [0, H)`.
+    #[inline]
     fn in_image(&self, px: Pixel) -> bool {
         let (w, h) = self.size_px();
         px.u >= 0.0 && px.v >= 0.0 && px.u < f64::from(w) && px.v < f64::from(h)
@@ -400,6 +404,7 @@ pub trait CameraModel {
 }
 
 impl CameraModel for PinholeCamera {
+    #[inline]
     fn size_px(&self) -> (u32, u32) {
         (self.width_px, self.height_px)
     }
