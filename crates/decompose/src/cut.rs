@@ -119,6 +119,8 @@ struct Flow {
     queued: Vec<bool>,
     active: VecDeque<u32>,
     orphans: Vec<u32>,
+    /// The last augmenting path's links (kept for the next).
+    path: Vec<(usize, usize, usize)>,
     /// The augmentation during which a node was last found linked to its root, and its number
     /// of links to the root then (the repair prefers short paths to the root).
     stamp: Vec<u64>,
@@ -136,6 +138,7 @@ impl Flow {
             queued: vec![false; nodes],
             active: VecDeque::new(),
             orphans: Vec::new(),
+            path: Vec::new(),
             stamp: vec![0; nodes],
             depth: vec![0; nodes],
             now: 0,
@@ -212,61 +215,48 @@ impl Flow {
     /// Pushes the bottleneck along the path through arc `a` (source tree to sink tree), and
     /// makes orphans of the nodes whose link to their parent it saturates.
     fn augment(&mut self, a: usize) {
-        let (x, y) = (self.arcs.sister[a] as usize, a);
-        let (x, y) = (self.arcs.head[x] as usize, self.arcs.head[y] as usize);
-        let mut push = self.arcs.cap[a];
-        for (start, tree) in [(x, Tree::Source), (y, Tree::Sink)] {
-            let mut w = start;
-            loop {
-                match self.parent[w] {
-                    Parent::Arc(p) => {
-                        // The link runs parent → w in the source tree, w → parent in the sink tree.
-                        let p = p as usize;
-                        let link = if tree == Tree::Source { self.arcs.sister[p] as usize } else { p };
-                        push = push.min(self.arcs.cap[link]);
-                        w = self.arcs.head[p] as usize;
-                    }
-                    _ => {
-                        push = push.min(self.terminal[w].abs());
-                        break;
-                    }
-                }
-            }
-        }
-        self.arcs.cap[a] -= push;
         let sister = self.arcs.sister[a] as usize;
-        self.arcs.cap[sister] += push;
-        for (start, tree) in [(x, Tree::Source), (y, Tree::Sink)] {
+        let (x, y) = (self.arcs.head[sister] as usize, self.arcs.head[a] as usize);
+        // The path from x up to the source, then from y down to the sink: per node, the link to
+        // its parent in the direction of the flow and its reverse; the roots last on each side.
+        let mut path = std::mem::take(&mut self.path);
+        path.clear();
+        let mut sides = [(0, 0, Tree::Source); 2];
+        for (side, (start, tree)) in sides.iter_mut().zip([(x, Tree::Source), (y, Tree::Sink)]) {
             let mut w = start;
-            loop {
-                match self.parent[w] {
-                    Parent::Arc(p) => {
-                        let p = p as usize;
-                        let (link, back) = if tree == Tree::Source {
-                            (self.arcs.sister[p] as usize, p)
-                        } else {
-                            (p, self.arcs.sister[p] as usize)
-                        };
-                        self.arcs.cap[link] -= push;
-                        self.arcs.cap[back] += push;
-                        let next = self.arcs.head[p] as usize;
-                        if self.arcs.cap[link] == 0 {
-                            self.parent[w] = Parent::None;
-                            self.orphans.push(w as u32);
-                        }
-                        w = next;
-                    }
-                    _ => {
-                        self.terminal[w] += if tree == Tree::Source { -push } else { push };
-                        if self.terminal[w] == 0 {
-                            self.parent[w] = Parent::None;
-                            self.orphans.push(w as u32);
-                        }
-                        break;
-                    }
+            while let Parent::Arc(p) = self.parent[w] {
+                let (p, s) = (p as usize, self.arcs.sister[p as usize] as usize);
+                let (link, back) = if tree == Tree::Source { (s, p) } else { (p, s) };
+                path.push((w, link, back));
+                w = self.arcs.head[p] as usize;
+            }
+            *side = (path.len(), w, tree);
+        }
+        let push = path
+            .iter()
+            .map(|&(_, link, _)| self.arcs.cap[link])
+            .chain(sides.iter().map(|&(_, root, _)| self.terminal[root].abs()))
+            .fold(self.arcs.cap[a], i64::min);
+        self.arcs.cap[a] -= push;
+        self.arcs.cap[sister] += push;
+        let mut from = 0;
+        for (end, root, tree) in sides {
+            for &(w, link, back) in &path[from..end] {
+                self.arcs.cap[link] -= push;
+                self.arcs.cap[back] += push;
+                if self.arcs.cap[link] == 0 {
+                    self.parent[w] = Parent::None;
+                    self.orphans.push(w as u32);
                 }
             }
+            from = end;
+            self.terminal[root] += if tree == Tree::Source { -push } else { push };
+            if self.terminal[root] == 0 {
+                self.parent[root] = Parent::None;
+                self.orphans.push(root as u32);
+            }
         }
+        self.path = path;
         self.now += 1;
     }
 
