@@ -216,38 +216,66 @@ fn parse_matrix_float(bytes: &[u8]) -> Result<proto::MatrixFloat, prost::DecodeE
 }
 
 /// [`parse_matrix_float`] where the message holds only packed `data` (field 1), `shape`
-/// (field 2) and unknown fields of the four plain wire types; `None` otherwise.
+/// (field 2, itself without groups) and unknown fields of the four plain wire types; `None`
+/// otherwise.
 fn parse_matrix_float_fast(mut buf: &[u8]) -> Option<proto::MatrixFloat> {
     let mut m = proto::MatrixFloat::default();
     while !buf.is_empty() {
-        // prost's keys are 32-bit.
-        let key = read_varint(&mut buf).filter(|k| *k <= u64::from(u32::MAX))?;
-        let (tag, wire) = (key >> 3, key & 7);
+        let (tag, wire, field, rest) = next_plain_field(buf)?;
+        buf = rest;
         match (tag, wire) {
-            // No tag 0; the fields' other wire types are prost's to accept or refuse.
-            (0, _) | (1 | 2, 0 | 1 | 5) => return None,
-            (_, 0) => {
-                read_varint(&mut buf)?;
+            (1, 2) if field.len() % 4 == 0 => {
+                m.data.extend(field.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])))
             }
-            (_, 1) => buf = buf.get(8..)?,
-            (_, 5) => buf = buf.get(4..)?,
-            (_, 2) => {
-                let len = usize::try_from(read_varint(&mut buf)?).ok()?;
-                let (field, rest) = (buf.get(..len)?, &buf[len..]);
-                buf = rest;
-                match tag {
-                    1 if len % 4 == 0 => m
-                        .data
-                        .extend(field.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))),
-                    1 => return None,
-                    2 => m.shape.get_or_insert_with(Default::default).merge(field).ok()?,
-                    _ => {}
-                }
+            // A shape with a group: prost's recursion limit counts the nesting from the
+            // matrix, not from the shape, so it is prost's to decode.
+            (2, 2) if plain_fields(field) => {
+                m.shape.get_or_insert_with(Default::default).merge(field).ok()?
             }
-            _ => return None,
+            // The fields' other wire types (and a packed length that is no whole number of
+            // floats, and a shape with a group) are prost's to accept or refuse.
+            (1 | 2, _) => return None,
+            _ => {}
         }
     }
     Some(m)
+}
+
+/// The field at the front of a message, when it is of a plain wire type (varint, 64-bit,
+/// length-delimited, 32-bit): its tag, its wire type, its payload for a length-delimited field
+/// (empty otherwise), and the bytes after it. `None` when it is cut short or malformed, has tag 0
+/// or a key beyond 32 bits (prost's keys), or is a group.
+fn next_plain_field(mut buf: &[u8]) -> Option<(u64, u64, &[u8], &[u8])> {
+    let key = read_varint(&mut buf).filter(|k| *k <= u64::from(u32::MAX))?;
+    let (tag, wire) = (key >> 3, key & 7);
+    if tag == 0 {
+        return None;
+    }
+    let (field, rest): (&[u8], &[u8]) = match wire {
+        0 => {
+            read_varint(&mut buf)?;
+            (&[], buf)
+        }
+        1 => (&[], buf.get(8..)?),
+        5 => (&[], buf.get(4..)?),
+        2 => {
+            let len = usize::try_from(read_varint(&mut buf)?).ok()?;
+            (buf.get(..len)?, &buf[len..])
+        }
+        _ => return None,
+    };
+    Some((tag, wire, field, rest))
+}
+
+/// Whether a message is a sequence of well-formed fields of the plain wire types (no group).
+fn plain_fields(mut buf: &[u8]) -> bool {
+    while !buf.is_empty() {
+        match next_plain_field(buf) {
+            Some((_, _, _, rest)) => buf = rest,
+            None => return false,
+        }
+    }
+    true
 }
 
 /// A protobuf varint from the front of `buf` (at most 10 bytes); `None` when cut short or too
@@ -620,5 +648,12 @@ mod tests {
         let group = [3 << 3 | 3, 3 << 3 | 4];
         assert!(parse_matrix_float_fast(&group).is_none());
         assert_eq!(parse_matrix_float(&group).is_ok(), proto::MatrixFloat::decode(&group[..]).is_ok());
+        // A shape holding groups nested 100 deep: past prost's recursion limit counted from the
+        // matrix (a review found the fast path counting from the shape, and accepting it).
+        let mut deep = vec![2 << 3 | 2, 0xC8, 0x01];
+        deep.extend([3 << 3 | 3; 100]);
+        deep.extend([3 << 3 | 4; 100]);
+        assert!(proto::MatrixFloat::decode(&deep[..]).is_err());
+        assert!(parse_matrix_float(&deep).is_err());
     }
 }
