@@ -499,12 +499,7 @@ impl FreespaceBuilder {
         let mut kept = vec![[0u8; 3]; n * n];
         let F32Setup { half, inv_cell, nf, plane: [a, b, c, d], tol, o_lo, o_hi, h_hi } =
             F32Setup::new(self.grid, cfg, ground);
-        // Room for every return up front: growing three columns of ~600k returns by doubling
-        // copied each about twice.
         let mut out = PointColumns::default();
-        for v in [&mut out.x, &mut out.y, &mut out.z] {
-            v.reserve_exact(points.len());
-        }
         for (i, ((&x, &y), &z)) in points.x.iter().zip(&points.y).zip(&points.z).enumerate() {
             let (fr, fc) = ((half - x) * inv_cell, (half - y) * inv_cell);
             if !(fr >= 0.0 && fc >= 0.0 && fr < nf && fc < nf) {
@@ -532,10 +527,6 @@ impl FreespaceBuilder {
             out.x.push(x);
             out.y.push(y);
             out.z.push(z);
-        }
-        // The neighbours' maps hold these for a while: give back the room not used (in place).
-        for v in [&mut out.x, &mut out.y, &mut out.z] {
-            v.shrink_to_fit();
         }
         out
     }
