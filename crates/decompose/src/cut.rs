@@ -297,12 +297,10 @@ impl Flow {
     fn adopt(&mut self) {
         while let Some(w) = self.orphans.pop() {
             let w = w as usize;
+            // An orphan has no terminal capacity left: the nodes with some are the trees' roots
+            // from the start, and a root is orphaned only when its capacity runs out.
+            debug_assert_eq!(self.terminal[w], 0, "an orphan with terminal capacity");
             let tree = self.tree[w];
-            let own = self.terminal[w];
-            if (tree == Tree::Source && own > 0) || (tree == Tree::Sink && own < 0) {
-                (self.parent[w], self.stamp[w], self.depth[w]) = (Parent::Terminal, self.now, 1);
-                continue;
-            }
             let mut best: Option<(u32, usize)> = None;
             for a in self.arcs.of(w) {
                 // The link from the candidate parent u to w (source tree) or from w to u (sink).
