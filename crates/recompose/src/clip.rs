@@ -457,7 +457,10 @@ impl Recomposer {
             let mut warped = Vec::with_capacity(canvases.len());
             let mut worst = 0.0f64;
             for ((canvas, s), ground) in canvases.iter().zip(statics.iter_mut()).zip(grounds) {
-                let w = self.rewarp_frame(&motion, s, ground, &canvas.cameras, &canvas.objects)?;
+                let Some(w) = self.rewarp_frame(&motion, s, ground, &canvas.cameras, &canvas.objects)? else {
+                    worst = f64::INFINITY;
+                    break;
+                };
                 worst = self.worst_unobserved(&w, &canvas.cameras, worst);
                 if worst > cfg.max_unobserved {
                     break;

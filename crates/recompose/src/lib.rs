@@ -61,7 +61,7 @@ pub use error::RecomposeError;
 pub use key::{ClipKey, SampleKey, Stream};
 pub use rewarp::{
     Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring, rewarp_ring_rows,
-    rewarp_ring_with,
+    rewarp_ring_with, rewarp_ring_within,
 };
 pub use rig::{RigConfig, RigMotion};
 pub use ringaug_core::CameraRgbd;

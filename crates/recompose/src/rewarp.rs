@@ -41,6 +41,7 @@ use ringaug_geometry::{Box3, BoxFrame, DVec3, OpenCvCamera, PinholeCamera, Pixel
 use serde::Serialize;
 use std::ops::Range;
 use std::sync::OnceLock;
+use std::sync::atomic::{AtomicBool, Ordering};
 
 /// Re-render settings (the study's values).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -388,17 +389,58 @@ pub fn rewarp_ring_rows(
     p: &RewarpParams,
     rows: &[Range<usize>],
 ) -> Result<Vec<Rewarped>, RewarpError> {
+    Ok(rewarp_ring_within(views, neighbours, motion, ground, p, rows, f64::INFINITY)?.unwrap_or_default())
+}
+
+/// [`rewarp_ring_rows`] for a caller that refuses a motion leaving more than `max_unobserved` of
+/// any camera's rows unobserved ([`Rewarped::unobserved_share`]): `None` then. The ring is given
+/// up as soon as one camera shows it: that camera's propagation fill and the cameras not yet
+/// started are skipped. A ring that comes back is the one [`rewarp_ring_rows`] renders.
+pub fn rewarp_ring_within(
+    views: &[RgbdView],
+    neighbours: &Neighbours,
+    motion: &RigMotion,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+    rows: &[Range<usize>],
+    max_unobserved: f64,
+) -> Result<Option<Vec<Rewarped>>, RewarpError> {
     check_views(views)?;
     check_views(neighbours.views)?;
     check_rows(views, rows)?;
     let own = Sources::meshed(views, p);
     let others = neighbours.sources(p);
+    let refusal = Refusal { max_share: max_unobserved, refused: AtomicBool::new(false) };
     Ok((0..views.len())
         .into_par_iter()
         .map(|j| {
-            render_target(&own, &others, j, &motion.moved_camera(views[j].cam), ground, p, rows[j].clone())
+            let target = motion.moved_camera(views[j].cam);
+            render_target(&own, &others, j, &target, ground, p, rows[j].clone(), &refusal)
         })
         .collect())
+}
+
+/// A ring given up once one of its cameras leaves more than `max_share` of its rows unobserved.
+struct Refusal {
+    max_share: f64,
+    refused: AtomicBool,
+}
+
+impl Refusal {
+    /// Whether some camera of the ring has already refused it.
+    fn given_up(&self) -> bool {
+        self.refused.load(Ordering::Relaxed)
+    }
+
+    /// Whether `out` (rows `rows` of a `width`-wide camera, its observed mask final) refuses the
+    /// ring; it is then given up.
+    fn refuses(&self, out: &Rewarped, width: usize, rows: Range<usize>) -> bool {
+        let refused = out.unobserved_share(width, rows) > self.max_share;
+        if refused {
+            self.refused.store(true, Ordering::Relaxed);
+        }
+        refused
+    }
 }
 
 /// One non-empty row range within its camera per view.
@@ -616,6 +658,9 @@ impl Pass {
     }
 }
 
+/// Camera `own` re-rendered into `target`; `None` when the ring is given up (by this camera or
+/// another).
+#[allow(clippy::too_many_arguments)]
 fn render_target(
     own_views: &Sources,
     neighbours: &Sources,
@@ -624,7 +669,11 @@ fn render_target(
     ground: &GroundPlane,
     p: &RewarpParams,
     rows: Range<usize>,
-) -> Rewarped {
+    refusal: &Refusal,
+) -> Option<Rewarped> {
+    if refusal.given_up() {
+        return None;
+    }
     let (w, h) = (target.width_px as usize, target.height_px as usize);
     let n = w * h;
     let region = Rect { x0: 0, y0: rows.start, x1: w, y1: rows.end };
@@ -643,10 +692,26 @@ fn render_target(
         *zi = depth_of(iz, p);
     }
     drop(pass);
-    finish_target(out, z, own_views.views, neighbours, own, target, ground, p, rows)
+    if refusal.given_up() {
+        scratch::give(z);
+        return None;
+    }
+    let (out, z) = observe_rest(out, z, own_views.views, neighbours, own, target, ground, p, rows.clone());
+    if refusal.refuses(&out, w, rows.clone()) {
+        scratch::give(z);
+        return None;
+    }
+    Some(make_up_rest(out, z, w, rows, p))
 }
 
 impl Rewarped {
+    /// The share of the pixels of rows `rows` of this `width`-wide camera that no source
+    /// explains (that the fill made up, or left black).
+    pub fn unobserved_share(&self, width: usize, rows: Range<usize>) -> f64 {
+        let seen = &self.observed[rows.start * width..rows.end * width];
+        seen.iter().filter(|o| !**o).count() as f64 / seen.len().max(1) as f64
+    }
+
     /// `n` pixels, none explained yet, and the internal depth of each (all holes).
     pub(crate) fn blank(n: usize) -> (Self, Vec<f32>) {
         let out = Self {
@@ -670,7 +735,25 @@ pub(crate) fn depth_of(iz: f32, p: &RewarpParams) -> f32 {
 /// ids, observed, their pixel counts) and `z` (depth: +∞ far, 0 hole): the neighbouring frames'
 /// static scenes into the holes, the ground plane, the propagation; then the depth written out.
 #[allow(clippy::too_many_arguments)]
+#[cfg_attr(not(feature = "gpu"), allow(dead_code))]
 pub(crate) fn finish_target(
+    out: Rewarped,
+    z: Vec<f32>,
+    views: &[RgbdView],
+    neighbours: &Sources,
+    own: usize,
+    target: &PinholeCamera,
+    ground: &GroundPlane,
+    p: &RewarpParams,
+    rows: Range<usize>,
+) -> Rewarped {
+    let (out, z) = observe_rest(out, z, views, neighbours, own, target, ground, p, rows.clone());
+    make_up_rest(out, z, target.width_px as usize, rows, p)
+}
+
+/// Stages 2b and 3 of [`finish_target`]: after them the observed mask is final.
+#[allow(clippy::too_many_arguments)]
+fn observe_rest(
     mut out: Rewarped,
     mut z: Vec<f32>,
     views: &[RgbdView],
@@ -680,15 +763,27 @@ pub(crate) fn finish_target(
     ground: &GroundPlane,
     p: &RewarpParams,
     rows: Range<usize>,
-) -> Rewarped {
+) -> (Rewarped, Vec<f32>) {
     let w = target.width_px as usize;
     let objects = ObjectRays::new(neighbours.objects, target);
-    let (px, bytes) = (rows.start * w..rows.end * w, rows.start * w * 3..rows.end * w * 3);
+    let px = rows.start * w..rows.end * w;
     // 2b. What the sample's own frame left as holes, from the neighbouring frames.
     out.stats.neighbours = neighbour_fill(&mut out, &mut z, neighbours, &objects, target, &rows, p);
     // 3. Holes that see the road (the sample's own cameras first, then the neighbours').
     out.stats.plane =
-        plane_fill(&mut out, &mut z, views, neighbours.views, &objects, own, target, ground, px.clone(), p);
+        plane_fill(&mut out, &mut z, views, neighbours.views, &objects, own, target, ground, px, p);
+    (out, z)
+}
+
+/// Stage 4 of [`finish_target`] on rows `rows` of a `w`-wide target, and the depth written out.
+fn make_up_rest(
+    mut out: Rewarped,
+    mut z: Vec<f32>,
+    w: usize,
+    rows: Range<usize>,
+    p: &RewarpParams,
+) -> Rewarped {
+    let (px, bytes) = (rows.start * w..rows.end * w, rows.start * w * 3..rows.end * w * 3);
     // 4. Whatever is left: made up, so it carries no object id.
     let band = p.fill_depth_band;
     out.stats.propagated = propagate(&mut out.rgb[bytes], &mut z[px.clone()], w, rows.len(), band);
@@ -1323,5 +1418,54 @@ mod tests {
         assert!(unobserved > 0, "moving back must expose ground no source saw");
         assert_eq!(out[0].stats.unfilled, 0);
         assert!(out[0].rgb.iter().all(|v| *v == 128), "a uniform scene stays uniform through the fills");
+    }
+
+    #[test]
+    fn a_ring_one_camera_refuses_is_given_up_and_one_within_the_bound_is_the_whole_ring() {
+        let cam = camera();
+        let n = 40 * 30;
+        let rgb: Vec<u8> = (0..n * 3).map(|i| (i * 5 % 241) as u8).collect();
+        // Camera 0 sees the ground (sky above the horizon), camera 1 a wall 6 m away: moving
+        // back uncovers a different share of each.
+        let ground: Vec<f32> = (0..n)
+            .map(|i| {
+                let v = (i / 40) as f64 + 0.5 - 15.0;
+                if v > 0.5 { (1.5 * 30.0 / v) as f32 } else { 0.0 }
+            })
+            .collect();
+        let wall = vec![6.0f32; n];
+        let ids = vec![0u16; n];
+        // The second camera looks left: the two share no pixel.
+        let turn = DMat3::from_rotation_z(std::f64::consts::FRAC_PI_2);
+        let left = PinholeCamera {
+            vehicle_from_camera: Rigid3::from_parts(
+                turn * cam.vehicle_from_camera.rotation(),
+                DVec3::new(0.0, 0.0, 1.5),
+            ),
+            ..cam
+        };
+        let views = [
+            RgbdView { cam: &cam, rgb: &rgb, depth: &ground, ids: &ids },
+            RgbdView { cam: &left, rgb: &rgb, depth: &wall, ids: &ids },
+        ];
+        let back = RigMotion { forward_m: -1.5, ..RigMotion::default() };
+        let (plane, p, none) = (GroundPlane::flat(), RewarpParams::default(), Neighbours::default());
+        let rows = [4..26, 4..26];
+        let full = rewarp_ring_rows(&views, &none, &back, &plane, &p, &rows).unwrap();
+        // The share counted by hand over the rows read.
+        let shares: Vec<f64> = full
+            .iter()
+            .map(|w| (4 * 40..26 * 40).filter(|i| !w.observed[*i]).count() as f64 / (22.0 * 40.0))
+            .collect();
+        for (w, s) in full.iter().zip(&shares) {
+            assert_eq!(w.unobserved_share(40, 4..26), *s);
+        }
+        let worst = shares[0].max(shares[1]);
+        assert!(worst > 0.0 && shares[0] != shares[1], "{shares:?}");
+        let within = |bound| rewarp_ring_within(&views, &none, &back, &plane, &p, &rows, bound).unwrap();
+        assert_eq!(within(worst), Some(full.clone()), "at the bound: the whole ring, the same");
+        assert_eq!(within(f64::INFINITY), Some(full));
+        assert_eq!(within(worst * 0.999), None, "one camera beyond the bound gives the ring up");
+        assert_eq!(within(0.0), None);
     }
 }

@@ -12,7 +12,7 @@ use crate::raster::{
     LOD_MAX_FOOTPRINT_PX, ObjectImage, ObjectLevels, RasterParams, hull_pixel_rect, overlaps_image,
     render_object_lod,
 };
-use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_rows};
+use crate::rewarp::{Neighbours, RewarpParams, RewarpStats, Rewarped, RgbdView, rewarp_ring_within};
 use crate::rig::RigMotion;
 use crate::store::{Database, Scene};
 use rand::RngExt;
@@ -339,7 +339,10 @@ impl Recomposer {
                 Some(s) => s,
                 None => statics.insert(self.neighbour_statics(index)?),
             };
-            let warped = self.rewarp_frame(&motion, statics, ground, cameras, objects)?;
+            // A motion some camera already refuses is not rendered to the end.
+            let Some(warped) = self.rewarp_frame(&motion, statics, ground, cameras, objects)? else {
+                continue;
+            };
             let worst = self.worst_unobserved(&warped, cameras, 0.0);
             if worst <= cfg.max_unobserved {
                 stats.rig_unobserved = worst;
@@ -353,7 +356,9 @@ impl Recomposer {
 
     /// The cameras of one frame re-rendered from the rig moved by `motion`, from the frame's own
     /// cameras, then from `statics` (its neighbouring frames' static views, re-sorted here
-    /// nearest to the moved rig first).
+    /// nearest to the moved rig first); `None` when a camera leaves more than `max_unobserved`
+    /// of its rows unobserved (the CPU path stops there; the GPU path renders every camera and
+    /// leaves the test to [`Self::worst_unobserved`]).
     pub(crate) fn rewarp_frame(
         &self,
         motion: &RigMotion,
@@ -361,7 +366,7 @@ impl Recomposer {
         ground: &GroundPlane,
         cameras: &[CameraRgbd],
         objects: &[SampleObject],
-    ) -> Result<Vec<Rewarped>, RecomposeError> {
+    ) -> Result<Option<Vec<Rewarped>>, RecomposeError> {
         // Nearest to the moved rig first.
         let origin = motion.vehicle_from_moved().translation();
         for s in statics.iter_mut() {
@@ -385,7 +390,7 @@ impl Recomposer {
         warped
             .iter()
             .zip(cameras)
-            .map(|(w, c)| unobserved_share(w, c.cam.width_px as usize, self.rows_of(&c.cam)))
+            .map(|(w, c)| w.unobserved_share(c.cam.width_px as usize, self.rows_of(&c.cam)))
             .fold(worst, f64::max)
     }
 
@@ -413,20 +418,22 @@ impl Recomposer {
         Ok(out)
     }
 
-    /// The ring re-rendered from the rig moved by `motion`, on the attached GPU or the CPU.
+    /// The ring re-rendered from the rig moved by `motion`, on the attached GPU or the CPU;
+    /// `None` when the CPU path finds a camera beyond `max_unobserved`.
     fn rewarp_ring(
         &self,
         views: &[RgbdView],
         neighbours: &Neighbours,
         motion: &RigMotion,
         ground: &GroundPlane,
-    ) -> Result<Vec<Rewarped>, RecomposeError> {
+    ) -> Result<Option<Vec<Rewarped>>, RecomposeError> {
         #[cfg(feature = "gpu")]
         if let Some(gpu) = &self.gpu {
-            return Ok(gpu.rewarp_ring_with(views, neighbours, motion, ground, &self.rewarp)?);
+            return Ok(Some(gpu.rewarp_ring_with(views, neighbours, motion, ground, &self.rewarp)?));
         }
         let rows: Vec<Range<usize>> = views.iter().map(|v| self.rows_of(v.cam)).collect();
-        Ok(rewarp_ring_rows(views, neighbours, motion, ground, &self.rewarp, &rows)?)
+        let bound = self.cfg.rig.max_unobserved;
+        Ok(rewarp_ring_within(views, neighbours, motion, ground, &self.rewarp, &rows, bound)?)
     }
 
     /// The scene's own objects that count towards a sample's object total: those within
@@ -859,13 +866,6 @@ pub(crate) fn apply_motion(
             o.velocity = Some([v.x, v.y]);
         }
     }
-}
-
-/// The share of the pixels of rows `rows` of a re-rendered `width`-wide camera that no source
-/// explains.
-pub(crate) fn unobserved_share(w: &Rewarped, width: usize, rows: Range<usize>) -> f64 {
-    let seen = &w.observed[rows.start * width..rows.end * width];
-    seen.iter().filter(|o| !**o).count() as f64 / seen.len().max(1) as f64
 }
 
 /// The rows of a camera to re-render, from the camera (see [`Recomposer::with_rendered_rows`]).
