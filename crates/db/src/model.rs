@@ -60,31 +60,31 @@ pub fn grid_triangles(index: &[u32], depth: &[f32], width: usize, params: &Model
     grid_mesh(depth, width, |i| index[i] != u32::MAX, |i| index[i], |z| continuous(z, params.max_depth_step))
 }
 
-/// The grid mesh of a full grid (a camera image as a mesh) into `out` (cleared first: a
-/// caller's reused buffer): every one of the `depth.len()` pixels is a vertex, numbered
-/// row-major, and a triangle is kept when `same_surface` holds for its three `depth` values (the
-/// quad rule of [`grid_triangles`]).
+/// The grid mesh of a full grid (a camera image as a mesh) as one code per quad, into `out`
+/// (cleared first: a caller's reused buffer): every one of the `depth.len()` pixels is a vertex,
+/// numbered row-major, and a triangle is kept when `same_surface` holds for its three `depth`
+/// values (the quad rule of [`grid_triangles`]). `out[k]` is the code of the quad whose top-left
+/// vertex is `k` ([`quad_keeps`], [`quad_triangle`]); the last column and the last row start no
+/// quad (code 0: nothing kept).
 ///
-/// The same triangles as the general mesher, in two passes per quad row: each quad's choice as
-/// a code (which of the chosen diagonal's two triangles are kept, which diagonal), computed
-/// without a branch so that `same_surface` and the choice vectorise when they can, then the
-/// triangles emitted from the codes.
-pub fn full_grid_triangles_into(
-    out: &mut Vec<[u32; 3]>,
+/// The same triangles as the general mesher, in the same order (quads row-major, a quad's kept
+/// triangles in the order of [`quad_triangle`]'s `j`), without a list of them: each code is
+/// computed without a branch, so that `same_surface` and the choice vectorise when they can.
+pub fn full_grid_quad_codes_into(
+    out: &mut Vec<u8>,
     depth: &[f32],
     width: usize,
     same_surface: impl Fn([f32; 3]) -> bool,
 ) {
     out.clear();
+    out.resize(depth.len(), 0);
     if width < 2 {
         return;
     }
-    out.reserve(2 * depth.len());
     let height = depth.len() / width;
-    let mut codes = vec![0u8; width - 1];
     for r in 0..height.saturating_sub(1) {
         let (top, bottom) = (&depth[r * width..(r + 1) * width], &depth[(r + 1) * width..(r + 2) * width]);
-        for (c, code) in codes.iter_mut().enumerate() {
+        for (c, code) in out[r * width..(r + 1) * width - 1].iter_mut().enumerate() {
             let z = [top[c], top[c + 1], bottom[c], bottom[c + 1]];
             let ok = |t: [usize; 3]| u8::from(same_surface([z[t[0]], z[t[1]], z[t[2]]]));
             let (m, a) = ([ok(MAIN[0]), ok(MAIN[1])], [ok(ANTI[0]), ok(ANTI[1])]);
@@ -92,23 +92,29 @@ pub fn full_grid_triangles_into(
             let main = (nm > na) | ((nm == na) & ((z[0] - z[3]).abs() <= (z[1] - z[2]).abs()));
             *code = if main { m[0] | m[1] << 1 } else { a[0] | a[1] << 1 | ANTI_CHOSEN };
         }
-        for (c, &code) in codes.iter().enumerate() {
-            let q = [r * width + c, r * width + c + 1, (r + 1) * width + c, (r + 1) * width + c + 1];
-            let chosen = if code & ANTI_CHOSEN == 0 { MAIN } else { ANTI };
-            for (k, t) in chosen.iter().enumerate() {
-                if code & (1 << k) != 0 {
-                    out.push(t.map(|j| q[j] as u32));
-                }
-            }
-        }
     }
+}
+
+/// Whether a quad of code `code` ([`full_grid_quad_codes_into`]) keeps its triangle `j` (0 or 1).
+#[inline]
+pub fn quad_keeps(code: u8, j: usize) -> bool {
+    code & (1 << j) != 0
+}
+
+/// Triangle `j` (0 or 1) of the chosen diagonal of a quad of code `code` whose top-left vertex is
+/// `k0` in a `width`-wide grid, as vertex indices.
+#[inline]
+pub fn quad_triangle(code: u8, j: usize, k0: u32, width: u32) -> [u32; 3] {
+    let q = [k0, k0 + 1, k0 + width, k0 + width + 1];
+    let t = if code & ANTI_CHOSEN == 0 { MAIN[j] } else { ANTI[j] };
+    [q[t[0]], q[t[1]], q[t[2]]]
 }
 
 /// The two triangles of a quad on its main diagonal (corners 0 1 / 2 3, rows down; the main
 /// diagonal joins 0 and 3) and on the other.
 const MAIN: [[usize; 3]; 2] = [[0, 2, 3], [0, 3, 1]];
 const ANTI: [[usize; 3]; 2] = [[0, 2, 1], [1, 2, 3]];
-/// A quad code's bit for "the other diagonal" ([`full_grid_triangles_into`]).
+/// A quad code's bit for "the other diagonal" ([`full_grid_quad_codes_into`]).
 const ANTI_CHOSEN: u8 = 4;
 
 /// The grid mesh over `depth` (`width` columns): which pixels are vertices (`kept`), their ids.
@@ -487,8 +493,16 @@ mod tests {
             let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
             !z.iter().any(|v| v.is_nan()) && (hi - lo <= 0.05 || hi - lo <= 0.3 * lo)
         };
-        let mut fast = Vec::new();
-        full_grid_triangles_into(&mut fast, &depth, w, same);
+        let mut codes = Vec::new();
+        full_grid_quad_codes_into(&mut codes, &depth, w, same);
+        assert_eq!(codes.len(), w * h);
+        let fast: Vec<[u32; 3]> = (0..w * h)
+            .flat_map(|k| (0..2).map(move |j| (k, j)))
+            .filter(|&(k, j)| quad_keeps(codes[k], j))
+            .map(|(k, j)| quad_triangle(codes[k], j, k as u32, w as u32))
+            .collect();
+        let edges = (0..w * h).filter(|k| k % w == w - 1 || k / w == h - 1);
+        assert!(edges.into_iter().all(|k| codes[k] == 0), "the last column and row start no quad");
         let general = grid_mesh(&depth, w, |_| true, |i| i as u32, same);
         assert_eq!(fast, general);
         let quads = (w - 1) * (h - 1);

@@ -16,7 +16,7 @@
 
 use crate::scratch;
 use ringaug_db::ObjectModel;
-use ringaug_db::model::ModelParams;
+use ringaug_db::model::{ModelParams, quad_keeps, quad_triangle};
 use ringaug_geometry::{Box3, BoxFrame, Frame, OpenCvCamera, PinholeCamera, Rigid3};
 use std::ops::Range;
 use std::sync::OnceLock;
@@ -369,6 +369,7 @@ impl PixelMask {
 /// Every triangle z-buffered into `zb`, tagged `tag_base + its index`: see
 /// [`raster_triangles_with`]. With `only`, the triangles that hold none of its pixels are
 /// skipped.
+#[cfg(test)]
 pub(crate) fn raster_triangles(
     zb: &mut ZBuffer,
     verts: &[Vertex],
@@ -429,19 +430,97 @@ pub(crate) fn raster_triangles_with(
     only: Option<&PixelMask>,
     mut plot: impl FnMut(usize, u32, [u32; 3], [f32; 2], f32),
 ) {
-    let (w, h) = (width as i32, height as i32);
-    // Boxes of at most 2¹⁴ fixed-point steps keep every edge function within i32.
-    let max_fx = (max_px.min(MAX_TRIANGLE_PX) * SUBPIXEL) as i32;
+    let pass = TrianglePass::new(width, height, verts, fx, max_px, only);
     for (ti, t) in triangles.iter().enumerate() {
+        pass.draw(inv_depth, ti as u32, *t, &mut plot);
+    }
+}
+
+/// The triangles of quads `quads` of a full grid mesh `grid_width` vertices wide (`codes`: one
+/// per vertex, [`ringaug_db::model::full_grid_quad_codes_into`]), z-buffered into `zb` in
+/// order, as [`raster_triangles`] draws a list of them; triangle `j` of the quad whose top-left
+/// vertex is `k` wins with tag `tag_base + 2·k + j`.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn raster_quads(
+    zb: &mut ZBuffer,
+    verts: &[Vertex],
+    fx: &[[i32; 2]],
+    codes: &[u8],
+    quads: Range<usize>,
+    grid_width: usize,
+    tag_base: u32,
+    max_px: f32,
+    only: Option<&PixelMask>,
+) {
+    let ZBuffer { width, height, inv_depth, winner } = zb;
+    let pass = TrianglePass::new(*width, *height, verts, fx, max_px, only);
+    let mut plot = |k: usize, ti: u32, _: [u32; 3], w: [f32; 2], _: f32| winner[k] = (tag_base + ti, w);
+    // Per code, each triangle's vertices as offsets from the quad's top-left vertex.
+    let offsets: [[[u32; 3]; 2]; 8] = std::array::from_fn(|code| {
+        std::array::from_fn(|j| quad_triangle(code as u8, j, 0, grid_width as u32))
+    });
+    for k in quads {
+        let code = codes[k];
+        if code & 3 == 0 {
+            continue;
+        }
+        let at = |j: usize| offsets[usize::from(code & 7)][j].map(|o| o + k as u32);
+        if quad_keeps(code, 0) {
+            pass.draw(inv_depth, 2 * k as u32, at(0), &mut plot);
+        }
+        if quad_keeps(code, 1) {
+            pass.draw(inv_depth, 2 * k as u32 + 1, at(1), &mut plot);
+        }
+    }
+}
+
+/// One z-buffered triangle pass's fixed state ([`raster_triangles_with`]), copied into each
+/// draw so that it stays in registers.
+#[derive(Clone, Copy)]
+struct TrianglePass<'a> {
+    width: usize,
+    size: (i32, i32),
+    verts: &'a [Vertex],
+    fx: &'a [[i32; 2]],
+    max_fx: i32,
+    only: Option<&'a PixelMask>,
+}
+
+impl<'a> TrianglePass<'a> {
+    fn new(
+        width: usize,
+        height: usize,
+        verts: &'a [Vertex],
+        fx: &'a [[i32; 2]],
+        max_px: f32,
+        only: Option<&'a PixelMask>,
+    ) -> Self {
+        // Boxes of at most 2¹⁴ fixed-point steps keep every edge function within i32.
+        let max_fx = (max_px.min(MAX_TRIANGLE_PX) * SUBPIXEL) as i32;
+        Self { width, size: (width as i32, height as i32), verts, fx, max_fx, only }
+    }
+
+    /// Triangle `t` (index `ti`) z-buffered into `inv_depth`, `plot` called each time it wins a
+    /// pixel.
+    #[inline(always)]
+    fn draw(
+        self,
+        inv_depth: &mut [f32],
+        ti: u32,
+        t: [u32; 3],
+        plot: &mut impl FnMut(usize, u32, [u32; 3], [f32; 2], f32),
+    ) {
+        let (fx, verts, width, (w, h)) = (self.fx, self.verts, self.width, self.size);
+        let (max_fx, only) = (self.max_fx, self.only);
         let (a, b, c) = (fx[t[0] as usize], fx[t[1] as usize], fx[t[2] as usize]);
         // A hidden vertex is HIDDEN in both coordinates: its first tells.
         if a[0] == HIDDEN[0] || b[0] == HIDDEN[0] || c[0] == HIDDEN[0] {
-            continue;
+            return;
         }
         let (u0, u1) = (a[0].min(b[0]).min(c[0]), a[0].max(b[0]).max(c[0]));
         let (v0, v1) = (a[1].min(b[1]).min(c[1]), a[1].max(b[1]).max(c[1]));
         if u1 - u0 > max_fx || v1 - v0 > max_fx {
-            continue;
+            return;
         }
         // Pixel centres inside the box; most triangles of a model near its source scale hold
         // none or one.
@@ -449,11 +528,11 @@ pub(crate) fn raster_triangles_with(
         let (cx0, cx1) = (xs.start.max(0), xs.end.min(w));
         let (cy0, cy1) = (ys.start.max(0), ys.end.min(h));
         if cx0 >= cx1 || cy0 >= cy1 || only.is_some_and(|m| !m.any(cx0, cy0, cx1, cy1)) {
-            continue;
+            return;
         }
         let area = edge(a, b, c[0], c[1]);
         if area == 0 {
-            continue;
+            return;
         }
         // Edge functions signed so that inside is "all three ≥ 0" whatever the winding; the
         // barycentric weights e/area do not change.
@@ -471,9 +550,9 @@ pub(crate) fn raster_triangles_with(
             if (e0 | e1 | e2) >= 0 && scaled > inv_depth[k] * area2 {
                 let iz = scaled * inv_area;
                 inv_depth[k] = iz;
-                plot(k, ti as u32, *t, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
+                plot(k, ti, t, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
             }
-            continue;
+            return;
         }
         for r in cy0..cy1 {
             let y = r << SUBPIXEL_SHIFT;
@@ -491,7 +570,7 @@ pub(crate) fn raster_triangles_with(
                 if scaled > inv_depth[k] * area2 {
                     let iz = scaled * inv_area;
                     inv_depth[k] = iz;
-                    plot(k, ti as u32, *t, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
+                    plot(k, ti, t, [e0 as f32 * inv_area, e1 as f32 * inv_area], iz);
                 }
             }
         }

@@ -30,12 +30,12 @@
 
 use crate::raster::{
     ChunkBounds, HIDDEN, NO_TRIANGLE, PixelMask, Vertex, ZBuffer, box_pixel_range, centres_in, chunk_bounds,
-    fixed, mix_colours, perspective_weights, project_into, raster_triangles, round_i,
+    fixed, mix_colours, perspective_weights, project_into, raster_quads, round_i,
 };
 use crate::rig::RigMotion;
 use crate::scratch;
 use rayon::prelude::*;
-use ringaug_db::model::full_grid_triangles_into;
+use ringaug_db::model::{full_grid_quad_codes_into, quad_triangle};
 use ringaug_freespace::GroundPlane;
 use ringaug_geometry::{Box3, BoxFrame, DVec3, OpenCvCamera, PinholeCamera, Pixel, Point3, Rigid3, Vehicle};
 use serde::Serialize;
@@ -176,10 +176,10 @@ struct SourceMesh {
     /// Image width (px): vertex k is pixel (k mod width, k div width).
     width: usize,
     points: Vec<[f32; 3]>,
-    /// Row-major by quad: the triangles of quad row r are `row_start[r]..row_start[r + 1]`,
-    /// ordered by their first vertex's column.
-    triangles: Vec<[u32; 3]>,
-    row_start: Vec<usize>,
+    /// Per vertex, the code of the quad whose top-left vertex it is
+    /// ([`full_grid_quad_codes_into`]): which of its two triangles are kept. Triangle j of the
+    /// quad at vertex k is tagged 2·k + j.
+    codes: Vec<u8>,
     /// The points' [`chunk_bounds`], the sky apart: the same for every target.
     bounds: ChunkBounds,
 }
@@ -241,22 +241,21 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
     // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo. A vertex
     // that is no source pixel (NaN) cuts every triangle it is part of.
-    let mut triangles = scratch::take_empty(2 * inv.len());
+    let mut codes = scratch::take_empty(inv.len());
     // `&` and `|`, not `&&` and `||`: no branch, so that the quads' codes vectorise.
-    full_grid_triangles_into(&mut triangles, &inv, w, |z| {
+    full_grid_quad_codes_into(&mut codes, &inv, w, |z| {
         let (lo, hi) = (z[0].min(z[1]).min(z[2]), z[0].max(z[1]).max(z[2]));
         !(z[0].is_nan() | z[1].is_nan() | z[2].is_nan()) & ((hi - lo <= step) | (hi - lo <= ratio * lo))
     });
     scratch::give(inv);
-    let row_start = (0..=h).map(|r| triangles.partition_point(|t| (t[0] as usize) < r * w)).collect();
     let bounds = chunk_bounds(&points, p.far_m);
-    SourceMesh { width: w, points, triangles, row_start, bounds }
+    SourceMesh { width: w, points, codes, bounds }
 }
 
 impl Drop for SourceMesh {
     fn drop(&mut self) {
         scratch::give(std::mem::take(&mut self.points));
-        scratch::give(std::mem::take(&mut self.triangles));
+        scratch::give(std::mem::take(&mut self.codes));
     }
 }
 
@@ -537,17 +536,13 @@ fn raster_pass(
             if c0 >= c1 || v1 < rect.y0 as f32 - 0.5 || v0 > rect.y1 as f32 - 0.5 {
                 continue;
             }
-            // Quads c0 − 1 ..= c1 − 1 hold every vertex in [c0, c1); their triangles' first
-            // vertices lie in columns c0 − 1 ..= c1.
-            let row = &mesh.triangles[mesh.row_start[r]..mesh.row_start[r + 1]];
-            // A row's triangles start at its own vertices: the column is an offset, no division.
+            // Quads c0 − 1 ..= c1 − 1 hold every vertex in [c0, c1) (the last column starts
+            // none). A triangle of another quad touches no pixel of the rectangle, the only ones
+            // read.
             let first = r * mesh.width;
-            let col = |t: &[u32; 3]| t[0] as usize - first;
-            let lo = if c0 <= 1 { 0 } else { row.partition_point(|t| col(t) + 1 < c0) };
-            let hi = if c1 + 1 >= mesh.width { row.len() } else { row.partition_point(|t| col(t) <= c1) };
-            let tag = ((s as u32) << SOURCE_SHIFT) + mesh.row_start[r] as u32;
-            let quads = QuadRow { triangles: row, first, width: mesh.width, tag };
-            quads.draw(into, &v, &fx, lo..hi, p.max_triangle_px, only);
+            let quads = first + c0.saturating_sub(1)..first + c1.min(mesh.width - 1);
+            let row = QuadRow { codes: &mesh.codes, width: mesh.width, tag: (s as u32) << SOURCE_SHIFT };
+            row.draw(into, &v, &fx, quads, p.max_triangle_px, only);
         }
         scratch::give(fx);
         verts[s] = Some((v, cols));
@@ -613,7 +608,9 @@ impl Pass {
         if tag != NO_TRIANGLE {
             let (s, ti) = ((tag >> SOURCE_SHIFT) as usize, (tag & TRIANGLE_MASK) as usize);
             let Some((v, _)) = &self.verts[s] else { return Explained::Hole };
-            let t = src.mesh(s).triangles[ti];
+            let mesh = src.mesh(s);
+            let k = ti / 2;
+            let t = quad_triangle(mesh.codes[k], ti % 2, k as u32, mesh.width as u32);
             let vz = [v[t[0] as usize].iz, v[t[1] as usize].iz, v[t[2] as usize].iz];
             return Explained::Mesh {
                 source: s,
@@ -915,47 +912,41 @@ fn reaching_columns(v: &[Vertex], width: usize, rect: Rect, grow: f32) -> Vec<(u
         .collect()
 }
 
-/// The triangles of one quad row of a source mesh: those of the quads between its vertex rows
-/// `first / width` and the next, sorted by their first vertex, tagged from `tag` on.
+/// The quads of a `width`-wide source mesh, their codes in `codes` (indexed by their top-left
+/// vertex), drawn a run of one quad row at a time.
 struct QuadRow<'a> {
-    triangles: &'a [[u32; 3]],
-    first: usize,
+    codes: &'a [u8],
     width: usize,
     tag: u32,
 }
 
-/// First-vertex columns per block of a [`QuadRow::draw`] for a few pixels only.
+/// Quads per block of a [`QuadRow::draw`] for a few pixels only.
 const BLOCK: usize = 16;
 
 impl QuadRow<'_> {
-    /// Triangles `range` z-buffered into `zb`. With `only`, in blocks of [`BLOCK`] first-vertex
-    /// columns: a block whose vertices' bounding box holds none of its pixels is not drawn (a
-    /// triangle whose first vertex is in column c has its vertices in columns c − 1 ..= c + 1
-    /// of the two rows).
+    /// Quads `quads` (their top-left vertices) z-buffered into `zb`. With `only`, in blocks of
+    /// [`BLOCK`] quads: a block whose vertices' bounding box holds none of its pixels is not
+    /// drawn (the quads of columns c .. c + BLOCK have their vertices in columns
+    /// c ..= c + BLOCK of the two rows).
     fn draw(
         &self,
         zb: &mut ZBuffer,
         v: &[Vertex],
         fx: &[[i32; 2]],
-        range: Range<usize>,
+        quads: Range<usize>,
         max_px: f32,
         only: Option<&PixelMask>,
     ) {
         let Some(mask) = only else {
-            let tag = self.tag + range.start as u32;
-            return raster_triangles(zb, v, fx, &self.triangles[range], tag, max_px, None);
+            return raster_quads(zb, v, fx, self.codes, quads, self.width, self.tag, max_px, None);
         };
-        let col = |t: &[u32; 3]| t[0] as usize - self.first;
-        let mut a = range.start;
-        while a < range.end {
-            let cb = col(&self.triangles[a]);
-            let b = a + self.triangles[a..range.end].partition_point(|t| col(t) < cb + BLOCK);
-            let (x0, x1) = (cb.saturating_sub(1), (cb + BLOCK + 1).min(self.width));
-            let (top, below) = (self.first + x0..self.first + x1, self.first + self.width + x0..);
-            let corners = fx[top.clone()].iter().chain(&fx[below][..top.len()]);
+        let mut a = quads.start;
+        while a < quads.end {
+            let b = (a + BLOCK).min(quads.end);
+            let (top, below) = (a..b + 1, a + self.width..b + 1 + self.width);
+            let corners = fx[top].iter().chain(&fx[below]);
             if fixed_box(corners).is_some_and(|[cx0, cy0, cx1, cy1]| mask.any(cx0, cy0, cx1, cy1)) {
-                let tag = self.tag + a as u32;
-                raster_triangles(zb, v, fx, &self.triangles[a..b], tag, max_px, Some(mask));
+                raster_quads(zb, v, fx, self.codes, a..b, self.width, self.tag, max_px, Some(mask));
             }
             a = b;
         }

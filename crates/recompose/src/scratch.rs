@@ -40,6 +40,7 @@ pooled!(
     [i32; 2] => FIXED,
     [f32; 3] => POINTS3,
     [u32; 3] => TRIANGLES,
+    u8 => BYTES,
 );
 
 /// An empty buffer of `T` from this thread's pool (or a new one) with room for `n`.
