@@ -161,6 +161,64 @@ fn may_reach(
     hull_pixel_rect(&corners, f64::from(near), cam).is_some_and(|r| overlaps_image(r, cam, f64::from(grow)))
 }
 
+/// A point set given [`CHUNK`] points at a time (the last chunk shorter), for [`chunk_bounds`]
+/// and [`project_into`]: a slice of points, or a camera's pixels at their depths
+/// ([`GridPoints`]) made on the fly.
+pub(crate) trait Points {
+    /// How many points.
+    fn len(&self) -> usize;
+    /// Chunk `i`'s points, in `buf` if they have to be made.
+    fn chunk<'b>(&'b self, i: usize, buf: &'b mut [[f32; 3]; CHUNK]) -> &'b [[f32; 3]];
+    /// How many points chunk `i` holds.
+    fn chunk_len(&self, i: usize) -> usize {
+        (self.len() - i * CHUNK).min(CHUNK)
+    }
+}
+
+impl Points for [[f32; 3]] {
+    fn len(&self) -> usize {
+        <[[f32; 3]]>::len(self)
+    }
+
+    fn chunk<'b>(&'b self, i: usize, _: &'b mut [[f32; 3]; CHUNK]) -> &'b [[f32; 3]] {
+        &self[i * CHUNK..(i * CHUNK + CHUNK).min(<[[f32; 3]]>::len(self))]
+    }
+}
+
+/// The pixels of a `xs.len()`-wide camera image as points of its camera frame, row-major:
+/// pixel (c, r) at `[xs[c] · z, ys[r] · z, z]` with `z = zs[r · width + c]`. The same values
+/// a stored point list would hold, without its 12 bytes a pixel.
+pub(crate) struct GridPoints<'a> {
+    pub(crate) xs: &'a [f32],
+    pub(crate) ys: &'a [f32],
+    pub(crate) zs: &'a [f32],
+}
+
+impl Points for GridPoints<'_> {
+    fn len(&self) -> usize {
+        self.zs.len()
+    }
+
+    fn chunk<'b>(&'b self, i: usize, buf: &'b mut [[f32; 3]; CHUNK]) -> &'b [[f32; 3]] {
+        let (start, n) = (i * CHUNK, self.chunk_len(i));
+        let w = self.xs.len();
+        // Row by row: a run of one row's pixels shares its y ray.
+        let mut done = 0;
+        while done < n {
+            let k = start + done;
+            let (r, c) = (k / w, k % w);
+            let run = (w - c).min(n - done);
+            let y = self.ys[r];
+            let zs = self.zs[k..k + run].iter().zip(&self.xs[c..c + run]);
+            for (p, (&z, &x)) in buf[done..done + run].iter_mut().zip(zs) {
+                *p = [x * z, y * z, z];
+            }
+            done += run;
+        }
+        &buf[..n]
+    }
+}
+
 /// The bounds of each [`CHUNK`] of a point set, for [`project_into`]: per chunk, of its points
 /// nearer than `far_from` and of the others, (lowest corner, highest corner, any point).
 pub(crate) type ChunkBounds = Vec<[([f32; 3], [f32; 3], bool); 2]>;
@@ -168,10 +226,11 @@ pub(crate) type ChunkBounds = Vec<[([f32; 3], [f32; 3], bool); 2]>;
 /// [`ChunkBounds`] of `points`. Points with `z ≥ far_from` (a scene's pixels without depth, all
 /// at one far distance) are bounded apart from the others, so a chunk's sky does not make its
 /// bounding box reach everywhere; NaN coordinates bound nothing.
-pub(crate) fn chunk_bounds(points: &[[f32; 3]], far_from: f32) -> ChunkBounds {
-    points
-        .chunks(CHUNK)
-        .map(|chunk| {
+pub(crate) fn chunk_bounds<P: Points + ?Sized>(points: &P, far_from: f32) -> ChunkBounds {
+    let mut buf = [[0f32; 3]; CHUNK];
+    (0..points.len().div_ceil(CHUNK))
+        .map(|i| {
+            let chunk = points.chunk(i, &mut buf);
             let mut b = [([f32::MAX; 3], [f32::MIN; 3], false); 2];
             for p in chunk {
                 let (lo, hi, any) = &mut b[usize::from(p[2] >= far_from)];
@@ -189,9 +248,9 @@ pub(crate) fn chunk_bounds(points: &[[f32; 3]], far_from: f32) -> ChunkBounds {
 /// `camera_from_src`, into `out` (cleared first; a buffer of [`crate::scratch`]'s, say); chunks
 /// that cannot reach the image (grown by `grow` px) are not projected and come out hidden.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn project_into<F: Frame>(
+pub(crate) fn project_into<F: Frame, P: Points + ?Sized>(
     out: &mut Vec<Vertex>,
-    points: &[[f32; 3]],
+    points: &P,
     bounds: &ChunkBounds,
     cam: &PinholeCamera,
     camera_from_src: &Rigid3<OpenCvCamera, F>,
@@ -212,13 +271,15 @@ pub(crate) fn project_into<F: Frame>(
     let (fx, fy, cx, cy) = (i.f_x_px as f32, i.f_y_px as f32, i.c_x_px as f32, i.c_y_px as f32);
     let hidden = Vertex { u: 0.0, v: 0.0, iz: 0.0 };
     debug_assert_eq!(bounds.len(), points.len().div_ceil(CHUNK), "the bounds of other points");
-    for (chunk, b) in points.chunks(CHUNK).zip(bounds) {
+    let mut buf = [[0f32; 3]; CHUNK];
+    for (i, b) in bounds.iter().enumerate().take(points.len().div_ceil(CHUNK)) {
         let reaches =
             b.iter().any(|(lo, hi, any)| *any && may_reach(*lo, *hi, &m, [tx, ty, tz], cam, near, grow));
         if !reaches {
-            out.extend(std::iter::repeat_n(hidden, chunk.len()));
+            out.extend(std::iter::repeat_n(hidden, points.chunk_len(i)));
             continue;
         }
+        let chunk = points.chunk(i, &mut buf);
         let start = out.len();
         out.resize(start + chunk.len(), hidden);
         // Branch-free so that the loop vectorises: hidden points select (0, 0, 0).
@@ -752,8 +813,8 @@ pub fn render_object(
 ) -> Option<ObjectImage> {
     let grow = params.max_footprint_px / 2.0 + 1.0;
     let mut verts = Vec::new();
-    let chunks = chunk_bounds(&model.points, f32::INFINITY);
-    project_into(&mut verts, &model.points, &chunks, cam, camera_from_box, params.near_m, grow);
+    let chunks = chunk_bounds(model.points.as_slice(), f32::INFINITY);
+    project_into(&mut verts, model.points.as_slice(), &chunks, cam, camera_from_box, params.near_m, grow);
     let rect = bounds(&verts, grow, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     // To the rectangle's pixel-centre coordinates: pixel (c, r) has its centre at (c, r).
@@ -882,8 +943,8 @@ pub fn render_object_reference(
     params: &RasterParams,
 ) -> Option<ObjectImage> {
     let mut verts = Vec::new();
-    let chunks = chunk_bounds(&model.points, f32::INFINITY);
-    project_into(&mut verts, &model.points, &chunks, cam, camera_from_box, params.near_m, 2.0);
+    let chunks = chunk_bounds(model.points.as_slice(), f32::INFINITY);
+    project_into(&mut verts, model.points.as_slice(), &chunks, cam, camera_from_box, params.near_m, 2.0);
     let rect = bounds(&verts, 2.0, cam.width_px, cam.height_px)?;
     let mut img = blank(rect);
     let (ox, oy) = (img.x0 as f32, img.y0 as f32);

@@ -29,8 +29,8 @@
 //! into the holes) is [`rewarp_camera_reference`], for comparison only.
 
 use crate::raster::{
-    ChunkBounds, HIDDEN, NO_TRIANGLE, PixelMask, Vertex, ZBuffer, box_pixel_range, centres_in, chunk_bounds,
-    fixed, mix_colours, perspective_weights, project_into, raster_quads, round_i,
+    ChunkBounds, GridPoints, HIDDEN, NO_TRIANGLE, PixelMask, Vertex, ZBuffer, box_pixel_range, centres_in,
+    chunk_bounds, fixed, mix_colours, perspective_weights, project_into, raster_quads, round_i,
 };
 use crate::rig::RigMotion;
 use crate::scratch;
@@ -175,7 +175,11 @@ pub(crate) fn check_views(views: &[RgbdView]) -> Result<(), RewarpError> {
 struct SourceMesh {
     /// Image width (px): vertex k is pixel (k mod width, k div width).
     width: usize,
-    points: Vec<[f32; 3]>,
+    /// The pixels' rays ([`rays`]) and depths ([`grid_depth`]): vertex k is
+    /// [`GridPoints`]`{ xs, ys, zs }` point k.
+    xs: Vec<f32>,
+    ys: Vec<f32>,
+    zs: Vec<f32>,
     /// Per vertex, the code of the quad whose top-left vertex it is
     /// ([`full_grid_quad_codes_into`]): which of its two triangles are kept. Triangle j of the
     /// quad at vertex k is tagged 2·k + j.
@@ -188,18 +192,22 @@ struct SourceMesh {
 /// a source can reach a target at all.
 const PROBE_STEP: usize = 16;
 
-/// Pixel (c, r) of `view` as a point of its camera frame (pixels without depth at `far_m`,
-/// pixels that are no source, negative depth, NaN), through the pixel rays `xs` (per column)
-/// and `ys` (per row) of [`rays`].
-fn point_at(view: &RgbdView, xs: &[f32], ys: &[f32], c: usize, r: usize, p: &RewarpParams) -> [f32; 3] {
-    let d = view.depth[r * xs.len() + c];
-    let z = if d > 0.0 {
+/// The depth a source pixel of depth `d` stands at: `d`; `far_m` without depth; NaN for a pixel
+/// that is no source (negative depth).
+fn grid_depth(d: f32, p: &RewarpParams) -> f32 {
+    if d > 0.0 {
         d
     } else if d < 0.0 {
         f32::NAN
     } else {
         p.far_m
-    };
+    }
+}
+
+/// Pixel (c, r) of `view` as a point of its camera frame ([`grid_depth`]), through the pixel
+/// rays `xs` (per column) and `ys` (per row) of [`rays`].
+fn point_at(view: &RgbdView, xs: &[f32], ys: &[f32], c: usize, r: usize, p: &RewarpParams) -> [f32; 3] {
+    let z = grid_depth(view.depth[r * xs.len() + c], p);
     [xs[c] * z, ys[r] * z, z]
 }
 
@@ -210,15 +218,6 @@ fn rays(cam: &PinholeCamera) -> (Vec<f32>, Vec<f32>) {
     let xs = (0..cam.width_px).map(|c| ((f64::from(c) + 0.5 - i.c_x_px) / i.f_x_px) as f32).collect();
     let ys = (0..cam.height_px).map(|r| ((f64::from(r) + 0.5 - i.c_y_px) / i.f_y_px) as f32).collect();
     (xs, ys)
-}
-
-/// Every pixel of `view` as a point of its camera frame, row-major ([`point_at`]), into `out`.
-fn view_points_into(out: &mut Vec<[f32; 3]>, view: &RgbdView, p: &RewarpParams) {
-    let (xs, ys) = rays(view.cam);
-    out.clear();
-    for r in 0..ys.len() {
-        out.extend((0..xs.len()).map(|c| point_at(view, &xs, &ys, c, r, p)));
-    }
 }
 
 /// The probes of [`reaches`]: every `PROBE_STEP`-th pixel of every `PROBE_STEP`-th row, and the
@@ -233,11 +232,12 @@ pub(crate) fn probes(view: &RgbdView, p: &RewarpParams) -> Vec<[f32; 3]> {
 }
 
 fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
-    let (w, h) = (view.cam.width_px as usize, view.cam.height_px as usize);
-    let mut points = scratch::take_empty(w * h);
-    view_points_into(&mut points, view, p);
-    let mut inv: Vec<f32> = scratch::take_empty(points.len());
-    inv.extend(points.iter().map(|q| 1.0 / q[2]));
+    let w = view.cam.width_px as usize;
+    let (xs, ys) = rays(view.cam);
+    let mut zs: Vec<f32> = scratch::take_empty(view.depth.len());
+    zs.extend(view.depth.iter().map(|&d| grid_depth(d, p)));
+    let mut inv: Vec<f32> = scratch::take_empty(zs.len());
+    inv.extend(zs.iter().map(|z| 1.0 / z));
     let (step, ratio) = (p.max_inv_depth_step, p.max_depth_ratio);
     // On inverse depths: a span of s over a lowest value lo is a depth ratio of s / lo. A vertex
     // that is no source pixel (NaN) cuts every triangle it is part of.
@@ -248,13 +248,13 @@ fn source_mesh(view: &RgbdView, p: &RewarpParams) -> SourceMesh {
         !(z[0].is_nan() | z[1].is_nan() | z[2].is_nan()) & ((hi - lo <= step) | (hi - lo <= ratio * lo))
     });
     scratch::give(inv);
-    let bounds = chunk_bounds(&points, p.far_m);
-    SourceMesh { width: w, points, codes, bounds }
+    let bounds = chunk_bounds(&GridPoints { xs: &xs, ys: &ys, zs: &zs }, p.far_m);
+    SourceMesh { width: w, xs, ys, zs, codes, bounds }
 }
 
 impl Drop for SourceMesh {
     fn drop(&mut self) {
-        scratch::give(std::mem::take(&mut self.points));
+        scratch::give(std::mem::take(&mut self.zs));
         scratch::give(std::mem::take(&mut self.codes));
     }
 }
@@ -514,8 +514,9 @@ fn raster_pass(
             continue;
         }
         let mesh = src.mesh(s);
-        let mut v = scratch::take_empty(mesh.points.len());
-        project_into(&mut v, &mesh.points, &mesh.bounds, target, &target_from_source, 0.1, 1.0);
+        let mut v = scratch::take_empty(mesh.zs.len());
+        let points = GridPoints { xs: &mesh.xs, ys: &mesh.ys, zs: &mesh.zs };
+        project_into(&mut v, &points, &mesh.bounds, target, &target_from_source, 0.1, 1.0);
         for q in v.iter_mut() {
             q.u -= 0.5;
             q.v -= 0.5;

@@ -38,8 +38,6 @@ pooled!(
     (u32, [f32; 2]) => WINNERS,
     (f32, u32) => POINTS,
     [i32; 2] => FIXED,
-    [f32; 3] => POINTS3,
-    [u32; 3] => TRIANGLES,
     u8 => BYTES,
 );
 
