@@ -1254,6 +1254,17 @@ mod tests {
         }
     }
 
+    /// Per pixel of [`camera`], the depth of the ground plane 1.5 m below it for the rows more
+    /// than `min_v` px below the horizon, `above` elsewhere.
+    fn ground_below(min_v: f64, above: f32) -> Vec<f32> {
+        (0..40 * 30)
+            .map(|i| {
+                let v = (i / 40) as f64 + 0.5 - 15.0;
+                if v > min_v { (1.5 * 30.0 / v) as f32 } else { above }
+            })
+            .collect()
+    }
+
     #[test]
     fn the_nominal_rig_reproduces_its_input_and_bad_buffers_are_refused() {
         let cam = camera();
@@ -1281,12 +1292,7 @@ mod tests {
         let n = 40 * 30;
         let rgb: Vec<u8> = (0..n * 3).map(|i| (i * 7 % 251) as u8).collect();
         // The ground plane below the horizon, a wall 8 m ahead above it.
-        let depth: Vec<f32> = (0..n)
-            .map(|i| {
-                let v = (i / 40) as f64 + 0.5 - 15.0;
-                if v > 5.6 { (1.5 * 30.0 / v) as f32 } else { 8.0 }
-            })
-            .collect();
+        let depth = ground_below(5.6, 8.0);
         let ids: Vec<u16> = (0..n).map(|i| u16::from(i % 40 > 20)).collect();
         let view = RgbdView { cam: &cam, rgb: &rgb, depth: &depth, ids: &ids };
         let (p, ground) = (RewarpParams::default(), GroundPlane::flat());
@@ -1396,12 +1402,7 @@ mod tests {
         let n = 40 * 30;
         let rgb = vec![128u8; n * 3];
         // The ground plane z = 0 below the horizon, sky above.
-        let depth: Vec<f32> = (0..n)
-            .map(|i| {
-                let v = (i / 40) as f64 + 0.5 - 15.0;
-                if v > 0.5 { (1.5 * 30.0 / v) as f32 } else { 0.0 }
-            })
-            .collect();
+        let depth = ground_below(0.5, 0.0);
         let ids = vec![0u16; n];
         let view = RgbdView { cam: &cam, rgb: &rgb, depth: &depth, ids: &ids };
         let back = RigMotion { forward_m: -2.0, ..RigMotion::default() };
@@ -1419,12 +1420,7 @@ mod tests {
         let rgb: Vec<u8> = (0..n * 3).map(|i| (i * 5 % 241) as u8).collect();
         // Camera 0 sees the ground (sky above the horizon), camera 1 a wall 6 m away: moving
         // back uncovers a different share of each.
-        let ground: Vec<f32> = (0..n)
-            .map(|i| {
-                let v = (i / 40) as f64 + 0.5 - 15.0;
-                if v > 0.5 { (1.5 * 30.0 / v) as f32 } else { 0.0 }
-            })
-            .collect();
+        let ground = ground_below(0.5, 0.0);
         let wall = vec![6.0f32; n];
         let ids = vec![0u16; n];
         // The second camera looks left: the two share no pixel.
