@@ -528,6 +528,7 @@ fn raster_pass(
         let spans = row_spans(&v, mesh.width);
         let mut fx: Vec<[i32; 2]> = scratch::take_empty(v.len());
         fx.extend(v.iter().map(fixed));
+        let quads = SourceQuads { codes: &mesh.codes, width: mesh.width, tag: (s as u32) << SOURCE_SHIFT };
         for r in 0..cols.len().saturating_sub(1) {
             let (c0, c1) = (cols[r].0.min(cols[r + 1].0), cols[r].1.max(cols[r + 1].1));
             // A quad row's triangles lie within its two vertex rows' span: one that ends above
@@ -541,9 +542,8 @@ fn raster_pass(
             // none). A triangle of another quad touches no pixel of the rectangle, the only ones
             // read.
             let first = r * mesh.width;
-            let quads = first + c0.saturating_sub(1)..first + c1.min(mesh.width - 1);
-            let row = QuadRow { codes: &mesh.codes, width: mesh.width, tag: (s as u32) << SOURCE_SHIFT };
-            row.draw(into, &v, &fx, quads, p.max_triangle_px, only);
+            let run = first + c0.saturating_sub(1)..first + c1.min(mesh.width - 1);
+            quads.draw(into, &v, &fx, run, p.max_triangle_px, only);
         }
         scratch::give(fx);
         verts[s] = Some((v, cols));
@@ -915,16 +915,16 @@ fn reaching_columns(v: &[Vertex], width: usize, rect: Rect, grow: f32) -> Vec<(u
 
 /// The quads of a `width`-wide source mesh, their codes in `codes` (indexed by their top-left
 /// vertex), drawn a run of one quad row at a time.
-struct QuadRow<'a> {
+struct SourceQuads<'a> {
     codes: &'a [u8],
     width: usize,
     tag: u32,
 }
 
-/// Quads per block of a [`QuadRow::draw`] for a few pixels only.
+/// Quads per block of a [`SourceQuads::draw`] for a few pixels only.
 const BLOCK: usize = 16;
 
-impl QuadRow<'_> {
+impl SourceQuads<'_> {
     /// Quads `quads` (their top-left vertices) z-buffered into `zb`. With `only`, in blocks of
     /// [`BLOCK`] quads: a block whose vertices' bounding box holds none of its pixels is not
     /// drawn (the quads of columns c .. c + BLOCK have their vertices in columns
